@@ -1,0 +1,80 @@
+"""Input checks and conversions at the public boundary of the library."""
+
+import os
+
+import cv2
+import numpy as np
+
+from .errors import ImageError, ShapeError
+
+__all__ = ["as_points", "as_gray", "read_image"]
+
+
+def as_points(points, n_points=None, name="points"):
+    """Return `points` as a finite float64 ``(N, 2)`` array or raise `ShapeError`.
+
+    Parameters
+    ----------
+    points : array_like
+        Landmarks as ``(N, 2)`` ``(x, y)`` pairs.
+    n_points : int, optional
+        The required number of points.
+    name : str
+        Name of the argument, used in error messages.
+    """
+    try:
+        arr = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name}: not a numeric array ({exc})") from None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ShapeError(f"{name}: expected an (N, 2) array of (x, y), got shape {arr.shape}")
+    if n_points is not None and arr.shape[0] != n_points:
+        raise ShapeError(f"{name}: expected {n_points} points, got {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
+        raise ShapeError(f"{name}: point {bad} is not finite ({arr[bad].tolist()})")
+    return arr
+
+
+def as_gray(image, name="image"):
+    """Return `image` as a float32 gray array in [0, 255] scale.
+
+    Accepts what OpenCV returns: ``uint8``/``uint16``/float, ``(H, W)`` gray,
+    ``(H, W, 3)`` BGR or ``(H, W, 4)`` BGRA.
+    """
+    if not isinstance(image, np.ndarray):
+        raise ImageError(f"{name}: expected a numpy array, got {type(image).__name__}")
+    if image.size == 0 or image.ndim not in (2, 3):
+        raise ImageError(f"{name}: expected an (H, W) or (H, W, C) image, got shape {image.shape}")
+    if image.dtype == np.bool_ or not (np.issubdtype(image.dtype, np.integer)
+                                       or np.issubdtype(image.dtype, np.floating)):
+        raise ImageError(f"{name}: unsupported dtype {image.dtype}")
+    img = image
+    if img.ndim == 3:
+        if img.shape[2] == 1:
+            img = img[:, :, 0]
+        elif img.shape[2] in (3, 4):
+            if img.dtype not in (np.uint8, np.uint16, np.float32):
+                img = img.astype(np.float32)
+            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+        else:
+            raise ImageError(f"{name}: expected 1, 3 or 4 channels, got {img.shape[2]}")
+    if img.dtype == np.uint16:
+        out = img.astype(np.float32) / 257.0
+    else:
+        out = img.astype(np.float32, copy=img.dtype != np.float32)
+    if np.issubdtype(image.dtype, np.floating) and not np.all(np.isfinite(out)):
+        raise ImageError(f"{name}: contains NaN or inf")
+    return out
+
+
+def read_image(path):
+    """Read an image file as OpenCV does, raising `ImageError` naming the file."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ImageError(f"{path}: no such image file")
+    data = np.fromfile(path, dtype=np.uint8)
+    image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    if image is None:
+        raise ImageError(f"{path}: not a readable image (corrupt or unsupported format)")
+    return image
