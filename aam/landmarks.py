@@ -1,0 +1,1198 @@
+"""Landmark files and dataset folders.
+
+Readers and writers for the three landmark formats met in face alignment,
+and a loader that pairs every image of a folder with its landmark file.
+Every reader returns a float64 ``(N, 2)`` array of ``(x, y)`` 0-based pixel
+coordinates (pixel centres on integers, as OpenCV has them).
+
+============  ==========================================================
+format        what it is
+============  ==========================================================
+``.pts``      IBUG / 300-W / Cootes: ``version: 1``, ``n_points: N``,
+              ``{``, N lines ``x y``, ``}``; 1-based in the file.
+``.asf``      IMM / AAM-API: relative coordinates, one row per point with
+              its path id, type and connectivity, then the host image.
+``.ljson``    menpo's JSON landmarks (versions 1, 2 and 3): points stored
+              as ``(y, x)``, 0-based.
+============  ==========================================================
+
+Contours -- the lines drawn through the points, which the models use for
+display and profile normals -- are a list of ``(indices, closed)`` tuples:
+``indices`` a tuple of point indices in order along the contour, ``closed``
+a bool.
+
+Every parse error is a `LandmarkFileError` naming the file and, where it
+has one, the 1-based line.  `load_dataset` collects all problems of a folder
+into one `DatasetError`.
+"""
+
+import dataclasses
+import decimal
+import json
+import os
+import re
+import secrets
+from collections import Counter
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import DatasetError, ImageError, LandmarkFileError, ShapeError
+from .validation import as_points, read_image
+
+__all__ = [
+    "IBUG68_CONTOURS",
+    "IMAGE_EXTENSIONS",
+    "LANDMARK_EXTENSIONS",
+    "AsfFile",
+    "Dataset",
+    "contours_to_edges",
+    "default_contours",
+    "load_dataset",
+    "read_asf",
+    "read_asf_file",
+    "read_landmarks",
+    "read_ljson",
+    "read_pts",
+    "validate_contours",
+    "write_asf",
+    "write_ljson",
+    "write_pts",
+]
+
+#: Image file extensions `load_dataset` looks for (compared lower-case).
+IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
+
+#: Landmark file extensions, in the order `load_dataset` prefers them.
+LANDMARK_EXTENSIONS = (".pts", ".asf", ".ljson", ".json")
+
+
+def _span(start, stop):
+    return tuple(range(start, stop + 1))
+
+
+#: The 68-point 300-W / IBUG markup, 0-based: jaw, brows, nose bridge,
+#: lower nose (open); eyes, outer and inner lips (closed).
+IBUG68_CONTOURS = [
+    (_span(0, 16), False),   # jaw
+    (_span(17, 21), False),  # right brow (left in the image)
+    (_span(22, 26), False),  # left brow
+    (_span(27, 30), False),  # nose bridge
+    (_span(31, 35), False),  # lower nose
+    (_span(36, 41), True),   # right eye
+    (_span(42, 47), True),   # left eye
+    (_span(48, 59), True),   # outer lips
+    (_span(60, 67), True),   # inner lips
+]
+
+
+# ---------------------------------------------------------------------------
+# contours
+
+def default_contours(n_points):
+    """Contours to use when a file gives none.
+
+    Parameters
+    ----------
+    n_points : int
+        Number of landmarks.
+
+    Returns
+    -------
+    list of (tuple of int, bool)
+        `IBUG68_CONTOURS` for 68 points, else one open contour ``0 .. N-1``.
+
+    Examples
+    --------
+    >>> default_contours(4)
+    [((0, 1, 2, 3), False)]
+    """
+    n_points = int(n_points)
+    if n_points == 68:
+        return list(IBUG68_CONTOURS)
+    return [(tuple(range(n_points)), False)] if n_points > 0 else []
+
+
+def validate_contours(contours, n_points):
+    """Check contours against a point count and return them normalised.
+
+    Parameters
+    ----------
+    contours : sequence of (sequence of int, bool)
+        Each contour's point indices in order, and whether it is closed.
+    n_points : int
+        Number of landmarks the indices refer to.
+
+    Returns
+    -------
+    list of (tuple of int, bool)
+
+    Raises
+    ------
+    ShapeError
+        For an index outside ``[0, n_points)``, a repeated index within a
+        contour, an empty contour or an entry that is not ``(indices, closed)``.
+
+    Examples
+    --------
+    >>> validate_contours([([0, 1, 2], 1)], 3)
+    [((0, 1, 2), True)]
+    """
+    out = []
+    for k, item in enumerate(contours):
+        try:
+            indices, closed = item
+            idx = np.asarray(indices)
+        except (TypeError, ValueError):
+            raise ShapeError(f"contours[{k}]: expected an (indices, closed) pair, got {item!r}") from None
+        if idx.ndim != 1 or idx.size == 0:
+            raise ShapeError(f"contours[{k}]: indices must be a non-empty 1-D sequence")
+        if not (np.issubdtype(idx.dtype, np.integer)
+                or (np.issubdtype(idx.dtype, np.floating) and np.all(idx == np.round(idx)))):
+            raise ShapeError(f"contours[{k}]: indices must be integers, got {idx.dtype}")
+        idx = idx.astype(np.int64)
+        bad = (idx < 0) | (idx >= n_points)
+        if bad.any():
+            raise ShapeError(f"contours[{k}]: index {int(idx[bad][0])} is out of range for {n_points} points")
+        if np.unique(idx).size != idx.size:
+            raise ShapeError(f"contours[{k}]: an index is repeated")
+        out.append((tuple(int(i) for i in idx), bool(closed)))
+    return out
+
+
+def contours_to_edges(contours):
+    """The undirected edges ``(i, j)`` drawn by `contours`, as an ``(M, 2)`` int array.
+
+    A closed contour adds the edge from its last point back to its first.
+
+    Examples
+    --------
+    >>> contours_to_edges([((0, 1, 2), True)]).tolist()
+    [[0, 1], [1, 2], [2, 0]]
+    """
+    edges = []
+    for indices, closed in contours:
+        idx = list(indices)
+        edges.extend(zip(idx[:-1], idx[1:]))
+        if closed and len(idx) > 2:
+            edges.append((idx[-1], idx[0]))
+    return np.array(edges, dtype=np.int64).reshape(-1, 2)
+
+
+def _looks_like_contours(obj):
+    """True when `obj` is a list of ``(indices, closed)`` rather than of edges."""
+    if isinstance(obj, np.ndarray) or not isinstance(obj, Sequence) or len(obj) == 0:
+        return False
+    first = obj[0]
+    return (isinstance(first, Sequence) and len(first) == 2
+            and isinstance(first[1], (bool, np.bool_))
+            and isinstance(first[0], (Sequence, np.ndarray)))
+
+
+# ---------------------------------------------------------------------------
+# text files, atomically
+
+def _read_text(path):
+    """The text of `path` split into lines, or `LandmarkFileError`."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except FileNotFoundError:
+        raise LandmarkFileError(path, "no such file") from None
+    except IsADirectoryError:
+        raise LandmarkFileError(path, "is a folder, not a landmark file") from None
+    except OSError as exc:
+        raise LandmarkFileError(path, f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise LandmarkFileError(path, "not a text file (invalid UTF-8)", line) from None
+    if "\x00" in text:
+        raise LandmarkFileError(path, "not a text file (contains NUL bytes)",
+                                text[:text.index("\x00")].count("\n") + 1)
+    return text
+
+
+def _split_lines(text):
+    """Lines as an editor numbers them: ``\\n``, ``\\r\\n`` and ``\\r`` all end one."""
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return lines
+
+
+def _write_text_atomic(path, text):
+    """Write `text` to `path` through a temporary file in the same folder."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    tmp = os.path.join(folder, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
+    # os.open with mode 0o666 lets the umask decide the permissions, as open() would.
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+# ---------------------------------------------------------------------------
+# numbers: decimal text <-> float64, with an exact +-1
+
+_FLOAT_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
+_INT_RE = re.compile(r"[+-]?\d+\Z")
+_NONFINITE = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
+# Enough digits for x + 1 to be exact for every float64 repr (about 650 digits).
+_EXACT = decimal.Context(prec=1000, Emax=decimal.MAX_EMAX, Emin=decimal.MIN_EMIN,
+                         traps=[decimal.Inexact, decimal.InvalidOperation])
+_ONE = decimal.Decimal(1)
+_MINUS_ONE = decimal.Decimal(-1)
+
+
+def _exact_add(d, k):
+    """``d + k`` without rounding (`k` is +-1); None when far beyond float64."""
+    a = d.adjusted()
+    if a > 400:
+        return None
+    if a < -400:                     # |d| < 1e-400: d + k rounds to k in float64
+        return k
+    try:
+        return _EXACT.add(d, k)
+    except decimal.Inexact:          # a written value with more than ~1000 digits
+        ctx = _EXACT.copy()
+        ctx.prec = max(a, 0) + max(-d.as_tuple().exponent, 0) + 2
+        return ctx.add(d, k)
+
+
+def _parse_float(path, token, line, what="value"):
+    """A finite float from `token` or `LandmarkFileError` at `line`."""
+    if _FLOAT_RE.match(token) is None:
+        if token.lower() in _NONFINITE:
+            raise LandmarkFileError(path, f"{what} {token!r} is not finite", line)
+        raise LandmarkFileError(path, f"{what} {token!r} is not a number", line)
+    value = float(token)
+    if not np.isfinite(value):
+        raise LandmarkFileError(path, f"{what} {token!r} is beyond the float64 range", line)
+    return value
+
+
+def _parse_shifted(path, token, line, shift):
+    """float(token + shift) rounded once, from the decimal value of `token`."""
+    if _FLOAT_RE.match(token) is None:
+        if token.lower() in _NONFINITE:
+            raise LandmarkFileError(path, f"coordinate {token!r} is not finite", line)
+        raise LandmarkFileError(path, f"coordinate {token!r} is not a number", line)
+    shifted = _exact_add(decimal.Decimal(token), shift)
+    value = float(shifted) if shifted is not None else float("inf")
+    if not np.isfinite(value):
+        raise LandmarkFileError(path, f"coordinate {token!r} is beyond the float64 range", line)
+    return value
+
+
+def _format_shifted(value, shift):
+    """Decimal text of ``value + shift``, exact, so that reading back is bit for bit."""
+    return format(_exact_add(decimal.Decimal(repr(float(value))), shift), "f")
+
+
+# ---------------------------------------------------------------------------
+# .pts
+
+def read_pts(path):
+    """Read an IBUG / 300-W ``.pts`` file.
+
+    The file is 1-based, as 300-W publishes it; 1 is subtracted from every
+    coordinate (exactly, in decimal arithmetic) so the result is 0-based.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    points : (N, 2) float64 ndarray
+        ``(x, y)`` 0-based pixel coordinates.
+
+    Raises
+    ------
+    LandmarkFileError
+        Naming the file and line: missing file, missing or malformed header,
+        truncated file, point count disagreeing with ``n_points``, a line
+        that is not two finite numbers.
+
+    Examples
+    --------
+    >>> write_pts(tmp / "a.pts", [[0.0, 0.0], [9.5, 19.0]])  # doctest: +SKIP
+    >>> read_pts(tmp / "a.pts")                              # doctest: +SKIP
+    array([[ 0. ,  0. ],
+           [ 9.5, 19. ]])
+    """
+    path = os.fspath(path)
+    lines = _split_lines(_read_text(path))
+    if not lines or not any(s.strip() for s in lines):
+        raise LandmarkFileError(path, "empty file (expected 'version: 1', 'n_points: N', '{')", 1)
+
+    header = {}
+    brace = None
+    for i, raw in enumerate(lines):
+        s = raw.strip()
+        if not s:
+            continue
+        if s == "{":
+            brace = i
+            break
+        key, sep, value = s.partition(":")
+        key = key.strip().lower()
+        if not sep or not key or " " in key:
+            raise LandmarkFileError(
+                path, f"malformed header line {s[:40]!r}: expected 'key: value' or '{{'", i + 1)
+        if key in header:
+            raise LandmarkFileError(path, f"header key {key!r} given twice", i + 1)
+        header[key] = (value.strip(), i + 1)
+    if brace is None:
+        raise LandmarkFileError(path, "no '{' opening the point list (truncated or not a .pts file)",
+                                len(lines))
+    if "version" in header:
+        text, line = header["version"]
+        try:
+            ok = float(text) == 1.0
+        except ValueError:
+            ok = False
+        if not ok:
+            raise LandmarkFileError(path, f"unsupported version {text!r} (only version 1 is known)", line)
+    if "n_points" not in header:
+        raise LandmarkFileError(path, "header has no 'n_points: N' line before '{'", brace + 1)
+    text, n_line = header["n_points"]
+    if _INT_RE.match(text) is None or int(text) < 0:
+        raise LandmarkFileError(path, f"n_points {text!r} is not a non-negative integer", n_line)
+    n_points = int(text)
+
+    tokens = []
+    rows = 0
+    close = None
+    for i in range(brace + 1, len(lines)):
+        s = lines[i].strip()
+        if not s:
+            continue
+        if s == "}":
+            close = i
+            break
+        parts = s.split()
+        if len(parts) != 2:
+            raise LandmarkFileError(path, f"expected 2 values 'x y', got {len(parts)}", i + 1)
+        if rows == n_points:
+            raise LandmarkFileError(
+                path, f"more point lines than n_points: {n_points} (line {n_line})", i + 1)
+        tokens.append((parts[0], parts[1], i + 1))
+        rows += 1
+    if close is None:
+        raise LandmarkFileError(
+            path, f"file ends before the closing '}}' after {rows} of {n_points} points (truncated?)",
+            len(lines))
+    if rows < n_points:
+        raise LandmarkFileError(
+            path, f"only {rows} point lines, but n_points is {n_points} (line {n_line})", close + 1)
+    for i in range(close + 1, len(lines)):
+        if lines[i].strip():
+            raise LandmarkFileError(path, "unexpected text after the closing '}'", i + 1)
+
+    out = np.empty((n_points, 2), dtype=np.float64)
+    for k, (tx, ty, line) in enumerate(tokens):
+        out[k, 0] = _parse_shifted(path, tx, line, _MINUS_ONE)
+        out[k, 1] = _parse_shifted(path, ty, line, _MINUS_ONE)
+    return out
+
+
+def write_pts(path, points):
+    """Write points as a 1-based IBUG ``.pts`` file, atomically.
+
+    1 is added to every coordinate in decimal arithmetic, so `read_pts`
+    gives back exactly the same float64 values (``-0.0`` reads as ``0.0``).
+
+    Parameters
+    ----------
+    path : str or path-like
+    points : (N, 2) array_like
+        ``(x, y)`` 0-based pixel coordinates.
+
+    Examples
+    --------
+    >>> write_pts(tmp / "a.pts", [[0.0, 0.0]])  # doctest: +SKIP
+    >>> print((tmp / "a.pts").read_text())      # doctest: +SKIP
+    version: 1
+    n_points: 1
+    {
+    1.0 1.0
+    }
+    """
+    pts = as_points(points, name="points")
+    body = "".join(f"{_format_shifted(x, _ONE)} {_format_shifted(y, _ONE)}\n" for x, y in pts.tolist())
+    _write_text_atomic(path, f"version: 1\nn_points: {len(pts)}\n{{\n{body}}}\n")
+
+
+# ---------------------------------------------------------------------------
+# .asf
+
+@dataclasses.dataclass(eq=False)
+class AsfFile:
+    """Everything an IMM / AAM-API ``.asf`` file holds.
+
+    Attributes
+    ----------
+    points_rel : (N, 2) float64 ndarray
+        ``(x, y)`` relative to the image width and height.
+    path_ids : (N,) int ndarray
+        The path (contour) each point belongs to.
+    types : (N,) int ndarray
+        AAM-API point type bits (IMM uses 0 on closed paths, 4 on open ones).
+    connects_from, connects_to : (N,) int ndarray
+        The previous and next point along the path (a path end names itself).
+    host_image : str or None
+        The image file named at the end of the file, as written.
+    user : (N, K) float64 ndarray or None
+        The optional ``<user1> <user2> <user3>`` columns.
+    source : str or None
+        The file this was read from; host images resolve relative to it.
+    """
+
+    points_rel: np.ndarray
+    path_ids: np.ndarray
+    types: np.ndarray
+    connects_from: np.ndarray
+    connects_to: np.ndarray
+    host_image: str | None = None
+    user: np.ndarray | None = None
+    source: str | None = None
+
+    @property
+    def n_points(self):
+        """Number of points."""
+        return int(self.points_rel.shape[0])
+
+    @property
+    def contours(self):
+        """The paths as ``(indices, closed)`` tuples, in order of first appearance.
+
+        The points of a path are taken in point order; a path of three or
+        more points is closed when its first point connects from its last.
+        """
+        groups = {}
+        for i, pid in enumerate(self.path_ids.tolist()):
+            groups.setdefault(pid, []).append(i)
+        out = []
+        for idx in groups.values():
+            closed = len(idx) > 2 and int(self.connects_from[idx[0]]) == idx[-1]
+            out.append((tuple(idx), closed))
+        return out
+
+    @property
+    def host_image_path(self):
+        """The host image resolved against the folder of `source`, or None."""
+        if self.host_image is None:
+            return None
+        folder = os.path.dirname(self.source) if self.source else ""
+        return os.path.join(folder, self.host_image)
+
+    def points(self, image_size):
+        """Pixel coordinates for an image of ``image_size = (width, height)``."""
+        w, h = _image_size_arg(image_size)
+        return self.points_rel * np.array([w, h], dtype=np.float64)
+
+
+def _image_size_arg(image_size):
+    try:
+        w, h = (float(v) for v in image_size)
+    except (TypeError, ValueError):
+        raise ImageError(f"image_size: expected (width, height), got {image_size!r}") from None
+    if not (np.isfinite(w) and np.isfinite(h) and w > 0 and h > 0):
+        raise ImageError(f"image_size: width and height must be positive, got {image_size!r}")
+    return w, h
+
+
+def _parse_int(path, token, line, what):
+    if _INT_RE.match(token) is None:
+        raise LandmarkFileError(path, f"{what} {token!r} is not an integer", line)
+    return int(token)
+
+
+def _is_asf_row(parts):
+    return len(parts) >= 7 and all(_FLOAT_RE.match(t) for t in parts[:7])
+
+
+# Relative coordinates may leave [0, 1] a little (points off the image);
+# far outside, the file most likely holds pixels instead.
+_ASF_REL_RANGE = (-1.0, 2.0)
+
+
+def read_asf_file(path):
+    """Read an IMM / AAM-API ``.asf`` file keeping all its columns.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    AsfFile
+
+    Raises
+    ------
+    LandmarkFileError
+        Naming the file and line: missing point count, fewer or more point
+        rows than the count, wrong number of columns, non-numeric or
+        non-finite values, point numbers out of order, connections to
+        points that do not exist, relative coordinates far outside [0, 1].
+
+    Examples
+    --------
+    >>> asf = read_asf_file("imm_face_db/01-1m.asf")   # doctest: +SKIP
+    >>> asf.n_points, len(asf.contours), asf.host_image  # doctest: +SKIP
+    (58, 7, '01-1m.jpg')
+    """
+    path = os.fspath(path)
+    lines = _split_lines(_read_text(path))
+    content = [(i + 1, s) for i, raw in enumerate(lines)
+               if (s := raw.strip()) and not s.startswith("#")]
+    if not content:
+        raise LandmarkFileError(path, "no point count (empty or not an .asf file)", max(len(lines), 1))
+    count_line, s = content[0]
+    if _INT_RE.match(s) is None or int(s) < 0:
+        raise LandmarkFileError(path, f"expected the number of model points, got {s[:40]!r}", count_line)
+    n = int(s)
+
+    body = content[1:]
+    rows = []
+    for line, r in body[:n]:
+        parts = r.split()
+        if _FLOAT_RE.match(parts[0]) is None:     # the host image name, or other text
+            break
+        rows.append((line, parts))
+    if len(rows) < n:
+        if len(rows) < len(body):
+            raise LandmarkFileError(
+                path, f"only {len(rows)} point rows before this line, but the point count on "
+                      f"line {count_line} is {n}", body[len(rows)][0])
+        raise LandmarkFileError(
+            path, f"file ends after {len(rows)} of {n} point rows (count on line {count_line}; "
+                  "truncated?)", len(lines))
+
+    rest = content[1 + n:]
+    host = None
+    if rest:
+        line, s = rest[0]
+        if _is_asf_row(s.split()):
+            raise LandmarkFileError(
+                path, f"more point rows than the point count {n} on line {count_line}", line)
+        host = s
+        if len(rest) > 1:
+            raise LandmarkFileError(path, "unexpected line after the host image name", rest[1][0])
+
+    n_cols = None
+    values = np.empty((n, 2), dtype=np.float64)
+    ints = np.empty((n, 5), dtype=np.int64)
+    user = []
+    for k, (line, parts) in enumerate(rows):
+        if not 7 <= len(parts) <= 10:
+            raise LandmarkFileError(path, f"expected 7 to 10 columns, got {len(parts)}", line)
+        if n_cols is None:
+            n_cols = len(parts)
+        elif len(parts) != n_cols:
+            raise LandmarkFileError(path, f"{len(parts)} columns, but the first point row has {n_cols}", line)
+        pid = _parse_int(path, parts[0], line, "path number")
+        typ = _parse_int(path, parts[1], line, "point type")
+        x = _parse_float(path, parts[2], line, "x")
+        y = _parse_float(path, parts[3], line, "y")
+        num = _parse_int(path, parts[4], line, "point number")
+        cf = _parse_int(path, parts[5], line, "'connects from'")
+        ct = _parse_int(path, parts[6], line, "'connects to'")
+        if num != k:
+            raise LandmarkFileError(path, f"point number {num} out of order (expected {k})", line)
+        if pid < 0:
+            raise LandmarkFileError(path, f"negative path number {pid}", line)
+        for what, c in (("connects from", cf), ("connects to", ct)):
+            if not 0 <= c < n:
+                raise LandmarkFileError(path, f"'{what}' {c} is not a point of this file (0..{n - 1})", line)
+        lo, hi = _ASF_REL_RANGE
+        for what, v in (("x", x), ("y", y)):
+            if not lo <= v <= hi:
+                raise LandmarkFileError(
+                    path, f"relative {what} {v} is far outside [0, 1] (pixels instead of relative "
+                          "coordinates?)", line)
+        values[k] = x, y
+        ints[k] = pid, typ, num, cf, ct
+        user.append([_parse_float(path, t, line, "user value") for t in parts[7:]])
+
+    return AsfFile(
+        points_rel=values,
+        path_ids=ints[:, 0].copy(),
+        types=ints[:, 1].copy(),
+        connects_from=ints[:, 3].copy(),
+        connects_to=ints[:, 4].copy(),
+        host_image=host,
+        user=np.array(user, dtype=np.float64) if n_cols and n_cols > 7 else None,
+        source=path,
+    )
+
+
+def read_asf(path, image_size=None):
+    """Read an IMM / AAM-API ``.asf`` file as pixel coordinates.
+
+    Parameters
+    ----------
+    path : str or path-like
+    image_size : (width, height), optional
+        Size of the annotated image.  When None, the host image named in the
+        file is read (relative to the folder of `path`) to learn it.
+
+    Returns
+    -------
+    points : (N, 2) float64 ndarray
+        ``x = x_rel * width``, ``y = y_rel * height``.
+
+    Raises
+    ------
+    LandmarkFileError
+        For a malformed file (see `read_asf_file`), or when `image_size` is
+        None and the host image is not named, missing or unreadable.
+
+    Examples
+    --------
+    >>> read_asf("imm_face_db/01-1m.asf").shape   # doctest: +SKIP
+    (58, 2)
+    """
+    asf = read_asf_file(path)
+    if image_size is None:
+        if asf.host_image is None:
+            raise LandmarkFileError(path, "names no host image; pass image_size=(width, height)")
+        try:
+            image = read_image(asf.host_image_path)
+        except ImageError as exc:
+            raise LandmarkFileError(path, f"host image {asf.host_image!r}: {exc}") from None
+        image_size = (image.shape[1], image.shape[0])
+    return asf.points(image_size)
+
+
+def _asf_columns(contours, n):
+    """Path ids, types and connectivity for `contours` covering `n` points."""
+    contours = validate_contours(contours, n)
+    owner = np.full(n, -1, dtype=np.int64)
+    for k, (idx, _) in enumerate(contours):
+        if np.any(np.diff(idx) <= 0):
+            raise ShapeError(f"contours[{k}]: an .asf path lists its points in point order; "
+                             "indices must increase along the contour")
+        if np.any(owner[list(idx)] >= 0):
+            raise ShapeError(f"contours[{k}]: shares a point with another contour; "
+                             "an .asf path holds each point once")
+        owner[list(idx)] = k
+    # Points on no contour become single-point paths; number paths in the
+    # order their first point appears, as a reader will find them.
+    paths = [(idx, closed) for idx, closed in contours]
+    paths += [((i,), False) for i in np.flatnonzero(owner < 0).tolist()]
+    paths.sort(key=lambda p: p[0][0])
+    path_ids = np.empty(n, dtype=np.int64)
+    types = np.empty(n, dtype=np.int64)
+    cf = np.arange(n, dtype=np.int64)
+    ct = np.arange(n, dtype=np.int64)
+    for pid, (idx, closed) in enumerate(paths):
+        idx = np.asarray(idx, dtype=np.int64)
+        path_ids[idx] = pid
+        types[idx] = 0 if closed else 4
+        cf[idx[1:]] = idx[:-1]
+        ct[idx[:-1]] = idx[1:]
+        if closed and len(idx) > 2:
+            cf[idx[0]] = idx[-1]
+            ct[idx[-1]] = idx[0]
+    return path_ids, types, cf, ct
+
+
+def write_asf(path, points, image_size, host_image=None, contours=None, asf=None):
+    """Write an IMM / AAM-API ``.asf`` file, atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+    points : (N, 2) array_like
+        ``(x, y)`` pixel coordinates; stored relative to `image_size`.
+    image_size : (width, height)
+    host_image : str, optional
+        Image file name written at the end (default: that of `asf`, if any).
+    contours : list of (indices, closed), optional
+        Paths to write when `asf` is not given: each contour becomes one
+        path (type 0 if closed, 4 if open, as IMM has it), its indices
+        increasing; points on no contour become single-point paths.  When
+        neither `contours` nor `asf` is given, `default_contours` is used.
+    asf : AsfFile, optional
+        Keep its path ids, types, connectivity and user columns.
+
+    Notes
+    -----
+    Relative coordinates are written with ``repr`` (17 significant digits at
+    most), so `read_asf` gives back the points to about 1e-16 relative.
+
+    Examples
+    --------
+    >>> write_asf(tmp / "a.asf", pts, (640, 480), host_image="a.jpg")  # doctest: +SKIP
+    """
+    pts = as_points(points, name="points")
+    w, h = _image_size_arg(image_size)
+    n = len(pts)
+    user = None
+    if asf is not None:
+        if asf.n_points != n:
+            raise ShapeError(f"points: {n} points, but the asf template has {asf.n_points}")
+        path_ids, types = asf.path_ids, asf.types
+        cf, ct = asf.connects_from, asf.connects_to
+        user = asf.user
+        if host_image is None:
+            host_image = asf.host_image
+    else:
+        path_ids, types, cf, ct = _asf_columns(
+            default_contours(n) if contours is None else contours, n)
+    rel = pts / np.array([w, h])
+    fmt = "<path#> <type> <x rel.> <y rel.> <point#> <connects from> <connects to>"
+    if user is not None and user.shape[1]:
+        fmt += "".join(f" <user{k + 1}>" for k in range(user.shape[1]))
+    out = [
+        "#" * 70, "#", "#    AAM Shape File  -  written by aam.landmarks", "#", "#" * 70, "",
+        "#", "# number of model points", "#", str(n), "",
+        "#", "# model points", "#", f"# format: {fmt}", "#",
+    ]
+    for i in range(n):
+        row = (f"{int(path_ids[i])} \t{int(types[i])} \t{float(rel[i, 0])!r} \t{float(rel[i, 1])!r}"
+               f" \t{i} \t{int(cf[i])} \t{int(ct[i])}")
+        if user is not None and user.shape[1]:
+            row += "".join(f"\t{float(v)!r}" for v in user[i])
+        out.append(row)
+    if host_image is not None:
+        host_image = str(host_image)
+        if not host_image.strip() or "\n" in host_image or "\r" in host_image:
+            raise LandmarkFileError(path, f"host_image is not a file name: {host_image!r}")
+        out += ["", "#", "# host image", "#", host_image]
+    _write_text_atomic(path, "\n".join(out) + "\n")
+
+
+# ---------------------------------------------------------------------------
+# .ljson (menpo)
+
+def _ljson_points(path, raw, where):
+    """menpo ``(y, x)`` point lists -> ``(x, y)`` float64, rejecting null / NaN."""
+    if not isinstance(raw, list):
+        raise LandmarkFileError(path, f"{where}: expected a list of points")
+    for k, p in enumerate(raw):
+        if not isinstance(p, list) or len(p) != 2:
+            raise LandmarkFileError(path, f"{where}: point {k} is not a 2-D point [y, x]: {p!r}"[:200])
+        for v in p:
+            if v is None:
+                raise LandmarkFileError(path, f"{where}: point {k} is null (a missing landmark)")
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise LandmarkFileError(path, f"{where}: point {k} has a non-number {v!r}")
+    arr = np.array(raw, dtype=np.float64).reshape(-1, 2)
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise LandmarkFileError(path, f"{where}: point {k} is not finite ({raw[k]!r})")
+    return np.ascontiguousarray(arr[:, ::-1])
+
+
+def _ljson_edges(path, raw, n, where, offset=0):
+    if raw is None:
+        return np.zeros((0, 2), dtype=np.int64)
+    try:
+        edges = np.array(raw, dtype=np.float64).reshape(-1, 2)
+    except (TypeError, ValueError):
+        raise LandmarkFileError(path, f"{where}: connectivity is not a list of [i, j] pairs") from None
+    if not np.all(edges == np.round(edges)):
+        raise LandmarkFileError(path, f"{where}: connectivity holds non-integers")
+    edges = edges.astype(np.int64) + offset
+    if edges.size and (edges.min() < 0 or edges.max() >= n):
+        raise LandmarkFileError(path, f"{where}: connectivity refers to a point beyond the {n} points")
+    return edges
+
+
+def read_ljson(path, group=None, return_connectivity=False):
+    """Read a menpo ``.ljson`` landmark file (versions 1, 2 and 3).
+
+    menpo stores image points as ``(y, x)`` -- its first axis is the image
+    row -- and 0-based; they are swapped here to ``(x, y)``.
+
+    Parameters
+    ----------
+    path : str or path-like
+    group : str, optional
+        Version 3 only: the landmark group to read (default: the first).
+    return_connectivity : bool
+        Also return the ``(M, 2)`` int array of edges.
+
+    Returns
+    -------
+    points : (N, 2) float64 ndarray
+    edges : (M, 2) int ndarray
+        Only when `return_connectivity` is true.
+
+    Raises
+    ------
+    LandmarkFileError
+        For invalid JSON (with its line), an unknown version, a missing
+        key, null (missing) or non-finite points, edges out of range.
+
+    Examples
+    --------
+    >>> write_ljson(tmp / "a.ljson", [[20.0, 10.0]])  # doctest: +SKIP
+    >>> read_ljson(tmp / "a.ljson")                   # doctest: +SKIP
+    array([[20., 10.]])
+    """
+    path = os.fspath(path)
+    text = _read_text(path)
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise LandmarkFileError(path, f"not valid JSON ({exc.msg}, column {exc.colno})", exc.lineno) from None
+    if not isinstance(doc, dict):
+        raise LandmarkFileError(path, "not an ljson object (expected {\"version\": ..., ...})")
+    version = doc.get("version")
+    if isinstance(version, bool):
+        version = repr(version)
+    try:
+        if version == 2 or version == 3:
+            if version == 3:
+                groups = doc["groups"]
+                if not isinstance(groups, dict) or not groups:
+                    raise LandmarkFileError(path, "version 3: 'groups' is not a non-empty object")
+                if group is None:
+                    group = next(iter(groups))
+                if group not in groups:
+                    raise LandmarkFileError(path, f"no landmark group {group!r} (has {sorted(groups)})")
+                body, where = groups[group]["landmarks"], f"group {group!r}"
+            else:
+                body, where = doc["landmarks"], "landmarks"
+            points = _ljson_points(path, body["points"], where)
+            edges = _ljson_edges(path, body.get("connectivity"), len(points), where)
+        elif version == 1:
+            parts, edge_parts, offset = [], [], 0
+            for g in doc["groups"]:
+                where = f"group {g.get('label', len(parts))!r}"
+                pts = _ljson_points(path, [lm["point"] for lm in g["landmarks"]], where)
+                parts.append(pts)
+                edge_parts.append((g.get("connectivity"), offset, where))
+                offset += len(pts)
+            points = np.concatenate(parts) if parts else np.zeros((0, 2))
+            edges = np.concatenate(
+                [_ljson_edges(path, raw, offset, where, off) for raw, off, where in edge_parts]
+                or [np.zeros((0, 2), dtype=np.int64)])
+        else:
+            raise LandmarkFileError(path, f"unknown ljson version {version!r} (expected 1, 2 or 3)")
+    except (KeyError, TypeError, AttributeError) as exc:
+        key = exc.args[0] if isinstance(exc, KeyError) else exc
+        raise LandmarkFileError(path, f"version {version}: missing or malformed entry {key!r}") from None
+    return (points, edges) if return_connectivity else points
+
+
+def write_ljson(path, points, connectivity=None):
+    """Write points as a menpo ``.ljson`` (version 2) file, atomically.
+
+    Points are stored as menpo does, ``(y, x)`` and 0-based; the values are
+    written exactly (``repr``), so `read_ljson` gives them back bit for bit.
+
+    Parameters
+    ----------
+    path : str or path-like
+    points : (N, 2) array_like
+        ``(x, y)`` 0-based pixel coordinates.
+    connectivity : (M, 2) array_like of int, or list of (indices, closed), optional
+        Edges between points, or contours (turned into edges with
+        `contours_to_edges`).
+
+    Examples
+    --------
+    >>> write_ljson(tmp / "a.ljson", pts, IBUG68_CONTOURS)  # doctest: +SKIP
+    """
+    pts = as_points(points, name="points")
+    n = len(pts)
+    body = {"points": pts[:, ::-1].tolist()}
+    if connectivity is not None:
+        if _looks_like_contours(connectivity):
+            edges = contours_to_edges(validate_contours(connectivity, n))
+        else:
+            edges = np.asarray(connectivity)
+            if edges.size == 0:
+                edges = edges.reshape(0, 2)
+            if edges.ndim != 2 or edges.shape[1] != 2 or not np.issubdtype(edges.dtype, np.integer):
+                raise ShapeError("connectivity: expected an (M, 2) integer array of edges or contours")
+            if edges.size and (edges.min() < 0 or edges.max() >= n):
+                raise ShapeError(f"connectivity: an edge refers to a point beyond the {n} points")
+        body["connectivity"] = edges.astype(np.int64).tolist()
+    doc = {"version": 2, "labels": [], "landmarks": body}
+    _write_text_atomic(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+
+
+# ---------------------------------------------------------------------------
+# any format
+
+def read_landmarks(path, image_size=None):
+    """Read a landmark file of any known format, chosen by its extension.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.pts``, ``.asf``, ``.ljson`` or ``.json`` file (case-insensitive).
+    image_size : (width, height), optional
+        For ``.asf`` files only (see `read_asf`); ignored otherwise.
+
+    Returns
+    -------
+    points : (N, 2) float64 ndarray
+        ``(x, y)`` 0-based pixel coordinates.
+
+    Raises
+    ------
+    LandmarkFileError
+        For an unknown extension or a bad file.
+    """
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".pts":
+        return read_pts(path)
+    if ext == ".asf":
+        return read_asf(path, image_size)
+    if ext in (".ljson", ".json"):
+        return read_ljson(path)
+    raise LandmarkFileError(
+        path, f"unknown landmark file extension {ext or '(none)'!r} (expected .pts, .asf, .ljson or .json)")
+
+
+# ---------------------------------------------------------------------------
+# datasets
+
+class Dataset(Sequence):
+    """Images paired with their landmarks, as `load_dataset` finds them.
+
+    A sequence of ``(image, points)`` samples sorted by name.
+
+    Attributes
+    ----------
+    folder : str or None
+    names : list of str
+        The common file stem of each sample.
+    image_paths, landmark_paths : list of str
+    shapes : list of (N, 2) float64 ndarray
+    contours : list of (indices, closed)
+        From the .asf paths when the files are .asf, else `default_contours`.
+
+    Examples
+    --------
+    >>> ds = load_dataset("imm_face_db")                         # doctest: +SKIP
+    >>> train = ds.subset(lambda name: int(name[:2]) <= 30)       # doctest: +SKIP
+    >>> image, points = train[0]                                  # doctest: +SKIP
+    """
+
+    def __init__(self, names, image_paths, landmark_paths, shapes, contours,
+                 images=None, folder=None):
+        self.names = list(names)
+        self.image_paths = list(image_paths)
+        self.landmark_paths = list(landmark_paths)
+        self.shapes = list(shapes)
+        self.contours = list(contours)
+        self.folder = folder
+        self._images = None if images is None else list(images)
+        m = len(self.names)
+        if not (len(self.image_paths) == len(self.landmark_paths) == len(self.shapes) == m
+                and (self._images is None or len(self._images) == m)):
+            raise ValueError("Dataset: names, paths, shapes (and images) must have one entry per sample")
+
+    def __len__(self):
+        return len(self.names)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return self.subset(range(len(self))[index])
+        i = range(len(self))[index]          # IndexError and negative indices as lists have them
+        return self.image(i), self.shapes[i]
+
+    def __repr__(self):
+        n = self.n_points
+        return f"Dataset({self.folder!r}, {len(self)} samples, {n} points)"
+
+    @property
+    def n_points(self):
+        """Number of landmarks per sample (None for an empty dataset)."""
+        return int(self.shapes[0].shape[0]) if self.shapes else None
+
+    @property
+    def images(self):
+        """All images, BGR uint8 as OpenCV loads them (read now and kept if not loaded yet)."""
+        if self._images is None:
+            self._images = [read_image(p) for p in self.image_paths]
+        return self._images
+
+    def image(self, i):
+        """Image `i`: the loaded one, or read from disk now (not kept)."""
+        if self._images is not None:
+            return self._images[i]
+        return read_image(self.image_paths[i])
+
+    def shapes_array(self):
+        """All shapes stacked as an ``(M, N, 2)`` float64 array."""
+        return np.stack(self.shapes) if self.shapes else np.zeros((0, 0, 2))
+
+    def subset(self, selection):
+        """A new `Dataset` with some of the samples.
+
+        Parameters
+        ----------
+        selection : callable, sequence of int, or boolean mask
+            A predicate called with each sample's name, indices (in the
+            order wanted), or a boolean mask of length ``len(self)``.
+
+        Examples
+        --------
+        >>> test = ds.subset(lambda name: int(name.split("-")[0]) > 30)  # doctest: +SKIP
+        """
+        if callable(selection):
+            idx = [i for i, name in enumerate(self.names) if selection(name)]
+        else:
+            sel = np.asarray(selection)
+            if sel.dtype == np.bool_:
+                if sel.shape != (len(self),):
+                    raise IndexError(f"subset: boolean mask of shape {sel.shape} for {len(self)} samples")
+                idx = np.flatnonzero(sel).tolist()
+            elif sel.size == 0:
+                idx = []
+            elif np.issubdtype(sel.dtype, np.integer) and sel.ndim == 1:
+                idx = [range(len(self))[int(i)] for i in sel]
+            else:
+                raise TypeError("subset: expected a predicate, indices or a boolean mask")
+        pick = lambda seq: [seq[i] for i in idx]  # noqa: E731
+        return Dataset(pick(self.names), pick(self.image_paths), pick(self.landmark_paths),
+                       pick(self.shapes), self.contours,
+                       None if self._images is None else pick(self._images), self.folder)
+
+
+def _majority(values):
+    """The most common value (ties: the first met) and its count."""
+    return Counter(values).most_common(1)[0]
+
+
+def load_dataset(folder, read_images=True):
+    """Pair every image of a folder with the landmark file of the same name.
+
+    Images are ``.jpg .jpeg .png .bmp .tif .tiff`` (any case); the landmark
+    file is the ``.pts`` of the same stem, else the ``.asf``, ``.ljson`` or
+    ``.json``.  Hidden files (name starting with ``.``) are ignored, and so
+    are ``.json`` files without an image (they may be metadata).
+
+    Parameters
+    ----------
+    folder : str or path-like
+    read_images : bool
+        Read (and check) every image now; otherwise `Dataset.image` reads
+        them when asked.  ``.asf`` files need their image's size, so their
+        images are decoded either way.
+
+    Returns
+    -------
+    Dataset
+
+    Raises
+    ------
+    DatasetError
+        Listing every problem at once, each naming its file: an image
+        without landmarks, landmarks without an image, a bad landmark file
+        (with its line), an unreadable image, point counts disagreeing with
+        the majority; or a folder that is missing or holds no pairs.
+
+    Examples
+    --------
+    >>> ds = load_dataset("lfpw/testset", read_images=False)  # doctest: +SKIP
+    >>> len(ds), ds.n_points                                  # doctest: +SKIP
+    (224, 68)
+    """
+    folder = os.fspath(folder)
+    if not os.path.exists(folder):
+        raise DatasetError(folder, ["the folder does not exist"])
+    if not os.path.isdir(folder):
+        raise DatasetError(folder, ["not a folder"])
+
+    images, marks = {}, {}
+    with os.scandir(folder) as it:
+        for entry in sorted(it, key=lambda e: e.name):
+            if entry.name.startswith(".") or not entry.is_file():
+                continue
+            stem, ext = os.path.splitext(entry.name)
+            ext = ext.lower()
+            if ext in IMAGE_EXTENSIONS:
+                images.setdefault(stem, []).append(entry.path)
+            elif ext in LANDMARK_EXTENSIONS:
+                marks.setdefault(stem, {}).setdefault(ext, entry.path)
+
+    problems = []
+    for stem in sorted(set(images) | set(marks)):
+        if stem not in marks:
+            problems.extend(f"{p}: no landmark file (.pts, .asf, .ljson or .json) of the same name"
+                            for p in images[stem])
+        elif stem not in images and set(marks[stem]) != {".json"}:
+            problems.extend(f"{p}: no image of the same name" for e, p in marks[stem].items() if e != ".json")
+        elif stem in images and len(images[stem]) > 1:
+            problems.append(f"{os.path.join(folder, stem)}.*: several images share this name: "
+                            + ", ".join(os.path.basename(p) for p in images[stem]))
+
+    samples = []   # (stem, image path, landmark path, points, image or None, asf contours or None)
+    for stem in sorted(set(images) & set(marks)):
+        if len(images[stem]) > 1:
+            continue
+        image_path = images[stem][0]
+        ext = next(e for e in LANDMARK_EXTENSIONS if e in marks[stem])
+        mark_path = marks[stem][ext]
+        image = None
+        image_failed = False
+        if read_images or ext == ".asf":
+            try:
+                image = read_image(image_path)
+            except ImageError as exc:
+                problems.append(str(exc))
+                image_failed = True
+        try:
+            if ext == ".asf":
+                asf = read_asf_file(mark_path)
+                points = None if image_failed else asf.points((image.shape[1], image.shape[0]))
+                contours = asf.contours
+            else:
+                points = read_landmarks(mark_path)
+                contours = None
+        except LandmarkFileError as exc:
+            problems.append(str(exc))
+            continue
+        if not image_failed:
+            samples.append((stem, image_path, mark_path, points, image if read_images else None, contours))
+
+    if samples:
+        counts = [len(s[3]) for s in samples]
+        n_points, agree = _majority(counts)
+        for s, c in zip(samples, counts):
+            if c != n_points:
+                problems.append(f"{s[2]}: {c} points, but {agree} of {len(samples)} "
+                                f"landmark files have {n_points}")
+        asf_samples = [s for s in samples if s[5] is not None and len(s[3]) == n_points]
+        if asf_samples:
+            contours, agree = _majority([tuple(s[5]) for s in asf_samples])
+            contours = list(contours)
+            for s in asf_samples:
+                if s[5] != contours:
+                    problems.append(f"{s[2]}: its paths (contours) differ from those of {agree} of "
+                                    f"{len(asf_samples)} .asf files")
+        else:
+            contours = default_contours(n_points)
+    if problems:
+        raise DatasetError(folder, problems)
+    if not samples:
+        raise DatasetError(folder, [
+            "no image with a landmark file of the same name (images: "
+            + " ".join(IMAGE_EXTENSIONS) + "; landmarks: " + " ".join(LANDMARK_EXTENSIONS) + ")"])
+    names, image_paths, mark_paths, shapes, imgs, _ = (list(col) for col in zip(*samples))
+    return Dataset(names, image_paths, mark_paths, shapes, contours,
+                   imgs if read_images else None, folder)
