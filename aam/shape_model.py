@@ -1,0 +1,205 @@
+"""Statistical shape model: mean shape plus modes in units of standard deviation.
+
+``s(c) = s_mean + sum_k c_k sigma_k e_k``, then a similarity ``pose`` places
+it in the image. The model lives in a normalised frame (the Procrustes mean:
+centred, unit norm) and its modes are exactly orthogonal to the four
+similarity directions at the mean, so pose and shape never compete.
+"""
+
+import numpy as np
+
+from .errors import ShapeError
+from .pca import PCA
+from .procrustes import (
+    _fit_similarity,
+    apply_similarity,
+    generalized_procrustes,
+    invert_similarity,
+)
+from .validation import as_points
+
+__all__ = ["ShapeModel", "similarity_basis"]
+
+
+def similarity_basis(shape):
+    """Orthonormal basis ``(4, 2N)`` of the similarity motions of `shape`.
+
+    The rows are scale+rotation ``(x, y)``, ``(-y, x)`` about the centroid and
+    the two translations, each flattened as ``x0, y0, x1, y1, ...`` and
+    orthonormalised (Matthews & Baker 2004).
+    """
+    shape = np.asarray(shape, dtype=np.float64)
+    centred = shape - shape.mean(axis=0)
+    n = len(shape)
+    rows = np.stack([
+        centred.ravel(),
+        np.stack([-centred[:, 1], centred[:, 0]], axis=1).ravel(),
+        np.tile([1.0, 0.0], n),
+        np.tile([0.0, 1.0], n),
+    ])
+    q, _ = np.linalg.qr(rows.T)
+    # QR may flip signs; keep each row pointing as its source direction.
+    q = q.T * np.sign(np.sum(q.T * rows, axis=1))[:, None]
+    return q
+
+
+class ShapeModel:
+    """Point distribution model of a family of shapes.
+
+    Attributes
+    ----------
+    mean : (N, 2) ndarray
+        Procrustes mean (centred, unit Frobenius norm).
+    modes : (K, N, 2) ndarray
+        Orthonormal deformation modes.
+    sigmas : (K,) ndarray
+        Standard deviation of the training shapes along each mode.
+    explained_variance_ratio : (K,) ndarray
+    contours : list of (tuple of int, bool)
+        The model's contours ``(indices, closed)``, for drawing and normals.
+    """
+
+    def __init__(self, pca, contours=None):
+        self.pca = pca
+        self.contours = [(tuple(int(i) for i in idx), bool(closed)) for idx, closed in (contours or [])]
+
+    @classmethod
+    def train(cls, shapes, n_modes=None, variance=0.98, contours=None):
+        """Learn a shape model from landmarked shapes.
+
+        Parameters
+        ----------
+        shapes : sequence of (N, 2) array_like
+            Corresponding landmarks, in pixels.
+        n_modes : int, optional
+            Number of modes to keep (overrides `variance`).
+        variance : float
+            Fraction of the shape variance to keep.
+        contours : list of (indices, closed), optional
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> base = np.array([[0, 0], [2, 0], [2, 1], [0, 1]], float)
+        >>> shapes = [base + rng.normal(0, 0.05, base.shape) for _ in range(20)]
+        >>> model = ShapeModel.train(shapes, n_modes=2)
+        >>> c = np.array([1.0, -0.5])
+        >>> c_back, pose = model.project(model.instance(c, pose=[80, 0, 100, 50]))
+        >>> np.allclose(c_back, c)
+        True
+        """
+        gpa = generalized_procrustes(shapes)
+        mean = gpa.mean
+        n = len(mean)
+        # Remove what is left of similarity at the mean, so modes are pure shape.
+        sim = similarity_basis(mean)
+        dev = gpa.aligned.reshape(len(gpa.aligned), 2 * n) - mean.ravel()
+        dev -= (dev @ sim.T) @ sim
+        pca = PCA.fit(dev + mean.ravel(), n_modes=n_modes, variance=variance)
+        pca.mean = mean.ravel().copy()
+        return cls(pca, contours)
+
+    # -- basic properties -------------------------------------------------
+    @property
+    def mean(self):
+        return self.pca.mean.reshape(-1, 2)
+
+    @property
+    def n_points(self):
+        return self.pca.mean.shape[0] // 2
+
+    @property
+    def n_modes(self):
+        return self.pca.n_modes
+
+    @property
+    def modes(self):
+        return self.pca.components.reshape(self.n_modes, -1, 2)
+
+    @property
+    def sigmas(self):
+        return self.pca.sigmas
+
+    @property
+    def explained_variance_ratio(self):
+        return self.pca.explained_variance_ratio
+
+    def similarity_basis(self):
+        """Orthonormal ``(4, 2N)`` similarity basis at the mean; see :func:`similarity_basis`."""
+        return similarity_basis(self.mean)
+
+    # -- model <-> points -------------------------------------------------
+    def instance(self, c=(), pose=None):
+        """Return the shape with coordinates `c` (sigma units), optionally posed.
+
+        Parameters
+        ----------
+        c : (K,) array_like
+            Shape coordinates; missing trailing values are zero.
+        pose : (4,) array_like, optional
+            Similarity ``(a, b, tx, ty)`` to image coordinates.
+        """
+        shape = self.pca.instance(np.asarray(c, dtype=np.float64)).reshape(-1, 2)
+        if pose is not None:
+            shape = apply_similarity(shape, np.asarray(pose, dtype=np.float64))
+        return shape
+
+    def project(self, points, n_iter=10, weights=None):
+        """Return the model coordinates and pose that best explain `points`.
+
+        Parameters
+        ----------
+        points : (N, 2) array_like
+        n_iter : int
+            Alternations of pose and shape fitting.
+        weights : (N,) array_like, optional
+            Per-point confidence, used for the pose.
+
+        Returns
+        -------
+        c : (K,) ndarray
+            Coordinates in sigma units.
+        pose : (4,) ndarray
+            Similarity ``(a, b, tx, ty)`` from the model frame to `points`.
+        """
+        points = as_points(points, n_points=self.n_points, name="points")
+        if np.ptp(points, axis=0).max() <= 1e-12:
+            raise ShapeError("points: degenerate shape (all points coincide)")
+        if weights is not None:
+            weights = np.asarray(weights, dtype=np.float64)
+        c = np.zeros(self.n_modes)
+        for _ in range(max(1, n_iter)):
+            pose = _fit_similarity(self.instance(c), points, weights)
+            local = apply_similarity(points, invert_similarity(pose))
+            c_new = self.pca.project(local.ravel())
+            if np.allclose(c_new, c, atol=1e-10, rtol=0):
+                c = c_new
+                break
+            c = c_new
+        pose = _fit_similarity(self.instance(c), points, weights)
+        return c, pose
+
+    def mahalanobis(self, points):
+        """Mahalanobis distance ``sqrt(sum c_k**2)`` of `points` in the model."""
+        c, _ = self.project(points)
+        return float(np.sqrt(np.sum(c ** 2)))
+
+    def plausibility(self, points):
+        """Return ``(mahalanobis, residual)`` of `points`.
+
+        `residual` is the RMS distance, in the units of `points`, between the
+        points and their best model reconstruction: shapes the modes cannot
+        express have a large residual even when their Mahalanobis is small.
+        """
+        c, pose = self.project(points)
+        recon = self.instance(c, pose)
+        residual = float(np.sqrt(np.mean(np.sum((recon - points) ** 2, axis=1))))
+        return float(np.sqrt(np.sum(c ** 2))), residual
+
+    # -- serialisation ----------------------------------------------------
+    def to_arrays(self, prefix="shape_"):
+        return self.pca.to_arrays(prefix)
+
+    @classmethod
+    def from_arrays(cls, arrays, prefix="shape_", contours=None):
+        return cls(PCA.from_arrays(arrays, prefix), contours)
