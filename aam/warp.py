@@ -1,0 +1,373 @@
+"""Piecewise-affine warp between a reference frame and shapes in images.
+
+The reference frame is the mean shape drawn at a chosen resolution. Every
+pixel of its mask lies in one triangle of the mean's triangulation with fixed
+barycentric weights, so the image position of that pixel under any target
+shape is a fixed sparse linear map of the shape's vertices::
+
+    x_image(pixel) = sum_j  beta[pixel, j] * shape[j]
+
+That map, the triangle of each pixel and the neighbours used for gradients
+are precomputed once; sampling an image is one sparse product and one
+``cv2.remap``.
+"""
+
+import cv2
+import numpy as np
+import scipy.ndimage
+import scipy.sparse
+import scipy.spatial
+
+from .errors import ImageError, ShapeError
+from .validation import as_points
+
+__all__ = ["PiecewiseAffineWarp", "triangulate"]
+
+_REMAP_WIDTH = 1024  # samples are laid out as rows of this width for cv2.remap
+
+
+def triangulate(points):
+    """Delaunay triangulation of `points`: ``(T, 3)`` vertex indices."""
+    points = as_points(points, name="points")
+    if len(points) < 3:
+        raise ShapeError(f"points: need at least 3 points to triangulate, got {len(points)}")
+    try:
+        tri = scipy.spatial.Delaunay(points)
+    except scipy.spatial.QhullError as exc:
+        raise ShapeError(f"points: cannot triangulate (collinear or coincident points): {exc}") from None
+    return tri.simplices.astype(np.int32)
+
+
+def _triangle_area(p):
+    return 0.5 * ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+                  - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
+
+
+def _affines(src, dst):
+    """Per-triangle 2x3 affine maps taking triangles `src` (T,3,2) onto `dst`."""
+    ones = np.ones(src.shape[:2] + (1,))
+    a = np.concatenate([src, ones], axis=2)              # (T, 3, 3)
+    return np.linalg.solve(a, dst).transpose(0, 2, 1)    # (T, 2, 3)
+
+
+class PiecewiseAffineWarp:
+    """Piecewise-affine warp from a reference frame onto any shape.
+
+    Parameters
+    ----------
+    reference_shape : (N, 2) array_like
+        The shape in reference-frame pixel coordinates.
+    triangles : (T, 3) array_like of int, optional
+        Triangulation of the points; Delaunay of `reference_shape` if omitted.
+    frame_size : (width, height), optional
+        Size of the frame; by default the shape's extent plus a margin of 2.
+
+    Attributes
+    ----------
+    mask : (H, W) bool ndarray
+        Frame pixels covered by the triangulation.
+    pixels : (P, 2) ndarray
+        ``(x, y)`` of the mask pixels, in row-major order; textures are
+        vectors over these pixels.
+    pixel_triangle : (P,) ndarray
+        Triangle index of each mask pixel.
+    barycentric : (P, 3) ndarray
+        Weights of the triangle's vertices at each mask pixel.
+
+    Examples
+    --------
+    >>> mean = np.array([[10, 10], [50, 12], [30, 45], [12, 40]], float)
+    >>> warp = PiecewiseAffineWarp(mean)
+    >>> image = np.random.default_rng(0).uniform(0, 255, (100, 100)).astype(np.float32)
+    >>> texture = warp.sample(image, mean + 20)          # shape shifted by 20 px
+    >>> texture.shape == (warp.n_pixels,)
+    True
+    """
+
+    def __init__(self, reference_shape, triangles=None, frame_size=None):
+        ref = as_points(reference_shape, name="reference_shape")
+        tris = triangulate(ref) if triangles is None else np.asarray(triangles, dtype=np.int32)
+        if tris.ndim != 2 or tris.shape[1] != 3 or tris.size == 0:
+            raise ShapeError(f"triangles: expected a (T, 3) integer array, got shape {tris.shape}")
+        if len(tris) >= 65535:
+            raise ShapeError(f"triangles: at most 65534 supported, got {len(tris)}")
+        if tris.min() < 0 or tris.max() >= len(ref):
+            raise ShapeError(f"triangles: vertex indices must lie in [0, {len(ref)})")
+        if frame_size is None:
+            frame_size = (int(np.ceil(ref[:, 0].max())) + 3, int(np.ceil(ref[:, 1].max())) + 3)
+        width, height = int(frame_size[0]), int(frame_size[1])
+        if width <= 0 or height <= 0:
+            raise ShapeError(f"frame_size: must be positive, got {frame_size}")
+        self.reference_shape = ref
+        self.triangles = tris
+        self.frame_size = (width, height)
+        self._rasterise()
+        self._precompute_gradient_stencil()
+
+    @classmethod
+    def from_shape(cls, shape, n_pixels=None, scale=1.0, triangles=None, margin=2):
+        """Place `shape` in a fresh frame, scaled to about `n_pixels` mask pixels.
+
+        Parameters
+        ----------
+        shape : (N, 2) array_like
+            Any shape (for instance a normalised mean); only its form matters.
+        n_pixels : int, optional
+            Target number of pixels in the mask; otherwise `shape` is scaled
+            by `scale`.
+        triangles : (T, 3) array_like, optional
+        margin : int
+            Empty pixels kept around the shape.
+        """
+        shape = as_points(shape, name="shape")
+        tris = triangulate(shape) if triangles is None else np.asarray(triangles, dtype=np.int32)
+        if n_pixels is not None:
+            area = np.abs(_triangle_area(shape[tris])).sum()
+            if area <= 0:
+                raise ShapeError("shape: triangulation has zero area")
+            scale = np.sqrt(float(n_pixels) / area)
+        ref = (shape - shape.min(axis=0)) * scale + margin
+        size = (int(np.ceil(ref[:, 0].max())) + margin + 1, int(np.ceil(ref[:, 1].max())) + margin + 1)
+        return cls(ref, tris, size)
+
+    # -- precomputation ---------------------------------------------------
+    def _rasterise(self):
+        width, height = self.frame_size
+        ref, tris = self.reference_shape, self.triangles
+        owner = np.full((height, width), -1, dtype=np.int32)
+        bary = np.zeros((height, width, 3))
+        corners = ref[tris]                                   # (T, 3, 2)
+        for t, p in enumerate(corners):
+            x0, y0 = np.floor(p.min(axis=0)).astype(int)
+            x1, y1 = np.ceil(p.max(axis=0)).astype(int)
+            x0, y0 = max(x0, 0), max(y0, 0)
+            x1, y1 = min(x1, width - 1), min(y1, height - 1)
+            if x1 < x0 or y1 < y0:
+                continue
+            m = np.array([[p[1, 0] - p[0, 0], p[2, 0] - p[0, 0]],
+                          [p[1, 1] - p[0, 1], p[2, 1] - p[0, 1]]])
+            det = np.linalg.det(m)
+            if abs(det) < 1e-12:
+                continue                                     # degenerate triangle covers nothing
+            ys, xs = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+            d = np.stack([xs - p[0, 0], ys - p[0, 1]], axis=-1) @ np.linalg.inv(m).T
+            b = np.concatenate([1 - d.sum(axis=-1, keepdims=True), d], axis=-1)
+            inside = (b >= -1e-9).all(axis=-1) & (owner[y0:y1 + 1, x0:x1 + 1] < 0)
+            owner[y0:y1 + 1, x0:x1 + 1][inside] = t
+            bary[y0:y1 + 1, x0:x1 + 1][inside] = b[inside]
+        self.mask = owner >= 0
+        if not self.mask.any():
+            raise ShapeError("reference_shape: the triangulation covers no pixel of the frame")
+        ys, xs = np.nonzero(self.mask)
+        self.pixels = np.stack([xs, ys], axis=1).astype(np.float64)
+        self.pixel_triangle = owner[ys, xs]
+        self.barycentric = bary[ys, xs]
+        n = self.n_pixels
+        rows = np.repeat(np.arange(n), 3)
+        cols = tris[self.pixel_triangle].ravel()
+        self._bary_matrix = scipy.sparse.csr_matrix(
+            (self.barycentric.ravel(), (rows, cols)), shape=(n, len(ref)))
+        # Padded layout for cv2.remap: rows of _REMAP_WIDTH samples.
+        self._remap_rows = -(-n // _REMAP_WIDTH)
+        self._remap_pad = self._remap_rows * _REMAP_WIDTH - n
+
+    def _precompute_gradient_stencil(self):
+        """Neighbour indices for the gradient: central differences inside the
+        mask, one-sided ones where a neighbour falls outside it."""
+        index = np.full(self.mask.shape, -1, dtype=np.int64)
+        index[self.mask] = np.arange(self.n_pixels)
+        padded = np.pad(index, 1, constant_values=-1)
+        x = self.pixels[:, 0].astype(int) + 1
+        y = self.pixels[:, 1].astype(int) + 1
+        me = np.arange(self.n_pixels)
+        stencil, steps = [], []
+        for fwd, bwd in ((padded[y, x + 1], padded[y, x - 1]), (padded[y + 1, x], padded[y - 1, x])):
+            f = np.where(fwd >= 0, fwd, me)
+            b = np.where(bwd >= 0, bwd, me)
+            stencil += [f, b]
+            steps.append((fwd >= 0).astype(float) + (bwd >= 0))
+        self._stencil = np.stack(stencil, axis=1)
+        with np.errstate(divide="ignore"):
+            self._inv_steps = np.where(np.stack(steps, axis=1) > 0, 1.0 / np.stack(steps, axis=1), 0.0)
+        # Nearest mask pixel of every frame pixel, to extend textures past the mask.
+        _, (iy, ix) = scipy.ndimage.distance_transform_edt(~self.mask, return_indices=True)
+        self._nearest_pixel = index[iy, ix]
+
+    # -- properties -------------------------------------------------------
+    @property
+    def n_pixels(self):
+        """Number of pixels in the mask (the length of a texture)."""
+        return len(self.pixels)
+
+    @property
+    def n_points(self):
+        return len(self.reference_shape)
+
+    # -- warping ----------------------------------------------------------
+    def _check_shape(self, shape):
+        shape = np.asarray(shape, dtype=np.float64)
+        if shape.shape != (self.n_points, 2):
+            raise ShapeError(f"shape: expected ({self.n_points}, 2) points, got {shape.shape}")
+        if not np.isfinite(shape).all():
+            raise ShapeError("shape: contains NaN or inf")
+        return shape
+
+    def image_coordinates(self, shape):
+        """``(P, 2)`` image positions of the mask pixels when warped onto `shape`."""
+        return self._bary_matrix @ self._check_shape(shape)
+
+    def sample(self, image, shape, interpolation=cv2.INTER_LINEAR):
+        """Sample `image` at `shape`: the shape-free texture in the reference frame.
+
+        Parameters
+        ----------
+        image : (H, W) or (H, W, C) ndarray
+            float32 or uint8; use :func:`aam.validation.as_gray` to convert.
+        shape : (N, 2) array_like
+            Where the reference shape lies in `image`.
+
+        Returns
+        -------
+        texture : (P,) or (P, C) float32 ndarray
+            Samples at the mask pixels; 0 where they fall outside the image.
+        """
+        if not isinstance(image, np.ndarray) or image.ndim not in (2, 3) or image.size == 0:
+            raise ImageError(f"image: expected an (H, W) or (H, W, C) array, got {getattr(image, 'shape', type(image))}")
+        coords = self._bary_matrix @ self._check_shape(shape)
+        maps = np.empty((self._remap_rows * _REMAP_WIDTH, 2), dtype=np.float32)
+        maps[:self.n_pixels] = coords
+        maps[self.n_pixels:] = -10
+        maps = maps.reshape(self._remap_rows, _REMAP_WIDTH, 2)
+        out = cv2.remap(image, maps, None, interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        out = out.reshape((self._remap_rows * _REMAP_WIDTH,) + image.shape[2:])[:self.n_pixels]
+        return out.astype(np.float32, copy=False)
+
+    def to_frame(self, texture, fill=0.0):
+        """Lay a texture ``(P,)`` / ``(P, C)`` out as an image of the frame."""
+        texture = np.asarray(texture)
+        if texture.shape[0] != self.n_pixels:
+            raise ShapeError(f"texture: expected {self.n_pixels} pixels, got {texture.shape[0]}")
+        width, height = self.frame_size
+        frame = np.full((height, width) + texture.shape[1:], fill, dtype=texture.dtype)
+        frame[self.mask] = texture
+        return frame
+
+    def from_frame(self, frame):
+        """The texture vector of a frame-sized image (its mask pixels)."""
+        frame = np.asarray(frame)
+        if frame.shape[:2] != self.mask.shape:
+            raise ShapeError(f"frame: expected size {self.mask.shape}, got {frame.shape[:2]}")
+        return frame[self.mask]
+
+    def gradient(self, texture):
+        """Gradient of a texture over the frame.
+
+        Central differences inside the mask, one-sided differences at its
+        edge (so values outside the mask never leak in).
+
+        Returns
+        -------
+        (P, 2) or (P, C, 2) ndarray
+            ``d/dx`` and ``d/dy`` at each mask pixel.
+        """
+        texture = np.asarray(texture, dtype=np.float64)
+        s, inv = self._stencil, self._inv_steps
+        extra = (slice(None),) + (None,) * (texture.ndim - 1)
+        gx = (texture[s[:, 0]] - texture[s[:, 1]]) * inv[:, 0][extra]
+        gy = (texture[s[:, 2]] - texture[s[:, 3]]) * inv[:, 1][extra]
+        return np.stack([gx, gy], axis=-1)
+
+    def jacobian(self, basis):
+        """Derivative of the warped pixel positions with respect to shape vectors.
+
+        Parameters
+        ----------
+        basis : (K, N, 2) or (K, 2N) array_like
+            Directions of motion of the shape's vertices.
+
+        Returns
+        -------
+        (P, 2, K) ndarray
+            ``d x_image / d p_k`` at each mask pixel (the barycentric weights
+            of the moved vertices).
+        """
+        basis = np.asarray(basis, dtype=np.float64).reshape(-1, self.n_points, 2)
+        jx = self._bary_matrix @ basis[:, :, 0].T
+        jy = self._bary_matrix @ basis[:, :, 1].T
+        return np.stack([jx, jy], axis=1)
+
+    def render(self, texture, shape, image=None, image_size=None, interpolation=cv2.INTER_LINEAR):
+        """Paint a reference-frame texture onto `shape` in an image.
+
+        Parameters
+        ----------
+        texture : (P,) or (P, C) array_like
+        shape : (N, 2) array_like
+            Where to draw, in image coordinates.
+        image : ndarray, optional
+            Image to paint into (a copy is returned); a black float32 image of
+            `image_size` ``(width, height)`` otherwise.
+
+        Returns
+        -------
+        image : ndarray
+            The painted image.
+        mask : (H, W) bool ndarray
+            Pixels that were painted.
+        """
+        shape = self._check_shape(shape)
+        texture = np.asarray(texture, dtype=np.float32)
+        if texture.shape[0] != self.n_pixels:
+            raise ShapeError(f"texture: expected {self.n_pixels} pixels, got {texture.shape[0]}")
+        if image is None:
+            if image_size is None:
+                image_size = (int(np.ceil(shape[:, 0].max())) + 2, int(np.ceil(shape[:, 1].max())) + 2)
+            image = np.zeros((int(image_size[1]), int(image_size[0])) + texture.shape[1:], np.float32)
+        else:
+            image = np.array(image, copy=True)
+        height, width = image.shape[:2]
+        painted = np.zeros((height, width), dtype=bool)
+        x0, y0 = np.floor(shape.min(axis=0)).astype(int) - 1
+        x1, y1 = np.ceil(shape.max(axis=0)).astype(int) + 1
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, width - 1), min(y1, height - 1)
+        if x1 < x0 or y1 < y0:
+            return image, painted
+        # Triangle of every pixel of the target's bounding box (+1 so 0 is "none").
+        labels = np.zeros((y1 - y0 + 1, x1 - x0 + 1), dtype=np.uint16)
+        shift = 8
+        corners = np.round((shape[self.triangles] - [x0, y0]) * (1 << shift)).astype(np.int32)
+        areas = _triangle_area(shape[self.triangles])
+        for t in np.argsort(-np.abs(areas)):
+            if abs(areas[t]) > 1e-9:
+                cv2.fillConvexPoly(labels, corners[t], int(t) + 1, lineType=cv2.LINE_8, shift=shift)
+        # A one-pixel apron, continuing the nearest triangle's map, so that
+        # bilinear sampling at the shape's edge finds texture, not background.
+        apron = cv2.dilate(labels, np.ones((3, 3), np.uint8))
+        labels = np.where(labels > 0, labels, apron)
+        inside = labels > 0
+        if not inside.any():
+            return image, painted
+        ys, xs = np.nonzero(inside)
+        tri = labels[ys, xs] - 1
+        inv = _affines(shape[self.triangles], self.reference_shape[self.triangles])   # image -> frame
+        px, py = xs + x0, ys + y0
+        a = inv[tri]
+        fx = a[:, 0, 0] * px + a[:, 0, 1] * py + a[:, 0, 2]
+        fy = a[:, 1, 0] * px + a[:, 1, 1] * py + a[:, 1, 2]
+        # A frame image whose outside repeats the nearest texture value, so
+        # bilinear sampling at the edge does not blend in the fill colour.
+        frame = self._extended_frame(texture)
+        n = len(fx)
+        rows = -(-n // _REMAP_WIDTH)
+        maps = np.full((rows * _REMAP_WIDTH, 2), -10, np.float32)
+        maps[:n, 0], maps[:n, 1] = fx, fy
+        values = cv2.remap(frame, maps.reshape(rows, _REMAP_WIDTH, 2), None, interpolation,
+                           borderMode=cv2.BORDER_REPLICATE)
+        values = values.reshape((rows * _REMAP_WIDTH,) + texture.shape[1:])[:n]
+        image[py, px] = values.astype(image.dtype) if np.issubdtype(image.dtype, np.floating) \
+            else np.clip(np.round(values), 0, np.iinfo(image.dtype).max).astype(image.dtype)
+        painted[py, px] = True
+        return image, painted
+
+    def _extended_frame(self, texture):
+        return texture[self._nearest_pixel].astype(np.float32)
