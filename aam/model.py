@@ -1,0 +1,357 @@
+"""The Active Appearance Model: a shape model plus, per scale, a reference
+frame and a shape-free texture model (and their combined appearance model).
+"""
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .appearance import AppearanceModel
+from .errors import AAMError, ModelFileError, ShapeError
+from .features import compute_features, n_channels
+from .model_file import read_model_file, write_model_file
+from .procrustes import _fit_similarity, apply_similarity
+from .shape_model import ShapeModel
+from .texture_model import TextureModel
+from .validation import as_gray, as_points
+from .warp import PiecewiseAffineWarp, triangulate
+
+__all__ = ["AAM", "AAMLevel", "load_model"]
+
+
+@dataclass
+class AAMLevel:
+    """One scale of an AAM.
+
+    Attributes
+    ----------
+    scale : float
+        Resolution relative to the finest level (1.0).
+    warp : PiecewiseAffineWarp
+        Reference frame: the mean shape drawn at this resolution.
+    texture : TextureModel
+    appearance : AppearanceModel
+    reference_pose : (4,) ndarray
+        Similarity from the shape model's frame to the reference frame.
+    """
+
+    scale: float
+    warp: PiecewiseAffineWarp
+    texture: TextureModel
+    appearance: AppearanceModel
+    reference_pose: np.ndarray
+
+    @property
+    def reference_scale(self):
+        return float(np.hypot(self.reference_pose[0], self.reference_pose[1]))
+
+
+def _shape_scale(model_mean, points):
+    a, b, _, _ = _fit_similarity(model_mean, points)
+    return float(np.hypot(a, b))
+
+
+def _resize_for(image, factor):
+    """Downscale `image` by `factor` (<= 1) with area averaging.
+
+    Returns the image and the per-axis factors actually applied; a point
+    ``p`` maps to ``(p + 0.5) * f - 0.5``.
+    """
+    if factor >= 0.999:
+        return image, np.array([1.0, 1.0])
+    h, w = image.shape[:2]
+    nw, nh = max(1, int(round(w * factor))), max(1, int(round(h * factor)))
+    out = cv2.resize(image, (nw, nh), interpolation=cv2.INTER_AREA)
+    return out, np.array([nw / w, nh / h])
+
+
+def _map_points(points, f):
+    return (points + 0.5) * f - 0.5
+
+
+class AAM:
+    """Active Appearance Model.
+
+    Build one with :meth:`train`; load one with :func:`load_model`.
+
+    Attributes
+    ----------
+    shape_model : ShapeModel
+    levels : list of AAMLevel
+        Coarsest first.
+    features : str
+        The dense image feature the textures are built on.
+    meta : dict
+        Training summary (number of images, time, ...).
+    """
+
+    kind = "AAM"
+
+    def __init__(self, shape_model, levels, features="intensity", meta=None):
+        self.shape_model = shape_model
+        self.levels = list(levels)
+        self.features = features
+        self.meta = dict(meta or {})
+
+    # -- training ---------------------------------------------------------
+    @classmethod
+    def train(cls, images, shapes, scales=(0.5, 1.0), frame_pixels=10000, n_shape_modes=None,
+              shape_variance=0.98, n_texture_modes=None, texture_variance=0.98,
+              appearance_variance=0.98, triangles=None, contours=None, features="intensity",
+              progress=False):
+        """Train an AAM from images and their landmarks.
+
+        Parameters
+        ----------
+        images : sequence of ndarray
+            As OpenCV loads them (gray or BGR, uint8 or float).
+        shapes : sequence of (N, 2) array_like
+            Landmarks of each image, in pixels.
+        scales : sequence of float
+            Resolutions of the levels relative to the finest, e.g. ``(0.5, 1.0)``.
+        frame_pixels : int
+            Number of pixels in the reference frame of the finest level.
+        n_shape_modes, shape_variance, n_texture_modes, texture_variance, appearance_variance
+            How many modes each PCA keeps (a count overrides the variance fraction).
+        triangles : (T, 3) array_like, optional
+            Triangulation of the landmarks; Delaunay of the mean if omitted.
+        contours : list of (indices, closed), optional
+            Stored with the model, for drawing and profile search.
+        features : str
+            ``"intensity"``; see :mod:`aam.features`.
+        progress : bool
+            Show a progress bar.
+
+        Returns
+        -------
+        AAM
+        """
+        start = time.perf_counter()
+        images = list(images)
+        shapes = [as_points(s, name=f"shapes[{i}]") for i, s in enumerate(shapes)]
+        if len(images) != len(shapes):
+            raise ShapeError(f"images and shapes differ in length ({len(images)} vs {len(shapes)})")
+        if len(images) < 2:
+            raise ShapeError(f"need at least 2 training images, got {len(images)}")
+        scales = sorted(float(s) for s in scales)
+        if not scales or scales[0] <= 0 or scales[-1] > 1:
+            raise ValueError(f"scales: each must be in (0, 1], got {scales}")
+        n_channels(features)
+        shape_model = ShapeModel.train(shapes, n_modes=n_shape_modes, variance=shape_variance,
+                                       contours=contours)
+        mean = shape_model.mean
+        tris = triangulate(mean) if triangles is None else np.asarray(triangles, dtype=np.int32)
+        c_train = np.array([shape_model.project(s)[0] for s in shapes])
+
+        grays = [as_gray(im, name=f"images[{i}]") for i, im in enumerate(images)]
+        for i, (g, s) in enumerate(zip(grays, shapes)):
+            h, w = g.shape
+            if np.all((s[:, 0] < 0) | (s[:, 0] > w - 1) | (s[:, 1] < 0) | (s[:, 1] > h - 1)):
+                raise ShapeError(f"shapes[{i}]: all points lie outside images[{i}] ({w}x{h})")
+        sizes = [_shape_scale(mean, s) for s in shapes]
+
+        levels = []
+        bar = _progress(total=len(scales) * len(images), enabled=progress, desc="training AAM")
+        for scale in scales:
+            warp = PiecewiseAffineWarp.from_shape(mean, n_pixels=frame_pixels * scale ** 2, triangles=tris)
+            ref_pose = _fit_similarity(mean, warp.reference_shape)
+            ref_scale = float(np.hypot(ref_pose[0], ref_pose[1]))
+            textures = []
+            for g, s, size in zip(grays, shapes, sizes):
+                textures.append(_sample_texture(warp, g, s, ref_scale / size, features))
+                bar.update(1)
+            texture = TextureModel.train(np.array(textures), n_modes=n_texture_modes,
+                                         variance=texture_variance)
+            b_train = np.array([texture.project(t) for t in textures])
+            appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
+                                               variance=appearance_variance)
+            levels.append(AAMLevel(scale, warp, texture, appearance, ref_pose))
+        bar.close()
+        meta = {
+            "n_training_images": len(images),
+            "training_seconds": round(time.perf_counter() - start, 3),
+            "mean_training_scale": float(np.median(sizes)),
+        }
+        return cls(shape_model, levels, features, meta)
+
+    # -- properties -------------------------------------------------------
+    @property
+    def n_points(self):
+        return self.shape_model.n_points
+
+    @property
+    def scales(self):
+        return [lv.scale for lv in self.levels]
+
+    @property
+    def contours(self):
+        return self.shape_model.contours
+
+    def __repr__(self):
+        finest = self.levels[-1]
+        return (f"AAM(n_points={self.n_points}, shape_modes={self.shape_model.n_modes}, "
+                f"scales={self.scales}, texture_modes={[lv.texture.n_modes for lv in self.levels]}, "
+                f"frame={finest.warp.frame_size}, pixels={finest.warp.n_pixels}, features={self.features!r})")
+
+    # -- analysis / synthesis ---------------------------------------------
+    def default_pose(self, image_size=None):
+        """A pose putting the mean at the median training size, centred in `image_size`."""
+        scale = self.meta.get("mean_training_scale", 100.0)
+        mean = self.shape_model.mean
+        if image_size is None:
+            extent = (mean.max(axis=0) - mean.min(axis=0)) * scale
+            image_size = tuple(int(np.ceil(v * 1.2)) + 4 for v in extent)
+        centre = (np.asarray(image_size, dtype=np.float64) - 1) / 2
+        return np.array([scale, 0.0, centre[0], centre[1]]), tuple(int(v) for v in image_size)
+
+    def synthesize(self, c=(), b=(), pose=None, image=None, image_size=None, level=-1):
+        """Render a model instance: the texture `b` on the mean, deformed to shape `c`.
+
+        Parameters
+        ----------
+        c : (Ks,) array_like
+            Shape coordinates (sigma units).
+        b : (Kt,) array_like
+            Texture coordinates (sigma units) of `level`'s texture model.
+        pose : (4,) array_like, optional
+            Similarity from the model frame to the image; by default the
+            median training size, centred.
+        image : ndarray, optional
+            Background to draw into; a black float32 image otherwise.
+        image_size : (width, height), optional
+        level : int
+            Which level's texture model and frame to use (finest by default).
+
+        Returns
+        -------
+        image : ndarray
+            float32 gray levels (or `image`'s dtype).
+        points : (N, 2) ndarray
+            The instance's landmarks in the image.
+        """
+        lv = self.levels[level]
+        if pose is None:
+            pose, default_size = self.default_pose(image_size)
+            image_size = image_size or default_size
+        points = self.shape_model.instance(c, pose)
+        texture = lv.texture.to_intensity(lv.texture.instance(b)).astype(np.float32)
+        if image_size is None and image is None:
+            image_size = (int(np.ceil(points[:, 0].max())) + 3, int(np.ceil(points[:, 1].max())) + 3)
+        out, _ = lv.warp.render(texture, points, image=image, image_size=image_size)
+        return out, points
+
+    def sample(self, image, points, level=-1):
+        """The raw shape-free texture of `image` at `points` on `level`'s frame."""
+        lv = self.levels[level]
+        points = as_points(points, n_points=self.n_points)
+        gray = as_gray(image)
+        size = _shape_scale(self.shape_model.mean, points)
+        return _sample_texture(lv.warp, gray, points, lv.reference_scale / size, self.features)
+
+    def project(self, image, points, level=-1):
+        """Model coordinates of a landmarked image.
+
+        Returns
+        -------
+        c : (Ks,) ndarray
+            Shape coordinates (sigma units).
+        b : (Kt,) ndarray
+            Texture coordinates (sigma units) on `level`.
+        pose : (4,) ndarray
+        """
+        c, pose = self.shape_model.project(points)
+        b = self.levels[level].texture.project(self.sample(image, points, level))
+        return c, b, pose
+
+    # -- files ------------------------------------------------------------
+    def save(self, path):
+        """Write the model to `path` (``.npz``, no pickle); see :mod:`aam.model_file`."""
+        arrays = dict(self.shape_model.to_arrays("shape_"))
+        arrays["triangles"] = self.levels[0].warp.triangles
+        levels_meta = []
+        for i, lv in enumerate(self.levels):
+            p = f"level{i}_"
+            arrays[f"{p}reference_shape"] = lv.warp.reference_shape
+            arrays[f"{p}reference_pose"] = lv.reference_pose
+            arrays.update(lv.texture.to_arrays(f"{p}texture_"))
+            arrays.update(lv.appearance.to_arrays(f"{p}appearance_"))
+            levels_meta.append({"scale": lv.scale, "frame_size": list(lv.warp.frame_size),
+                                "texture_shape": list(lv.texture.texture_shape)})
+        meta = {
+            "n_points": self.n_points,
+            "features": self.features,
+            "levels": levels_meta,
+            "contours": [[list(idx), closed] for idx, closed in self.contours],
+            "training": self.meta,
+        }
+        write_model_file(path, self.kind, meta, arrays)
+
+    @classmethod
+    def _from_file(cls, path, meta, arrays):
+        try:
+            n_points = int(meta["n_points"])
+            contours = [(tuple(idx), bool(closed)) for idx, closed in meta.get("contours", [])]
+            shape_model = ShapeModel.from_arrays(arrays, "shape_", contours)
+            if shape_model.mean.shape != (n_points, 2) or shape_model.modes.shape[1:] != (n_points, 2):
+                raise ModelFileError(f"{path}: shape model does not have {n_points} points")
+            triangles = arrays["triangles"]
+            n_channels(meta["features"])
+            levels = []
+            for i, lm in enumerate(meta["levels"]):
+                p = f"level{i}_"
+                warp = PiecewiseAffineWarp(arrays[f"{p}reference_shape"], triangles, tuple(lm["frame_size"]))
+                texture = TextureModel.from_arrays(arrays, f"{p}texture_", tuple(lm["texture_shape"]))
+                if texture.texture_shape[0] != warp.n_pixels \
+                        or texture.pca.mean.size != int(np.prod(texture.texture_shape)):
+                    raise ModelFileError(f"{path}: level {i} texture model does not match its reference frame")
+                appearance = AppearanceModel.from_arrays(arrays, f"{p}appearance_")
+                levels.append(AAMLevel(float(lm["scale"]), warp, texture, appearance,
+                                       np.asarray(arrays[f"{p}reference_pose"], dtype=np.float64)))
+        except ModelFileError:
+            raise
+        except (KeyError, TypeError, ValueError, AAMError, IndexError) as exc:
+            raise ModelFileError(f"{path}: inconsistent or incomplete AAM model file ({type(exc).__name__}: {exc})") from None
+        if not levels:
+            raise ModelFileError(f"{path}: the model has no levels")
+        return cls(shape_model, levels, meta["features"], meta.get("training", {}))
+
+
+def _sample_texture(warp, gray, points, factor, features):
+    """Texture of `gray` at `points` on `warp`'s frame, the image first
+    downscaled by `factor` (when < 1) so the frame does not alias."""
+    small, f = _resize_for(gray, min(1.0, factor))
+    return warp.sample(compute_features(small, features), _map_points(points, f))
+
+
+class _NoBar:
+    def update(self, n=1):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress(total, enabled, desc):
+    if not enabled:
+        return _NoBar()
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit="img")
+
+
+def load_model(path):
+    """Load a model written by ``save``: an :class:`AAM` (or another kind of model).
+
+    Raises
+    ------
+    ModelFileError
+        When the file is missing, truncated, of another format version,
+        holds pickled objects or is inconsistent.
+    """
+    meta, arrays = read_model_file(path)
+    kind = meta.get("kind")
+    if kind == AAM.kind:
+        return AAM._from_file(os.fspath(path), meta, arrays)
+    raise ModelFileError(f"{path}: unknown model kind {kind!r}")
