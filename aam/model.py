@@ -11,6 +11,7 @@ import numpy as np
 
 from .appearance import AppearanceModel
 from .errors import AAMError, ModelFileError, ShapeError
+from .evaluation import bounding_box
 from .features import compute_features, n_channels
 from .model_file import read_model_file, write_model_file
 from .procrustes import _fit_similarity, apply_similarity
@@ -101,7 +102,7 @@ class AAM:
     def train(cls, images, shapes, scales=(0.5, 1.0), frame_pixels=10000, n_shape_modes=None,
               shape_variance=0.98, n_texture_modes=None, texture_variance=0.98,
               appearance_variance=0.98, triangles=None, contours=None, features="intensity",
-              progress=False):
+              detector=True, progress=False):
         """Train an AAM from images and their landmarks.
 
         Parameters
@@ -122,6 +123,9 @@ class AAM:
             Stored with the model, for drawing and profile search.
         features : str
             ``"intensity"``; see :mod:`aam.features`.
+        detector : bool
+            Run the Haar face detector on the training images and learn how
+            its boxes relate to the landmarks (for ``box_kind="detector"``).
         progress : bool
             Show a progress bar.
 
@@ -174,6 +178,8 @@ class AAM:
             "n_training_images": len(images),
             "training_seconds": round(time.perf_counter() - start, 3),
             "mean_training_scale": float(np.median(sizes)),
+            "box_init": {"landmarks": box_relation(mean, shapes, [bounding_box(s) for s in shapes]),
+                         "detector": _detector_relation(mean, grays, shapes) if detector else None},
         }
         return cls(shape_model, levels, features, meta)
 
@@ -195,6 +201,85 @@ class AAM:
         return (f"AAM(n_points={self.n_points}, shape_modes={self.shape_model.n_modes}, "
                 f"scales={self.scales}, texture_modes={[lv.texture.n_modes for lv in self.levels]}, "
                 f"frame={finest.warp.frame_size}, pixels={finest.warp.n_pixels}, features={self.features!r})")
+
+    # -- fitting ----------------------------------------------------------
+    def shape_from_box(self, box, kind="landmarks"):
+        """The mean shape placed in a box ``(x, y, w, h)`` as training learnt it.
+
+        Parameters
+        ----------
+        box : (4,) array_like
+        kind : {"landmarks", "detector"}
+            Whether `box` is a landmark bounding box or a face detector's box.
+        """
+        relations = self.meta.get("box_init", {})
+        if relations.get(kind) is None:
+            raise AAMError(f"box: the model has no {kind!r} box relation"
+                           + (" (no detections were found at training)" if kind == "detector" else ""))
+        return shape_in_box(self.shape_model.mean, box, relations[kind])
+
+    def fitting_algorithms(self, method="poic", prior=True, n_shape=None, n_appearance=None):
+        """The per-level update rules of `method`, precomputed once and cached."""
+        from .fitting.algorithms import ALGORITHMS, LevelData
+
+        if method not in ALGORITHMS:
+            raise ValueError(f"method: unknown {method!r}; choose one of {', '.join(ALGORITHMS)}")
+        ks = self.shape_model.n_modes if n_shape is None else min(int(n_shape), self.shape_model.n_modes)
+        if ks < 0 or (n_appearance is not None and int(n_appearance) < 0):
+            raise ValueError(f"n_shape, n_appearance: must be >= 0, got {n_shape}, {n_appearance}")
+        cache = self.__dict__.setdefault("_fitting_cache", {})
+        key = (method, bool(prior), ks, n_appearance)
+        if key not in cache:
+            algos = []
+            for lv in self.levels:
+                m = lv.texture.n_modes
+                m = min(m, DEFAULT_FIT_APPEARANCE_MODES) if n_appearance is None else min(m, int(n_appearance))
+                data_key = ("data", id(lv), ks, m)
+                if data_key not in cache:
+                    cache[data_key] = LevelData(lv, self.shape_model, ks, m)
+                algos.append(ALGORITHMS[method](cache[data_key], prior=prior))
+            cache[key] = algos
+        return cache[key]
+
+    def fit(self, image, box=None, initial_shape=None, method="poic", criteria=None, prior=True,
+            n_shape=None, n_appearance=None, n_starts=1, keep_history=True):
+        """Fit the model to an image, coarse to fine.
+
+        Parameters
+        ----------
+        image : ndarray
+            Gray or BGR, as OpenCV loads it.
+        box : (x, y, w, h), optional
+            Landmark-box-like face box; the mean shape is placed in it as
+            training learnt.
+        initial_shape : (N, 2) array_like, optional
+            Start from these landmarks instead.
+        method : {"poic", "sic", "aic"}
+            Project-out, simultaneous or alternating inverse compositional.
+        criteria : (type, max_iter, eps), optional
+            OpenCV-style termination per level; `eps` in reference-frame
+            pixels of mean landmark motion. Default ``(COUNT|EPS, 30, 0.02)``.
+        prior : bool
+            Use the shape prior (and appearance prior for sic/aic).
+        n_shape, n_appearance : int, optional
+            At most this many shape / appearance modes are used (all shape
+            modes and up to 50 appearance modes by default).
+        n_starts : int
+            Starts tried at the coarsest level (the given one and its
+            neighbours, see :func:`aam.fitting.fitter.start_offsets`); the one
+            with the lowest texture residual goes on to the finer levels.
+        keep_history : bool
+            Record the landmarks after every iteration.
+
+        Returns
+        -------
+        FitResult
+        """
+        from .fitting.fitter import fit
+
+        return fit(self, image, box=box, initial_shape=initial_shape, method=method, criteria=criteria,
+                   prior=prior, n_shape=n_shape, n_appearance=n_appearance, n_starts=n_starts,
+                   keep_history=keep_history)
 
     # -- analysis / synthesis ---------------------------------------------
     def default_pose(self, image_size=None):
@@ -317,6 +402,48 @@ class AAM:
         if not levels:
             raise ModelFileError(f"{path}: the model has no levels")
         return cls(shape_model, levels, meta["features"], meta.get("training", {}))
+
+
+DEFAULT_FIT_APPEARANCE_MODES = 50
+
+
+def box_relation(mean, shapes, boxes):
+    """Learn how the mean sits in a box: ``[k, ox, oy]`` with scale ``k (w + h) / 2``
+    and centre ``(x + w/2 + ox w, y + h/2 + oy h)``, medians over the set."""
+    rel = []
+    for s, (x, y, w, h) in zip(shapes, boxes):
+        a, b, tx, ty = _fit_similarity(mean, s)
+        rel.append([np.hypot(a, b) / (0.5 * (w + h)), (tx - x - w / 2) / w, (ty - y - h / 2) / h])
+    return [float(v) for v in np.median(np.array(rel), axis=0)]
+
+
+def _detector_relation(mean, grays, shapes, min_matches=5):
+    """Box relation of the Haar detector's boxes, or None when it rarely finds the faces."""
+    from .detection import best_match, detect_faces
+
+    matched_shapes, matched_boxes = [], []
+    for g, s in zip(grays, shapes):
+        box = best_match(detect_faces(g), bounding_box(s))
+        if box is not None:
+            matched_shapes.append(s)
+            matched_boxes.append(box)
+    if len(matched_boxes) < min(min_matches, len(shapes)):
+        return None
+    return box_relation(mean, matched_shapes, matched_boxes)
+
+
+def shape_in_box(mean, box, relation):
+    """The mean shape (centred, as the shape model holds it) placed in `box` by `relation`."""
+    try:
+        x, y, w, h = (float(v) for v in box)
+    except (TypeError, ValueError):
+        raise ValueError(f"box: expected (x, y, w, h), got {box!r}") from None
+    if not (np.isfinite([x, y, w, h]).all() and w > 0 and h > 0):
+        raise ValueError(f"box: width and height must be positive and finite, got {box!r}")
+    k, ox, oy = relation
+    scale = k * 0.5 * (w + h)
+    centre = np.array([x + w / 2 + ox * w, y + h / 2 + oy * h])
+    return mean * scale + centre
 
 
 def _sample_texture(warp, gray, points, factor, features):

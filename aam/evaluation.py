@@ -1,0 +1,124 @@
+"""Accuracy measures for landmark fitting (DESIGN.md conventions).
+
+The normalised point error is the mean point-to-point distance divided by
+the face size: the mean of the width and height of the ground truth's
+landmark bounding box (menpo's convention). For 68-point faces the
+inter-ocular variant divides by the distance between the outer eye corners
+(points 36 and 45, 0-based).
+"""
+
+import numpy as np
+
+from .errors import ShapeError
+from .validation import as_points
+
+__all__ = [
+    "bounding_box",
+    "face_size",
+    "point_errors",
+    "normalised_error",
+    "interocular_error",
+    "ced_curve",
+    "summarise_errors",
+    "perturbed_box",
+    "FAILURE_THRESHOLD",
+]
+
+FAILURE_THRESHOLD = 0.05
+
+
+def bounding_box(points):
+    """``(x, y, w, h)`` of the landmark bounding box (0-based, as floats)."""
+    points = as_points(points)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    return np.array([lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1]])
+
+
+def face_size(points):
+    """Mean of the width and height of the landmark bounding box."""
+    _, _, w, h = bounding_box(points)
+    return 0.5 * (w + h)
+
+
+def point_errors(points, ground_truth):
+    """Per-point Euclidean distances between two ``(N, 2)`` point sets."""
+    gt = as_points(ground_truth, name="ground_truth")
+    pts = as_points(points, n_points=len(gt), name="points")
+    return np.linalg.norm(pts - gt, axis=1)
+
+
+def normalised_error(points, ground_truth):
+    """Mean point-to-point error over the ground truth's face size."""
+    size = face_size(ground_truth)
+    if size <= 0:
+        raise ShapeError("ground_truth: degenerate (zero-size) landmark box")
+    return float(point_errors(points, ground_truth).mean() / size)
+
+
+def interocular_error(points, ground_truth, left=36, right=45):
+    """Mean point-to-point error over the outer-eye-corner distance (68-point faces)."""
+    gt = as_points(ground_truth, name="ground_truth")
+    d = np.linalg.norm(gt[left] - gt[right])
+    if d <= 0:
+        raise ShapeError("ground_truth: eye corners coincide")
+    return float(point_errors(points, gt).mean() / d)
+
+
+def ced_curve(errors, max_error=0.1, n_bins=101):
+    """Cumulative error distribution: ``(thresholds, fraction of fits below each)``."""
+    errors = np.asarray(errors, dtype=np.float64)
+    thresholds = np.linspace(0, max_error, n_bins)
+    if errors.size == 0:
+        return thresholds, np.zeros(n_bins)
+    return thresholds, np.mean(errors[None, :] <= thresholds[:, None], axis=1)
+
+
+def summarise_errors(errors, threshold=FAILURE_THRESHOLD):
+    """Mean, median, failure rate (error > `threshold`) and count of a set of errors."""
+    e = np.asarray(errors, dtype=np.float64)
+    if e.size == 0:
+        return {"n": 0, "mean": float("nan"), "median": float("nan"), "failure_rate": float("nan")}
+    return {"n": int(e.size), "mean": float(e.mean()), "median": float(np.median(e)),
+            "failure_rate": float(np.mean(e > threshold))}
+
+
+def perturbed_box(points, rng, scale_sigma=0.1, shift_sigma=0.05):
+    """The landmark box of `points`, scaled by a log-normal factor and shifted
+    by a normal offset (in units of the box size): the evaluation protocol's start."""
+    x, y, w, h = bounding_box(points)
+    s = np.exp(rng.normal(0.0, scale_sigma))
+    cx, cy = x + w / 2 + rng.normal(0, shift_sigma) * w, y + h / 2 + rng.normal(0, shift_sigma) * h
+    return np.array([cx - s * w / 2, cy - s * h / 2, s * w, s * h])
+
+
+def read_boxes(path):
+    """Read a boxes JSON file: ``{"boxes": {name: [x, y, w, h]}}`` or ``{name: [x, y, w, h]}``.
+
+    Names are image file names; they are also reachable by stem.
+    """
+    import json
+    import os
+
+    from .errors import AAMError
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            raw = json.load(f)
+    except OSError as exc:
+        raise AAMError(f"{path}: cannot read boxes file ({exc})") from None
+    except ValueError as exc:
+        raise AAMError(f"{path}: not valid JSON ({exc})") from None
+    table = raw.get("boxes", raw) if isinstance(raw, dict) else None
+    if not isinstance(table, dict):
+        raise AAMError(f"{path}: expected an object of name -> [x, y, w, h]")
+    boxes = {}
+    for name, box in table.items():
+        try:
+            b = np.asarray(box, dtype=np.float64)
+        except (TypeError, ValueError):
+            b = np.zeros(0)
+        if b.shape != (4,) or not np.all(np.isfinite(b)) or b[2] <= 0 or b[3] <= 0:
+            raise AAMError(f"{path}: box of {name!r} is not a valid [x, y, w, h]: {box!r}")
+        boxes[name] = b
+        boxes.setdefault(os.path.splitext(name)[0], b)
+    return boxes

@@ -1,0 +1,72 @@
+"""What a fit returns: everything a user wants to inspect afterwards."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..evaluation import normalised_error
+
+__all__ = ["FitResult"]
+
+
+@dataclass
+class FitResult:
+    """Outcome of fitting a model to one image.
+
+    Attributes
+    ----------
+    points : (N, 2) ndarray
+        Final landmarks, image coordinates.
+    initial_points : (N, 2) ndarray
+        Where the fit started.
+    history : list of (N, 2) ndarray
+        The landmarks after every iteration (first entry: the start).
+    costs : ndarray
+        RMS residual of the normalised texture at each iteration.
+    params : dict
+        ``shape`` (sigma units), ``appearance`` (sigma units, finest level,
+        where the method estimates it) and ``pose`` ``(a, b, tx, ty)``.
+    n_iter : list of int
+        Iterations run at each level, coarse to fine.
+    converged : bool
+        The last level stopped because points moved less than ``eps``.
+    status : str
+        ``"converged"``, ``"max_iter"`` or ``"diverged"``.
+    time_ms : float
+    mahalanobis : float
+        Shape Mahalanobis distance ``sqrt(sum c**2)``.
+    residual : float
+        RMS texture residual after the appearance model's best fit at the
+        final shape (finest level): large when the image there is unlike
+        the model.
+    method : str
+    """
+
+    points: np.ndarray
+    initial_points: np.ndarray
+    history: list = field(repr=False)
+    costs: np.ndarray = field(repr=False)
+    params: dict = field(repr=False)
+    n_iter: list
+    converged: bool
+    status: str
+    time_ms: float
+    mahalanobis: float
+    residual: float
+    method: str
+
+    def error(self, ground_truth):
+        """Normalised point error against `ground_truth` (see :mod:`aam.evaluation`)."""
+        return normalised_error(self.points, ground_truth)
+
+    def initial_error(self, ground_truth):
+        """Normalised point error of the starting shape."""
+        return normalised_error(self.initial_points, ground_truth)
+
+    @property
+    def n_iterations(self):
+        return int(sum(self.n_iter))
+
+    def as_facemark(self):
+        """The points as ``cv2.face.Facemark.fit`` gives them: ``(1, N, 2)`` float32."""
+        return np.asarray(self.points, dtype=np.float32)[None]
