@@ -1,0 +1,33 @@
+"""aam: classical 2-D Active Shape and Active Appearance Models.
+
+Landmark files in, statistical models of shape and appearance, fitting by
+analysis-by-synthesis, out come landmarks. Points are ``(N, 2)`` float64
+``(x, y)`` arrays in 0-based pixel coordinates; images are numpy arrays as
+OpenCV loads them.
+"""
+
+__version__ = "0.1.0"
+
+from .errors import (AAMError, DatasetError, FitError, ImageError, LandmarkFileError,
+                     ModelFileError, ShapeError)
+from .landmarks import (Dataset, load_dataset, read_asf, read_landmarks, read_ljson, read_pts,
+                        write_asf, write_ljson, write_pts)
+from . import procrustes
+from .pca import PCA
+from .shape_model import ShapeModel
+from .warp import PiecewiseAffineWarp
+from .texture_model import TextureModel
+from .appearance import AppearanceModel
+from .model import AAM, load_model
+from .validation import read_image
+from .detection import detect_faces
+from .facemark import createFacemarkAAM
+from . import synthetic
+
+__all__ = [
+    "AAMError", "DatasetError", "FitError", "ImageError", "LandmarkFileError", "ModelFileError",
+    "ShapeError", "Dataset", "load_dataset", "read_asf", "read_landmarks", "read_ljson", "read_pts",
+    "write_asf", "write_ljson", "write_pts", "procrustes", "PCA", "ShapeModel",
+    "PiecewiseAffineWarp", "TextureModel", "AppearanceModel", "AAM", "load_model", "read_image",
+    "synthetic", "detect_faces", "createFacemarkAAM",
+]

@@ -1,0 +1,361 @@
+"""The ``aam`` command: train, info, synth, fit, eval, demo."""
+
+import argparse
+import sys
+import time
+
+from .errors import AAMError
+
+__all__ = ["main"]
+
+
+def _size(text):
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"size must be positive, got {text!r}")
+    return w, h
+
+
+def _floats(text):
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def cmd_train(args):
+    from .landmarks import load_dataset
+    from .model import AAM
+
+    t0 = time.perf_counter()
+    data = load_dataset(args.data_dir)
+    print(f"{len(data)} images with {data.shapes[0].shape[0]} landmarks from {args.data_dir}")
+    model = AAM.train(data.images, data.shapes, scales=args.scales, frame_pixels=args.frame_pixels,
+                      shape_variance=args.shape_variance, texture_variance=args.texture_variance,
+                      contours=data.contours, features=args.features, progress=not args.quiet)
+    model.save(args.out)
+    print(summary(model))
+    print(f"trained in {time.perf_counter() - t0:.1f} s, saved to {args.out}")
+    return 0
+
+
+def summary(model):
+    """A short human-readable account of a model."""
+    sm = model.shape_model
+    lines = [
+        f"{model.kind}: {model.n_points} points, features {model.features!r}",
+        f"  shape model: {sm.n_modes} modes, {100 * sm.explained_variance_ratio.sum():.1f}% of the variance",
+    ]
+    for lv in getattr(model, "levels", []):
+        w, h = lv.warp.frame_size
+        t = lv.texture
+        lines.append(f"  scale {lv.scale:g}: frame {w}x{h} ({lv.warp.n_pixels} pixels), texture {t.n_modes} modes "
+                     f"({100 * t.explained_variance_ratio.sum():.1f}%), combined {lv.appearance.n_modes} modes")
+    for key, value in model.meta.items():
+        lines.append(f"  {key.replace('_', ' ')}: {value}")
+    return "\n".join(lines)
+
+
+def cmd_info(args):
+    from .model import load_model
+
+    print(summary(load_model(args.model)))
+    return 0
+
+
+def cmd_synth(args):
+    from .synthetic import write_dataset
+
+    paths = write_dataset(args.out, args.n, seed=args.seed, image_size=args.size, progress=not args.quiet)
+    print(f"wrote {len(paths)} synthetic faces to {args.out}")
+    return 0
+
+
+def _box(text):
+    try:
+        box = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        box = ()
+    if len(box) != 4 or box[2] <= 0 or box[3] <= 0:
+        raise argparse.ArgumentTypeError(f"expected x,y,w,h with positive w and h, got {text!r}")
+    return box
+
+
+def _image_files(path):
+    import os
+
+    from .landmarks import IMAGE_EXTENSIONS
+
+    if os.path.isdir(path):
+        names = sorted(n for n in os.listdir(path) if os.path.splitext(n)[1].lower() in IMAGE_EXTENSIONS
+                       and not n.startswith("."))
+        return [os.path.join(path, n) for n in names]
+    return [path]
+
+
+def _fit_options(args):
+    opts = {"method": args.method, "prior": not args.no_prior}
+    if args.starts is not None:
+        opts["n_starts"] = args.starts
+    return opts
+
+
+def cmd_fit(args):
+    import os
+
+    import cv2
+
+    from .detection import detect_faces
+    from .drawing import draw_fit
+    from .evaluation import read_boxes
+    from .landmarks import write_pts
+    from .model import load_model
+    from .validation import read_image
+
+    model = load_model(args.model)
+    boxes = read_boxes(args.boxes) if args.boxes else None
+    os.makedirs(args.out, exist_ok=True)
+    files = _image_files(args.image)
+    failures = 0
+    for path in _progress_iter(files, not args.quiet and len(files) > 1, "fitting"):
+        name = os.path.basename(path)
+        stem = os.path.splitext(name)[0]
+        try:
+            image = read_image(path)
+            kind = "landmarks"
+            if args.box is not None:
+                box = args.box
+            elif boxes is not None:
+                if name not in boxes and stem not in boxes:
+                    raise AAMError(f"{path}: no box for this image in {args.boxes}")
+                box = boxes.get(name, boxes.get(stem))
+            else:
+                faces = detect_faces(image)
+                if len(faces) == 0:
+                    raise AAMError(f"{path}: no face detected (give --box or --boxes)")
+                box, kind = faces[0], "detector" if model.meta.get("box_init", {}).get("detector") else "landmarks"
+            result = model.fit(image, initial_shape=model.shape_from_box(box, kind=kind), **_fit_options(args))
+        except AAMError as exc:
+            failures += 1
+            print(f"aam fit: {exc}", file=sys.stderr)
+            continue
+        write_pts(os.path.join(args.out, stem + ".pts"), result.points)
+        cv2.imwrite(os.path.join(args.out, stem + "_fit.png"), draw_fit(image, result, model.contours))
+        if args.quiet or len(files) == 1:
+            print(f"{name}: {result.status} in {result.time_ms:.1f} ms, residual {result.residual:.3f}, "
+                  f"mahalanobis {result.mahalanobis:.2f}")
+    print(f"fitted {len(files) - failures} of {len(files)} images; results in {args.out}")
+    return 0 if failures == 0 else 1
+
+
+def evaluate(model, dataset, boxes, fit_options, progress=False):
+    """Fit every image of `dataset` from its box; per-image errors, times and results."""
+    from .evaluation import normalised_error
+
+    errors, initial, times, results = [], [], [], []
+    items = list(zip(dataset.names, dataset.image_paths, dataset.shapes))
+    for i, (name, _, gt) in enumerate(_progress_iter(items, progress, "evaluating")):
+        result = model.fit(dataset.image(i), box=boxes[i], keep_history=False, **fit_options)
+        errors.append(normalised_error(result.points, gt))
+        initial.append(normalised_error(result.initial_points, gt))
+        times.append(result.time_ms)
+        results.append(result)
+    return errors, initial, times, results
+
+
+def _eval_boxes(args, dataset):
+    import numpy as np
+
+    from .evaluation import bounding_box, perturbed_box, read_boxes
+
+    if args.boxes:
+        table = read_boxes(args.boxes)
+        boxes = []
+        for name, path in zip(dataset.names, dataset.image_paths):
+            import os
+            base = os.path.basename(path)
+            if base not in table and name not in table:
+                raise AAMError(f"{args.boxes}: no box for {base}")
+            boxes.append(table.get(base, table.get(name)))
+        return boxes, f"boxes from {args.boxes}"
+    if args.perturb is not None:
+        rng = np.random.default_rng(args.seed)
+        s, t = args.perturb
+        return ([perturbed_box(gt, rng, s, t) for gt in dataset.shapes],
+                f"ground-truth boxes perturbed (scale sigma {s}, shift sigma {t}, seed {args.seed})")
+    return [bounding_box(gt) for gt in dataset.shapes], "ground-truth landmark boxes"
+
+
+def cmd_eval(args):
+    import json
+
+    import numpy as np
+
+    from .evaluation import summarise_errors
+    from .landmarks import load_dataset
+    from .model import load_model
+    from .plots import plot_ced
+
+    model = load_model(args.model)
+    data = load_dataset(args.test_dir, read_images=False)
+    if data.n_points != model.n_points:
+        raise AAMError(f"{args.test_dir}: landmarks have {data.n_points} points, the model {model.n_points}")
+    boxes, how = _eval_boxes(args, data)
+    opts = _fit_options(args)
+    errors, initial, times, _ = evaluate(model, data, boxes, opts, progress=not args.quiet)
+    s, s0 = summarise_errors(errors), summarise_errors(initial)
+    print(f"{len(data)} images from {args.test_dir}, starts: {how}")
+    print(f"| method | mean | median | failure rate (>0.05) | median fit time |")
+    print(f"| --- | --- | --- | --- | --- |")
+    print(f"| start (no fitting) | {s0['mean']:.4f} | {s0['median']:.4f} | {s0['failure_rate']:.2f} | - |")
+    print(f"| {opts['method']}{'' if opts['prior'] else ' (no prior)'} | {s['mean']:.4f} | {s['median']:.4f} | "
+          f"{s['failure_rate']:.2f} | {np.median(times):.2f} ms |")
+    plot_ced({"start": initial, opts["method"]: errors}, args.ced, title=f"CED on {args.test_dir}")
+    print(f"CED curve written to {args.ced}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump({"summary": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts,
+                       "starts": how, "per_image": dict(zip(data.names, map(float, errors)))}, f, indent=1)
+    return 0
+
+
+def cmd_demo(args):
+    import json
+    import os
+    from pathlib import Path
+
+    import cv2
+    import numpy as np
+
+    from .drawing import draw_fit
+    from .evaluation import perturbed_box, summarise_errors
+    from .landmarks import load_dataset, write_pts
+    from .model import AAM
+    from .plots import plot_ced
+
+    data_dir = Path(args.data)
+    if not (data_dir / "train").is_dir() or not (data_dir / "test").is_dir():
+        raise AAMError(f"{data_dir}: expected train/ and test/ folders (see data/synthetic/README.md)")
+    out = Path(args.out)
+    (out / "overlays").mkdir(parents=True, exist_ok=True)
+    train, test = load_dataset(data_dir / "train"), load_dataset(data_dir / "test")
+    print(f"training on {len(train)} images of {data_dir / 'train'}")
+    model = AAM.train(train.images, train.shapes, contours=train.contours, progress=not args.quiet)
+    model.save(out / "model.npz")
+    print(summary(model))
+    rng = np.random.default_rng(args.seed)
+    boxes = [perturbed_box(gt, rng) for gt in test.shapes]
+    opts = _fit_options(args)
+    errors, initial, times, results = evaluate(model, test, boxes, opts, progress=not args.quiet)
+    for name, (image, gt), result in zip(test.names, test, results):
+        write_pts(out / "overlays" / f"{name}.pts", result.points)
+        cv2.imwrite(str(out / "overlays" / f"{name}_fit.png"), draw_fit(image, result, model.contours, gt))
+    plot_ced({"start (perturbed box)": initial, opts["method"]: errors}, out / "ced.png",
+             title="aam demo: synthetic test faces")
+    s, s0 = summarise_errors(errors), summarise_errors(initial)
+    text = (f"aam demo on {data_dir}: {len(train)} training / {len(test)} test faces\n"
+            f"start (perturbed ground-truth box): mean error {s0['mean']:.4f}, failure rate {s0['failure_rate']:.2f}\n"
+            f"{opts['method']} fit: mean error {s['mean']:.4f}, median {s['median']:.4f}, "
+            f"failure rate {s['failure_rate']:.2f}, median fit time {np.median(times):.1f} ms\n")
+    (out / "summary.txt").write_text(text)
+    with open(out / "summary.json", "w", encoding="utf-8") as f:
+        json.dump({"fit": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts}, f, indent=1)
+    print(text, end="")
+    print(f"model, overlays, CED plot and summary written to {out}/")
+    return 0
+
+
+def _progress_iter(items, enabled, desc):
+    if not enabled:
+        return items
+    from tqdm import tqdm
+
+    return tqdm(items, desc=desc, unit="img")
+
+
+def _add_fit_options(p):
+    p.add_argument("--method", choices=("poic", "sic", "aic"), default="sic")
+    p.add_argument("--starts", type=int, default=None, help="starts tried at the coarsest level")
+    p.add_argument("--no-prior", action="store_true", help="switch the shape/appearance prior off")
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="aam", description="Active Shape and Appearance Models.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("train", help="train an AAM on a folder of images with landmark files")
+    p.add_argument("data_dir")
+    p.add_argument("--out", required=True, help="model file to write (.npz)")
+    p.add_argument("--scales", type=_floats, default=(0.5, 1.0), help="level resolutions, e.g. 0.5,1.0")
+    p.add_argument("--frame-pixels", type=int, default=10000, help="pixels of the finest reference frame")
+    p.add_argument("--shape-variance", type=float, default=0.98)
+    p.add_argument("--texture-variance", type=float, default=0.98)
+    p.add_argument("--features", default="intensity")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("info", help="describe a model file")
+    p.add_argument("model")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("synth", help="write synthetic faces with exact landmarks")
+    p.add_argument("out")
+    p.add_argument("--n", type=int, default=60)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--size", type=_size, default=(256, 256), help="image size WIDTHxHEIGHT")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_synth)
+
+    p = sub.add_parser("fit", help="fit a model to an image or a folder of images")
+    p.add_argument("model")
+    p.add_argument("image", help="an image file or a folder of images")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--box", type=_box, help="face box x,y,w,h (0-based pixels)")
+    g.add_argument("--boxes", help="JSON file of boxes per image name")
+    g.add_argument("--detect", action="store_true", help="find the face with the Haar detector (default)")
+    p.add_argument("--out", required=True, help="folder for <stem>.pts and <stem>_fit.png")
+    _add_fit_options(p)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_fit)
+
+    p = sub.add_parser("eval", help="fit a landmarked test folder and report normalised errors")
+    p.add_argument("model")
+    p.add_argument("test_dir")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--boxes", help="JSON file of start boxes per image name")
+    g.add_argument("--perturb", type=float, nargs=2, metavar=("S", "T"),
+                   help="start from ground-truth boxes perturbed by log-scale sigma S and shift sigma T")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--json", help="write the summary and per-image errors here")
+    p.add_argument("--ced", default="ced.png", help="CED plot to write (PNG)")
+    _add_fit_options(p)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("demo", help="train on data/synthetic, fit its test faces, write overlays and a CED plot")
+    p.add_argument("--data", default="data/synthetic", help="folder with train/ and test/")
+    p.add_argument("--out", default="aam-demo")
+    p.add_argument("--seed", type=int, default=0)
+    _add_fit_options(p)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except AAMError as exc:
+        print(f"aam {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

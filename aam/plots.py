@@ -1,0 +1,38 @@
+"""Plots (matplotlib, written to PNG files without a display)."""
+
+import numpy as np
+
+from .evaluation import ced_curve
+
+__all__ = ["plot_ced"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_ced(errors_by_name, path, max_error=0.1, title="Cumulative error distribution"):
+    """Write a CED plot of several methods' normalised errors to `path`."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
+    for name, errors in errors_by_name.items():
+        t, frac = ced_curve(errors, max_error=max_error)
+        e = np.asarray(errors, dtype=float)
+        ax.plot(t, frac, lw=2, label=f"{name} (mean {e.mean():.3f})" if e.size else name)
+    ax.axvline(0.05, color="0.6", ls="--", lw=1)
+    ax.set_xlabel("normalised point error (mean distance / face size)")
+    ax.set_ylabel("fraction of images")
+    ax.set_xlim(0, max_error)
+    ax.set_ylim(0, 1.0)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
