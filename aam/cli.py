@@ -277,7 +277,7 @@ def _progress_iter(items, enabled, desc):
 
 
 def _add_fit_options(p):
-    p.add_argument("--method", choices=("poic", "sic", "aic"), default="sic")
+    p.add_argument("--method", choices=("poic", "sic", "aic"), default="aic")
     p.add_argument("--starts", type=int, default=None, help="starts tried at the coarsest level")
     p.add_argument("--no-prior", action="store_true", help="switch the shape/appearance prior off")
 
@@ -289,7 +289,7 @@ def build_parser():
     p = sub.add_parser("train", help="train an AAM on a folder of images with landmark files")
     p.add_argument("data_dir")
     p.add_argument("--out", required=True, help="model file to write (.npz)")
-    p.add_argument("--scales", type=_floats, default=(0.5, 1.0), help="level resolutions, e.g. 0.5,1.0")
+    p.add_argument("--scales", type=_floats, default=(0.25, 0.5, 1.0), help="level resolutions, e.g. 0.25,0.5,1")
     p.add_argument("--frame-pixels", type=int, default=10000, help="pixels of the finest reference frame")
     p.add_argument("--shape-variance", type=float, default=0.98)
     p.add_argument("--texture-variance", type=float, default=0.98)

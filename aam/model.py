@@ -99,7 +99,7 @@ class AAM:
 
     # -- training ---------------------------------------------------------
     @classmethod
-    def train(cls, images, shapes, scales=(0.5, 1.0), frame_pixels=10000, n_shape_modes=None,
+    def train(cls, images, shapes, scales=(0.25, 0.5, 1.0), frame_pixels=10000, n_shape_modes=None,
               shape_variance=0.98, n_texture_modes=None, texture_variance=0.98,
               appearance_variance=0.98, triangles=None, contours=None, features="intensity",
               detector=True, progress=False):
@@ -112,7 +112,8 @@ class AAM:
         shapes : sequence of (N, 2) array_like
             Landmarks of each image, in pixels.
         scales : sequence of float
-            Resolutions of the levels relative to the finest, e.g. ``(0.5, 1.0)``.
+            Resolutions of the levels relative to the finest. Three levels
+            (0.25, 0.5, 1) widen the capture range markedly over two.
         frame_pixels : int
             Number of pixels in the reference frame of the finest level.
         n_shape_modes, shape_variance, n_texture_modes, texture_variance, appearance_variance
@@ -219,21 +220,26 @@ class AAM:
         return shape_in_box(self.shape_model.mean, box, relations[kind])
 
     def fitting_algorithms(self, method="poic", prior=True, n_shape=None, n_appearance=None):
-        """The per-level update rules of `method`, precomputed once and cached."""
+        """The per-level update rules of `method`, precomputed once and cached.
+
+        `n_shape` and `n_appearance` are an int (every level) or one value per
+        level, coarse to fine; each is capped at what the model has.
+        """
         from .fitting.algorithms import ALGORITHMS, LevelData
 
         if method not in ALGORITHMS:
             raise ValueError(f"method: unknown {method!r}; choose one of {', '.join(ALGORITHMS)}")
-        ks = self.shape_model.n_modes if n_shape is None else min(int(n_shape), self.shape_model.n_modes)
-        if ks < 0 or (n_appearance is not None and int(n_appearance) < 0):
-            raise ValueError(f"n_shape, n_appearance: must be >= 0, got {n_shape}, {n_appearance}")
+        n_levels = len(self.levels)
+        shape_default = [DEFAULT_FIT_SHAPE_MODES[0]] + [DEFAULT_FIT_SHAPE_MODES[1]] * (n_levels - 1)
+        shape_counts = _per_level(n_shape, n_levels, self.shape_model.n_modes, "n_shape", shape_default)
+        app_default = [DEFAULT_FIT_APPEARANCE_MODES[0]] * (n_levels - 1) + [DEFAULT_FIT_APPEARANCE_MODES[1]]
+        app_counts = _per_level(n_appearance, n_levels, None, "n_appearance", app_default)
         cache = self.__dict__.setdefault("_fitting_cache", {})
-        key = (method, bool(prior), ks, n_appearance)
+        key = (method, bool(prior), tuple(shape_counts), tuple(app_counts))
         if key not in cache:
             algos = []
-            for lv in self.levels:
-                m = lv.texture.n_modes
-                m = min(m, DEFAULT_FIT_APPEARANCE_MODES) if n_appearance is None else min(m, int(n_appearance))
+            for lv, ks, m in zip(self.levels, shape_counts, app_counts):
+                m = min(m, lv.texture.n_modes)
                 data_key = ("data", id(lv), ks, m)
                 if data_key not in cache:
                     cache[data_key] = LevelData(lv, self.shape_model, ks, m)
@@ -241,8 +247,8 @@ class AAM:
             cache[key] = algos
         return cache[key]
 
-    def fit(self, image, box=None, initial_shape=None, method="poic", criteria=None, prior=True,
-            n_shape=None, n_appearance=None, n_starts=1, keep_history=True):
+    def fit(self, image, box=None, initial_shape=None, method="aic", criteria=None, prior=True,
+            n_shape=None, n_appearance=None, n_starts=27, keep_history=True):
         """Fit the model to an image, coarse to fine.
 
         Parameters
@@ -258,16 +264,20 @@ class AAM:
             Project-out, simultaneous or alternating inverse compositional.
         criteria : (type, max_iter, eps), optional
             OpenCV-style termination per level; `eps` in reference-frame
-            pixels of mean landmark motion. Default ``(COUNT|EPS, 30, 0.02)``.
+            pixels of mean landmark motion. Default ``(COUNT|EPS, 30, 0.1)``.
         prior : bool
             Use the shape prior (and appearance prior for sic/aic).
-        n_shape, n_appearance : int, optional
-            At most this many shape / appearance modes are used (all shape
-            modes and up to 50 appearance modes by default).
+        n_shape, n_appearance : int or sequence of int, optional
+            At most this many shape / appearance modes are used, for every
+            level or per level (coarse to fine). By default the coarsest
+            level fits pose and 3 shape modes with 30 appearance modes, the
+            others 15 shape modes, with 30 appearance modes (50 at the finest).
         n_starts : int
-            Starts tried at the coarsest level (the given one and its
-            neighbours, see :func:`aam.fitting.fitter.start_offsets`); the one
-            with the lowest texture residual goes on to the finer levels.
+            Starts tried together at the coarsest level (the given one and
+            its neighbours in shift and scale, see
+            :func:`aam.fitting.fitter.start_offsets`); they are halved by
+            texture residual every few iterations and the best goes on to the
+            finer levels. 1 fits from the given start only.
         keep_history : bool
             Record the landmarks after every iteration.
 
@@ -404,7 +414,23 @@ class AAM:
         return cls(shape_model, levels, meta["features"], meta.get("training", {}))
 
 
-DEFAULT_FIT_APPEARANCE_MODES = 50
+DEFAULT_FIT_SHAPE_MODES = (3, 15)          # coarsest level, the others
+DEFAULT_FIT_APPEARANCE_MODES = (30, 50)    # all but the finest, the finest
+
+
+def _per_level(value, n_levels, cap, name, default=None):
+    """Expand an int / per-level sequence / None into one count per level."""
+    if value is None:
+        counts = list(default) if default is not None else [cap] * n_levels
+    elif np.ndim(value) == 0:
+        counts = [int(value)] * n_levels
+    else:
+        counts = [int(v) for v in value]
+        if len(counts) != n_levels:
+            raise ValueError(f"{name}: expected one value per level ({n_levels}), got {len(counts)}")
+    if any(v < 0 for v in counts):
+        raise ValueError(f"{name}: counts must be >= 0, got {value!r}")
+    return [min(v, cap) if cap is not None else v for v in counts]
 
 
 def box_relation(mean, shapes, boxes):

@@ -223,24 +223,36 @@ class PiecewiseAffineWarp:
         ----------
         image : (H, W) or (H, W, C) ndarray
             float32 or uint8; use :func:`aam.validation.as_gray` to convert.
-        shape : (N, 2) array_like
-            Where the reference shape lies in `image`.
+        shape : (N, 2) or (K, N, 2) array_like
+            Where the reference shape lies in `image`; K shapes are sampled
+            in one ``cv2.remap``.
 
         Returns
         -------
-        texture : (P,) or (P, C) float32 ndarray
+        texture : (P,) / (P, C), or (K, P) / (K, P, C) float32 ndarray
             Samples at the mask pixels; 0 where they fall outside the image.
         """
         if not isinstance(image, np.ndarray) or image.ndim not in (2, 3) or image.size == 0:
             raise ImageError(f"image: expected an (H, W) or (H, W, C) array, got {getattr(image, 'shape', type(image))}")
-        coords = self._bary_matrix @ self._check_shape(shape)
-        maps = np.empty((self._remap_rows * _REMAP_WIDTH, 2), dtype=np.float32)
-        maps[:self.n_pixels] = coords
-        maps[self.n_pixels:] = -10
-        maps = maps.reshape(self._remap_rows, _REMAP_WIDTH, 2)
-        out = cv2.remap(image, maps, None, interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-        out = out.reshape((self._remap_rows * _REMAP_WIDTH,) + image.shape[2:])[:self.n_pixels]
-        return out.astype(np.float32, copy=False)
+        shape = np.asarray(shape, dtype=np.float64)
+        single = shape.ndim == 2
+        shapes = shape[None] if single else shape
+        if shapes.ndim != 3 or shapes.shape[1:] != (self.n_points, 2):
+            raise ShapeError(f"shape: expected ({self.n_points}, 2) points, got {shape.shape}")
+        if not np.isfinite(shapes).all():
+            raise ShapeError("shape: contains NaN or inf")
+        k, n = len(shapes), self.n_pixels
+        coords = self._bary_matrix @ shapes.transpose(1, 0, 2).reshape(self.n_points, 2 * k)   # (P, 2K)
+        total = k * n
+        rows = -(-total // _REMAP_WIDTH)
+        maps = np.empty((rows * _REMAP_WIDTH, 2), dtype=np.float32)
+        maps[:total] = coords.reshape(n, k, 2).transpose(1, 0, 2).reshape(total, 2)
+        maps[total:] = -10
+        out = cv2.remap(image, maps.reshape(rows, _REMAP_WIDTH, 2), None, interpolation,
+                        borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        out = out.reshape((rows * _REMAP_WIDTH,) + image.shape[2:])[:total]
+        out = out.reshape((k, n) + image.shape[2:]).astype(np.float32, copy=False)
+        return out[0] if single else out
 
     def to_frame(self, texture, fill=0.0):
         """Lay a texture ``(P,)`` / ``(P, C)`` out as an image of the frame."""

@@ -25,6 +25,10 @@ current appearance ``b``; ``SD(b) = sum_i beta_i SD_i`` with ``beta = [1, b]``
 is linear in ``b``, so both are contractions of tensors precomputed once
 (``G_ij = SD_i^T SD_j``, ``C_i = A SD_i``) and no pixel-sized matrix is
 formed during fitting.
+
+Every rule works on a batch of K hypotheses at once (textures ``(K, D)``,
+shape coordinates ``(K, n)``), so a multi-start search costs one call per
+iteration rather than one per start.
 """
 
 import numpy as np
@@ -56,22 +60,23 @@ class LevelData:
         self.n_appearance = int(n_appearance)
         s0 = warp.reference_shape
         ref_scale = level.reference_scale
+        self.ref_scale = ref_scale
         modes = shape_model.modes[: self.n_shape] * (shape_model.sigmas[: self.n_shape, None, None] * ref_scale)
         self.basis = np.vstack([similarity_basis(s0), modes.reshape(self.n_shape, -1)])   # (n_p, 2N)
         self.n_params = len(self.basis)
         self.jacobian = warp.jacobian(self.basis)                                       # (P, 2, n_p)
-        channels = int(np.prod(tex.texture_shape[1:])) if len(tex.texture_shape) > 1 else 1
-        self.channels = channels
+        self.channels = int(np.prod(tex.texture_shape[1:])) if len(tex.texture_shape) > 1 else 1
         P = warp.n_pixels
-        self.template = tex.pca.mean.copy()                                            # (D,)
-        self.A = tex.pca.components[: self.n_appearance].copy()                        # (m, D)
+        # pixel-sized arrays are float32: fitting is bound by memory traffic
+        self.template = tex.pca.mean.astype(np.float32)                                # (D,)
+        self.A = tex.pca.components[: self.n_appearance].astype(np.float32)            # (m, D)
         self.tau = tex.sigmas[: self.n_appearance].copy()
         kept = np.sum(tex.pca.variances[: self.n_appearance])
         dim = tex.pca.mean.size
         self.noise_var = max((tex.pca.total_variance - kept) / max(dim - self.n_appearance, 1), 1e-12)
         # gradients of template and modes over the frame: (m+1, P, C, 2)
-        textures = np.vstack([self.template[None], self.A]).reshape(-1, P, channels)
-        self.gradients = np.stack([warp.gradient(t) for t in textures])
+        textures = np.vstack([tex.pca.mean[None], tex.pca.components[: self.n_appearance]])
+        self.gradients = np.stack([warp.gradient(t) for t in textures.reshape(-1, P, self.channels)])
         # Matthews-Baker composition: inverse edge matrices of the reference triangles
         tri = warp.triangles
         e0 = np.stack([s0[tri[:, 1]] - s0[tri[:, 0]], s0[tri[:, 2]] - s0[tri[:, 0]]], axis=2)
@@ -86,44 +91,81 @@ class LevelData:
         self.prior[4:] = 1.0
         # shape projection (model frame)
         self.mean = shape_model.mean
+        self.mean_flat = self.mean.ravel()
         self.modes = shape_model.modes[: self.n_shape].reshape(self.n_shape, -1)
         self.sigmas = shape_model.sigmas[: self.n_shape]
+        self._swap_sign = np.tile([1.0, -1.0], n)
 
     def steepest_descent(self, gradient):
         """``(D, n_p)`` steepest-descent images of a ``(P, C, 2)`` gradient."""
         sd = np.einsum("pcd,pdk->pck", gradient, self.jacobian)
         return sd.reshape(-1, self.n_params)
 
-    # -- geometry ---------------------------------------------------------
-    def compose(self, shape, delta):
-        """Shape of ``W(shape) o W(delta)^-1`` (Matthews & Baker's vertex rule):
-        the reference vertices moved by ``-basis delta``, mapped through the
-        current warp with each vertex's average of its triangles' affines."""
+    # -- geometry (batched: shapes (K, N, 2)) -----------------------------
+    def compose(self, shapes, delta):
+        """Shapes of ``W(shape) o W(delta)^-1`` (Matthews & Baker's vertex rule):
+        the reference vertices moved by ``-basis delta``, mapped through each
+        current warp with every vertex's average of its triangles' affines."""
         tri = self.warp.triangles
-        e = np.stack([shape[tri[:, 1]] - shape[tri[:, 0]], shape[tri[:, 2]] - shape[tri[:, 0]]], axis=2)
-        affine = e @ self.edge_inv                                                       # (T, 2, 2)
-        vertex_affine = (self.vertex_average @ affine.reshape(len(tri), 4)).reshape(-1, 2, 2)
-        step = (delta @ self.basis).reshape(-1, 2)
-        return shape - np.einsum("nij,nj->ni", vertex_affine, step)
+        a, b, c = shapes[:, tri[:, 0]], shapes[:, tri[:, 1]], shapes[:, tri[:, 2]]
+        e = np.stack([b - a, c - a], axis=3)                                              # (K, T, 2, 2)
+        affine = e @ self.edge_inv                                                         # (K, T, 2, 2)
+        k, t = affine.shape[:2]
+        vertex_affine = (self.vertex_average @ affine.reshape(k, t, 4)).reshape(k, -1, 2, 2)
+        step = (delta @ self.basis).reshape(k, -1, 2, 1)
+        return shapes - (vertex_affine @ step)[..., 0]
 
-    def project_shape(self, shape, c):
-        """Model coordinates ``(c, pose)`` nearest to `shape`, warm-started at `c`."""
-        for _ in range(2):
-            inst = self.mean + ((c * self.sigmas) @ self.modes).reshape(-1, 2)
-            pose = _fit_similarity(inst, shape)
-            a, b, tx, ty = pose
-            d = a * a + b * b
-            x, y = shape[:, 0] - tx, shape[:, 1] - ty
-            local = np.stack([(a * x + b * y) / d, (-b * x + a * y) / d], axis=1)
-            c = (self.modes @ (local.ravel() - self.mean.ravel())) / self.sigmas
-        inst = self.mean + ((c * self.sigmas) @ self.modes).reshape(-1, 2)
-        pose = _fit_similarity(inst, shape)
+    def project_shape(self, shapes, c, n_iter=2):
+        """Model coordinates ``(c, pose)`` nearest to each of `shapes`, warm-started at `c`.
+
+        The mean is centred and the modes are orthogonal to translation, so
+        every instance is centred and the pose is a closed-form least-squares
+        similarity; two alternations of pose and shape suffice because the
+        modes are also orthogonal to scale and rotation at the mean.
+
+        Returns
+        -------
+        c : (K, n) ndarray
+        pose : (K, 4) ndarray
+        """
+        c = _fit_length(c, self.n_shape)
+        t = shapes.mean(axis=1)                                                           # (K, 2)
+        centred = shapes - t[:, None]
+        u = centred.reshape(len(shapes), -1)
+        v = centred[:, :, ::-1].reshape(len(shapes), -1) * self._swap_sign               # (u_y, -u_x)
+        for _ in range(n_iter):
+            inst = self.mean_flat + (c * self.sigmas) @ self.modes
+            n2 = np.einsum("ki,ki->k", inst, inst)
+            a = np.einsum("ki,ki->k", inst, u) / n2                                       # similarity inst -> shape
+            b = np.einsum("ki,ki->k", inst, v) / n2
+            local = (a[:, None] * u + b[:, None] * v) / (a * a + b * b)[:, None]
+            c = (local @ self.modes.T) / self.sigmas
+        inst = self.mean_flat + (c * self.sigmas) @ self.modes
+        n2 = np.einsum("ki,ki->k", inst, inst)
+        pose = np.stack([np.einsum("ki,ki->k", inst, u) / n2, np.einsum("ki,ki->k", inst, v) / n2,
+                         t[:, 0], t[:, 1]], axis=1)
         return c, pose
 
     def shape_of(self, c, pose):
-        a, b, tx, ty = pose
-        inst = self.mean + ((c * self.sigmas) @ self.modes).reshape(-1, 2)
-        return np.stack([a * inst[:, 0] - b * inst[:, 1] + tx, b * inst[:, 0] + a * inst[:, 1] + ty], axis=1)
+        """The shapes ``(K, N, 2)`` with coordinates `c` under `pose`."""
+        inst = (self.mean_flat + (c * self.sigmas) @ self.modes).reshape(len(c), len(self.mean), 2)
+        a, b, tx, ty = (pose[:, i, None] for i in range(4))
+        return np.stack([a * inst[..., 0] - b * inst[..., 1] + tx, b * inst[..., 0] + a * inst[..., 1] + ty], axis=2)
+
+
+def _fit_length(c, n):
+    """`c` ``(K, n')`` truncated or zero-padded to ``(K, n)``: levels may use different mode counts."""
+    c = np.atleast_2d(c)
+    if c.shape[1] == n:
+        return c
+    out = np.zeros((len(c), n))
+    k = min(n, c.shape[1])
+    out[:, :k] = c[:, :k]
+    return out
+
+
+def _rms(r):
+    return np.sqrt(np.mean(r * r, axis=1, dtype=np.float64))
 
 
 class ProjectOut:
@@ -134,24 +176,32 @@ class ProjectOut:
     def __init__(self, data, prior=True):
         self.d = data
         sd = data.steepest_descent(data.gradients[0])
-        sd -= data.A.T @ (data.A @ sd)
+        a = data.A.astype(np.float64)
+        sd -= a.T @ (a @ sd)
         hessian = sd.T @ sd
         weight = data.noise_var * data.prior if prior else np.zeros(data.n_params)
         inv = np.linalg.inv(hessian + np.diag(weight))
-        self.update = inv @ sd.T                                   # (n_p, D)
-        self.pull = (inv * weight)[:, 4:]                          # (n_p, K): prior pull towards c = 0
+        # one product gives the update and the appearance projection (for the cost)
+        self.update_and_appearance = np.vstack([inv @ sd.T, data.A]).astype(np.float32)   # (n_p + m, D)
+        self.pull = (inv * weight)[:, 4:]                                    # prior pull towards c = 0
 
-    def start(self, texture):
+    def start(self, textures):
         return None
 
-    def step(self, texture, c, state):
-        e = texture - self.d.template
-        delta = self.update @ e + self.pull @ c
-        r = e - self.d.A.T @ (self.d.A @ e)
-        return delta, float(np.sqrt(np.mean(r * r))), state
+    def step(self, textures, c, state):
+        n_p = self.d.n_params
+        e = textures - self.d.template
+        out = e @ self.update_and_appearance.T
+        delta = out[:, :n_p] + c @ self.pull.T
+        ae = out[:, n_p:]
+        cost = np.sqrt(np.maximum(np.mean(e * e, axis=1) - np.sum(ae * ae, axis=1) / e.shape[1], 0))
+        return delta.astype(np.float64), cost, state
 
-    def appearance(self, texture, state):
-        return self.d.A @ (texture - self.d.template)
+    def appearance(self, textures, state):
+        return ((textures - self.d.template) @ self.d.A.T).astype(np.float64)
+
+    def select(self, state, keep):
+        return state
 
 
 class _AppearanceAware:
@@ -162,26 +212,38 @@ class _AppearanceAware:
         m, n_p = data.n_appearance, data.n_params
         sds = np.stack([data.steepest_descent(g) for g in data.gradients], axis=1)   # (D, m+1, n_p)
         flat = sds.reshape(sds.shape[0], -1)
-        self.gram = (flat.T @ flat).reshape(m + 1, n_p, m + 1, n_p)                   # G_ij
-        self.cross = (data.A @ flat).reshape(m, m + 1, n_p)                           # C_i = A SD_i
-        self.grad_modes = data.gradients[1:]                                          # (m, P, C, 2)
+        gram = (flat.T @ flat).reshape(m + 1, n_p, m + 1, n_p)                         # G_ij[a, b]
+        self.gram = gram.transpose(0, 2, 1, 3).reshape((m + 1) ** 2, n_p * n_p).astype(np.float32)
+        cross = data.A.astype(np.float64) @ flat
+        self.cross = cross.reshape(m, m + 1, n_p).transpose(1, 0, 2).reshape(m + 1, m * n_p)
+        P = data.warp.n_pixels
+        self.grad_template = data.gradients[0].reshape(1, -1).astype(np.float32)      # (1, P*C*2)
+        self.grad_modes = data.gradients[1:].reshape(m, -1).astype(np.float32)        # (m, P*C*2)
+        self.jacobian = data.jacobian.reshape(P * 2, n_p).astype(np.float32)
         self.shape_weight = data.noise_var * data.prior if prior else np.zeros(n_p)
         self.app_weight = data.noise_var / data.tau ** 2 if prior else np.zeros(m)   # on raw b
         self.app_scale = 1.0 / (1.0 + self.app_weight)
 
     def _systems(self, b, r):
-        """``SD^T SD``, ``A SD`` and ``SD^T r`` at appearance `b`."""
-        beta = np.concatenate([[1.0], b])
-        g = np.tensordot(beta, self.gram, axes=(0, 0))             # (n_p, m+1, n_p)
-        sdtsd = np.tensordot(g, beta, axes=(1, 0))                 # (n_p, n_p)
-        asd = np.tensordot(self.cross, beta, axes=(1, 0))          # (m, n_p)
-        grad = self.d.gradients[0] + np.tensordot(b, self.grad_modes, axes=(0, 0))   # (P, C, 2)
-        weighted = (grad * r.reshape(-1, self.d.channels, 1)).sum(axis=1)           # (P, 2)
-        sdtr = np.einsum("pd,pdk->k", weighted, self.d.jacobian)
+        """``SD^T SD`` (K, n_p, n_p), ``A SD`` (K, m, n_p) and ``SD^T r`` (K, n_p) at appearances `b`."""
+        d = self.d
+        k, m, n_p = len(b), d.n_appearance, d.n_params
+        beta = np.hstack([np.ones((k, 1)), b])                                        # (K, m+1)
+        outer = (beta[:, :, None] * beta[:, None, :]).reshape(k, -1).astype(np.float32)  # (K, (m+1)^2)
+        sdtsd = (outer @ self.gram).reshape(k, n_p, n_p).astype(np.float64)
+        asd = (beta @ self.cross).reshape(k, m, n_p)
+        grad = (self.grad_template + b.astype(np.float32) @ self.grad_modes).reshape(k, -1, d.channels, 2)
+        weighted = grad * r.reshape(k, -1, d.channels, 1)
+        if d.channels > 1:
+            weighted = weighted.sum(axis=2)
+        sdtr = (weighted.reshape(k, -1) @ self.jacobian).astype(np.float64)
         return sdtsd, asd, sdtr
 
-    def appearance(self, texture, state):
-        return self.app_scale * (self.d.A @ (texture - self.d.template))
+    def appearance(self, textures, state):
+        return self.app_scale * ((textures - self.d.template) @ self.d.A.T).astype(np.float64)
+
+    def select(self, state, keep):
+        return None if state is None else state[keep]
 
 
 class Alternating(_AppearanceAware):
@@ -189,22 +251,23 @@ class Alternating(_AppearanceAware):
 
     name = "aic"
 
-    def start(self, texture):
+    def start(self, textures):
         return None
 
-    def step(self, texture, c, state):
+    def step(self, textures, c, state):
         d = self.d
-        e = texture - d.template
-        ae = d.A @ e
+        e = textures - d.template
+        ae = (e @ d.A.T).astype(np.float64)
         b = self.app_scale * ae
-        r = e - d.A.T @ b
+        r = e - b.astype(np.float32) @ d.A
         sdtsd, asd, sdtr = self._systems(b, r)
         ar = ae - b                                                # A r, as A A^T = I
-        hessian = sdtsd - asd.T @ asd + np.diag(self.shape_weight)
-        rhs = sdtr - asd.T @ ar
-        rhs[4:] += self.shape_weight[4:] * c
-        delta = np.linalg.solve(hessian, rhs)
-        return delta, float(np.sqrt(np.mean(r * r))), b
+        asd_t = asd.transpose(0, 2, 1)
+        hessian = sdtsd - asd_t @ asd + np.diag(self.shape_weight)
+        rhs = sdtr - (asd_t @ ar[..., None])[..., 0]
+        rhs[:, 4:] += self.shape_weight[4:] * c
+        delta = np.linalg.solve(hessian, rhs[..., None])[..., 0]
+        return delta, _rms(r), b
 
 
 class Simultaneous(_AppearanceAware):
@@ -212,28 +275,27 @@ class Simultaneous(_AppearanceAware):
 
     name = "sic"
 
-    def start(self, texture):
-        return self.app_scale * (self.d.A @ (texture - self.d.template))
+    def start(self, textures):
+        return self.appearance(textures, None)
 
-    def step(self, texture, c, b):
+    def step(self, textures, c, b):
         d = self.d
-        e = texture - d.template
-        ae = d.A @ e
-        r = e - d.A.T @ b
+        e = textures - d.template
+        ae = (e @ d.A.T).astype(np.float64)
+        r = e - b.astype(np.float32) @ d.A
         ar = ae - b
         sdtsd, asd, sdtr = self._systems(b, r)
-        w = self.app_weight
-        g = ar - w * b                                             # appearance gradient (raw units)
-        ms = self.app_scale[:, None]
-        hessian = sdtsd + np.diag(self.shape_weight) - asd.T @ (ms * asd)
-        rhs = sdtr - asd.T @ (self.app_scale * g)
-        rhs[4:] += self.shape_weight[4:] * c
-        delta = np.linalg.solve(hessian, rhs)
-        b = b + self.app_scale * (g - asd @ delta)
-        return delta, float(np.sqrt(np.mean(r * r))), b
+        g = ar - self.app_weight * b                               # appearance gradient (raw units)
+        asd_t = asd.transpose(0, 2, 1)
+        hessian = sdtsd + np.diag(self.shape_weight) - asd_t @ (asd * self.app_scale[:, None])
+        rhs = sdtr - (asd_t @ (self.app_scale * g)[..., None])[..., 0]
+        rhs[:, 4:] += self.shape_weight[4:] * c
+        delta = np.linalg.solve(hessian, rhs[..., None])[..., 0]
+        b = b + self.app_scale * (g - (asd @ delta[..., None])[..., 0])
+        return delta, _rms(r), b
 
-    def appearance(self, texture, state):
-        return state
+    def appearance(self, textures, state):
+        return state if state is not None else super().appearance(textures, None)
 
 
 ALGORITHMS = {"poic": ProjectOut, "sic": Simultaneous, "aic": Alternating}

@@ -8,21 +8,22 @@ import numpy as np
 from ..errors import FitError
 from ..features import compute_features
 from ..procrustes import _fit_similarity
-from ..texture_model import normalise_texture
 from ..validation import as_gray, as_points
 from .algorithms import ALGORITHMS, LevelData
 from .result import FitResult
 
 __all__ = ["fit", "parse_criteria", "DEFAULT_CRITERIA"]
 
-DEFAULT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.02)
+BACKTRACK_TOLERANCE = 0.01   # a step may raise the cost by 1% (appearance re-estimation) before it is taken back
+DEFAULT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.1)
 
 
 def parse_criteria(criteria):
     """``(max_iter, eps)`` from an OpenCV criteria tuple ``(type, max_iter, eps)``.
 
-    `eps` is the mean landmark motion, in reference-frame pixels, below
-    which a level stops.
+    `eps` is the mean landmark motion, in pixels of each level's reference
+    frame, below which that level stops: coarse levels, whose pixels are
+    larger, stop sooner in image terms.
     """
     if criteria is None:
         criteria = DEFAULT_CRITERIA
@@ -67,53 +68,126 @@ def _level_view(gray, shape, ref_scale, model_mean, features):
     return compute_features(crop, features), np.array([x0, y0], float), fx
 
 
-def _level_fit(algo, feat, s, c, max_iter, eps, ref_scale, to_image=None):
-    """Iterate one level's update rule from shape `s` (level coordinates).
+def _normalise_rows(textures):
+    """Each texture (row) to zero mean and unit standard deviation (float32)."""
+    flat = textures.reshape(len(textures), -1)
+    flat = flat - flat.mean(axis=1, keepdims=True)
+    std = np.sqrt(np.mean(flat * flat, axis=1, keepdims=True))
+    return flat * (1.0 / np.where(std > 1e-12, std, 1.0)).astype(np.float32)
 
-    Returns ``(s, c, pose, state, n_iter, status, costs, history)``; `history`
-    holds image-coordinate shapes when `to_image` maps level to image.
+
+class _Hypotheses:
+    """K fits running together on one level: shapes, coordinates, states.
+
+    Each step is a Gauss-Newton step of the update rule; a step after which
+    the cost went up is taken back and retried at half the length (a simple
+    backtracking line search), so a fit never walks away from a better point.
     """
-    d = algo.d
-    c, pose = d.project_shape(s, c)
-    s = d.shape_of(c, pose)
-    tex, _ = normalise_texture(d.warp.sample(feat, s))
-    state = algo.start(tex.ravel())
-    costs, history = [], []
-    status, it = "max_iter", 0
-    for it in range(1, max_iter + 1):
-        delta, cost, state = algo.step(tex.ravel(), c, state)
-        s_new = d.compose(s, delta)
-        if not np.all(np.isfinite(s_new)):
-            status = "diverged"
-            break
-        c_new, pose_new = d.project_shape(s_new, c)
-        scale_new = np.hypot(pose_new[0], pose_new[1])
-        if (not np.all(np.isfinite(c_new)) or not 0.2 * ref_scale < scale_new < 5 * ref_scale
-                or np.abs(c_new).max() > 10):
-            status = "diverged"
-            break
-        c, pose = np.clip(c_new, -4, 4), pose_new
-        s_new = d.shape_of(c, pose)
-        moved = float(np.mean(np.linalg.norm(s_new - s, axis=1))) * ref_scale / scale_new
-        s = s_new
-        costs.append(cost)
+
+    def __init__(self, algo, feat, shapes, c):
+        d = algo.d
+        self.algo, self.feat = algo, feat
+        self.c, self.pose = d.project_shape(shapes, c)
+        self.shapes = d.shape_of(self.c, self.pose)
+        self.textures = _normalise_rows(d.warp.sample(feat, self.shapes))
+        self.state = algo.start(self.textures)
+        k = len(shapes)
+        self.active = np.ones(k, bool)
+        self.status = np.array(["max_iter"] * k, dtype=object)
+        self.n_iter = np.zeros(k, int)
+        self.costs = [[] for _ in range(k)]
+        self.history = [[] for _ in range(k)]
+        # the last accepted point, and the step taken from it
+        self.best_cost = np.full(k, np.inf)
+        self.base = (self.shapes.copy(), self.c.copy(), self.pose.copy())
+        self.base_state = None if self.state is None else self.state.copy()
+        self.last_delta = np.zeros((k, d.n_params))
+        self.step_length = np.ones(k)
+
+    def step(self, eps, to_image):
+        """One iteration of every active hypothesis; `eps` in this level's frame pixels."""
+        algo, d = self.algo, self.algo.d
+        idx = np.flatnonzero(self.active)
+        state = algo.select(self.state, idx)
+        delta, cost, state = algo.step(self.textures[idx], self.c[idx], state)
+        worse = cost > self.best_cost[idx] * (1 + BACKTRACK_TOLERANCE)
+        # accepted: this point becomes the base, the new step starts here
+        acc, rej = idx[~worse], idx[worse]
+        self.best_cost[acc] = cost[~worse]
+        self.base[0][acc], self.base[1][acc], self.base[2][acc] = self.shapes[acc], self.c[acc], self.pose[acc]
+        self.last_delta[acc] = delta[~worse]
+        self.step_length[acc] = np.minimum(1.0, 2 * self.step_length[acc])
+        if self.state is not None:
+            self.state[acc] = state[~worse]
+            self.base_state[acc] = state[~worse]
+        # rejected: back to the base, half the step
+        self.step_length[rej] *= 0.5
+        if len(rej):
+            self.shapes[rej], self.c[rej], self.pose[rej] = self.base[0][rej], self.base[1][rej], self.base[2][rej]
+            if self.state is not None:
+                self.state[rej] = self.base_state[rej]
+        delta = self.last_delta[idx] * self.step_length[idx, None]
+        new = d.compose(self.shapes[idx], delta)
+        finite = np.isfinite(new).all(axis=(1, 2))
+        if not finite.all():
+            new[~finite] = self.shapes[idx][~finite]
+        c_new, pose_new = d.project_shape(new, self.c[idx])
+        scale = np.hypot(pose_new[:, 0], pose_new[:, 1])
+        bad = (~finite | ~np.isfinite(c_new).all(axis=1) | (scale < 0.2 * d.ref_scale)
+               | (scale > 5 * d.ref_scale) | (np.abs(c_new).max(axis=1, initial=0) > 10))
+        if bad.any():
+            good = ~bad
+            gi, c_new, pose_new, scale = idx[good], c_new[good], pose_new[good], scale[good]
+        else:
+            gi = idx
+        c_new = np.clip(c_new, -4, 4)
+        shapes_new = d.shape_of(c_new, pose_new)
+        moved = np.mean(np.sqrt(np.sum((shapes_new - self.shapes[gi]) ** 2, axis=2)), axis=1) * d.ref_scale / scale
+        self.shapes[gi], self.c[gi], self.pose[gi] = shapes_new, c_new, pose_new
+        self.n_iter[idx] += 1
+        if len(idx) == 1:
+            self.costs[idx[0]].append(float(cost[0]))
+        else:
+            for j, i in enumerate(idx):
+                self.costs[i].append(float(cost[j]))
         if to_image is not None:
-            history.append(to_image(s))
-        if moved < eps:
-            status = "converged"
-            break
-        tex, _ = normalise_texture(d.warp.sample(feat, s))
-    return s, c, pose, state, it, status, costs, history
+            for i in gi:
+                self.history[i].append(to_image(self.shapes[i]))
+        self.status[idx[bad]] = "diverged"
+        self.active[idx[bad]] = False
+        done = gi[moved < eps]
+        self.status[done] = "converged"
+        self.active[done] = False
+        # a step that keeps failing at 1/16 of its length: the base is a minimum
+        stuck = idx[self.step_length[idx] < 1 / 16]
+        if len(stuck):
+            self.shapes[stuck], self.c[stuck], self.pose[stuck] = (self.base[0][stuck], self.base[1][stuck],
+                                                                   self.base[2][stuck])
+            self.status[stuck] = "converged"
+            self.active[stuck] = False
+        still = np.flatnonzero(self.active)
+        if len(still):
+            self.textures[still] = _normalise_rows(d.warp.sample(self.feat, self.shapes[still]))
 
+    def residuals(self):
+        """RMS residual of each hypothesis after the appearance model's best fit."""
+        d = self.algo.d
+        tex = _normalise_rows(d.warp.sample(self.feat, self.shapes))
+        b = self.algo.appearance(tex, self.state)
+        r = tex - d.template - b.astype(np.float32) @ d.A
+        return np.sqrt(np.mean(r * r, axis=1, dtype=np.float64)), b
 
-def _residual(algo, feat, s, state):
-    """RMS texture residual at `s` after the appearance model's best fit, and `b`."""
-    d = algo.d
-    tex, _ = normalise_texture(d.warp.sample(feat, s))
-    tex = tex.ravel()
-    b = algo.appearance(tex, state) if state is not None else d.A @ (tex - d.template)
-    r = tex - d.template - d.A.T @ b
-    return float(np.sqrt(np.mean(r * r))), b
+    def keep(self, which):
+        """Drop every hypothesis but `which` (indices)."""
+        for name in ("c", "pose", "shapes", "textures", "active", "status", "n_iter", "best_cost",
+                     "last_delta", "step_length"):
+            setattr(self, name, getattr(self, name)[which])
+        self.base = tuple(b[which] for b in self.base)
+        if self.state is not None:
+            self.state = self.state[which]
+            self.base_state = self.base_state[which]
+        self.costs = [self.costs[i] for i in which]
+        self.history = [self.history[i] for i in which]
 
 
 def start_offsets(n_starts):
@@ -131,8 +205,30 @@ def start_offsets(n_starts):
     return offsets[:n_starts]
 
 
-def fit(model, image, box=None, initial_shape=None, method="poic", criteria=None, prior=True,
-        n_shape=None, n_appearance=None, n_starts=1, keep_history=True):
+def _run_level(algo, feat, shapes, c, max_iter, eps, to_image, n_keep_rounds=0):
+    """Fit K hypotheses on one level; with several, halve them by residual
+    every few iterations (successive halving) until one is left."""
+    hyp = _Hypotheses(algo, feat, shapes, c)
+    it = 0
+    round_len = max(2, max_iter // 6)
+    while it < max_iter and hyp.active.any():
+        hyp.step(eps, to_image)
+        it += 1
+        if len(hyp.c) > 1 and (it % round_len == 0 or not hyp.active.any()):
+            res, _ = hyp.residuals()
+            res[hyp.status == "diverged"] = np.inf
+            order = np.argsort(res, kind="stable")
+            n = 1 if not hyp.active.any() else max(1, len(order) // 3)
+            hyp.keep(order[:n])
+    if len(hyp.c) > 1:
+        res, _ = hyp.residuals()
+        res[hyp.status == "diverged"] = np.inf
+        hyp.keep([int(np.argmin(res))])
+    return hyp
+
+
+def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None, prior=True,
+        n_shape=None, n_appearance=None, n_starts=27, keep_history=True):
     """Fit `model` to `image` by inverse-compositional alignment, coarse to fine.
 
     See :meth:`aam.AAM.fit` for the parameters.
@@ -154,8 +250,8 @@ def fit(model, image, box=None, initial_shape=None, method="poic", criteria=None
     history = [start.copy()] if keep_history else []
     costs, n_iter = [], []
     status = "max_iter"
-    c = np.zeros(algos[0].d.n_shape)
-    state = None
+    c = np.zeros((1, algos[0].d.n_shape))
+    hyp = None
     for i, (lv, algo) in enumerate(zip(model.levels, algos)):
         d = algo.d
         feat, offset, f = _level_view(gray, shape, lv.reference_scale, d.mean, model.features)
@@ -164,42 +260,38 @@ def fit(model, image, box=None, initial_shape=None, method="poic", criteria=None
         if i == 0 and n_starts > 1:
             size = float(np.mean(s0.max(axis=0) - s0.min(axis=0)))
             centre = s0.mean(axis=0)
-            best = None
-            for dx, dy, k in start_offsets(n_starts):
-                trial = (s0 - centre) * k + centre + np.array([dx, dy]) * size
-                out = _level_fit(algo, feat, trial, c, max_iter, eps, lv.reference_scale, to_image)
-                score = _residual(algo, feat, out[0], out[3])[0] if out[5] != "diverged" else np.inf
-                if best is None or score < best[0]:
-                    best = (score, out)
-            out = best[1]
+            starts = np.stack([(s0 - centre) * k + centre + np.array([dx, dy]) * size
+                               for dx, dy, k in start_offsets(n_starts)])
+            hyp = _run_level(algo, feat, starts, np.zeros((len(starts), d.n_shape)), max_iter, eps, to_image)
         else:
-            out = _level_fit(algo, feat, s0, c, max_iter, eps, lv.reference_scale, to_image)
-        s, c, pose, state, it, level_status, level_costs, level_history = out
-        costs += level_costs
-        history += level_history
-        n_iter.append(it)
-        shape = (s + 0.5) / f - 0.5 + offset
-        status = level_status
-        if level_status == "diverged":
+            hyp = _run_level(algo, feat, s0[None], c, max_iter, eps, to_image)
+        c = hyp.c
+        costs += hyp.costs[0]
+        history += hyp.history[0]
+        n_iter.append(int(hyp.n_iter[0]))
+        shape = (hyp.shapes[0] + 0.5) / f - 0.5 + offset
+        status = hyp.status[0]
+        if status == "diverged":
             break
 
     # plausibility: texture residual after the best appearance at the finest level
     lv, algo = model.levels[-1], algos[-1]
-    feat, offset, f = _level_view(gray, shape, lv.reference_scale, algo.d.mean, model.features)
-    residual, b = _residual(algo, feat, (shape - offset + 0.5) * f - 0.5,
-                            state if len(n_iter) == len(model.levels) else None)
+    if len(n_iter) < len(model.levels):
+        feat, offset, f = _level_view(gray, shape, lv.reference_scale, algo.d.mean, model.features)
+        hyp = _Hypotheses(algo, feat, ((shape - offset + 0.5) * f - 0.5)[None], c)
+    residual, b = hyp.residuals()
     c_full, pose_full = model.shape_model.project(shape)
     return FitResult(
         points=shape,
         initial_points=start,
         history=history,
         costs=np.array(costs),
-        params={"shape": c_full, "appearance": b / algo.d.tau, "pose": pose_full},
+        params={"shape": c_full, "appearance": b[0] / algo.d.tau, "pose": pose_full},
         n_iter=n_iter,
         converged=status == "converged",
-        status=status,
+        status=str(status),
         time_ms=1e3 * (time.perf_counter() - t_start),
         mahalanobis=float(np.sqrt(np.sum(c_full ** 2))),
-        residual=residual,
+        residual=float(residual[0]),
         method=method,
     )

@@ -1,0 +1,59 @@
+import json
+
+import numpy as np
+import pytest
+
+import aam
+from aam.cli import main
+from conftest import SYNTHETIC
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cli") / "model.npz"
+    assert main(["train", str(SYNTHETIC / "train"), "--out", str(path), "--quiet"]) == 0
+    return path
+
+
+def test_train_and_info(model_path, capsys):
+    assert main(["info", str(model_path)]) == 0
+    out = capsys.readouterr().out
+    assert "68 points" in out and "shape model" in out and "scale 1" in out
+
+
+def test_fit_writes_pts_and_overlay(model_path, tmp_path, capsys):
+    truth = aam.read_pts(SYNTHETIC / "test" / "face_0000.pts")
+    x, y = truth.min(axis=0)
+    w, h = truth.max(axis=0) - truth.min(axis=0)
+    out = tmp_path / "fit"
+    assert main(["fit", str(model_path), str(SYNTHETIC / "test" / "face_0000.jpg"), "--box",
+                 f"{x:.1f},{y:.1f},{w:.1f},{h:.1f}", "--out", str(out), "--quiet"]) == 0
+    points = aam.read_pts(out / "face_0000.pts")
+    assert aam.evaluation.normalised_error(points, truth) < 0.03
+    assert (out / "face_0000_fit.png").stat().st_size > 1000
+
+
+def test_eval_prints_table_and_writes_ced(model_path, tmp_path, capsys):
+    js, ced = tmp_path / "e.json", tmp_path / "ced.png"
+    assert main(["eval", str(model_path), str(SYNTHETIC / "test"), "--perturb", "0.1", "0.05", "--seed", "3",
+                 "--json", str(js), "--ced", str(ced), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "| aic |" in out and "start (no fitting)" in out
+    report = json.loads(js.read_text())
+    assert report["summary"]["n"] == 20 and report["summary"]["mean"] < report["start"]["mean"]
+    assert ced.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_errors_are_reported_not_raised(tmp_path, capsys):
+    assert main(["info", str(tmp_path / "nope.npz")]) == 2
+    assert "no such model file" in capsys.readouterr().err
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "a.png").write_bytes(b"not a png")
+    assert main(["train", str(tmp_path / "bad"), "--out", str(tmp_path / "m.npz")]) == 2
+    assert "a.png" in capsys.readouterr().err
+
+
+def test_synth_writes_a_dataset(tmp_path):
+    assert main(["synth", str(tmp_path / "s"), "--n", "3", "--seed", "5", "--quiet"]) == 0
+    data = aam.load_dataset(tmp_path / "s")
+    assert len(data) == 3 and data.n_points == 68

@@ -1,0 +1,155 @@
+"""Fitting on data with exact ground truth: the bundled synthetic faces and
+images synthesised by the model itself."""
+
+import cv2
+import numpy as np
+import pytest
+
+import aam
+from aam.evaluation import bounding_box, perturbed_box
+from conftest import SYNTHETIC
+
+
+@pytest.fixture(scope="module")
+def train():
+    return aam.load_dataset(SYNTHETIC / "train")
+
+
+@pytest.fixture(scope="module")
+def test_set():
+    return aam.load_dataset(SYNTHETIC / "test")
+
+
+@pytest.fixture(scope="module")
+def model(train):
+    return aam.AAM.train(train.images, train.shapes, contours=train.contours)
+
+
+def fit_errors(model, data, seed=0, **options):
+    rng = np.random.default_rng(seed)
+    errors, starts = [], []
+    for image, truth in data:
+        result = model.fit(image, box=perturbed_box(truth, rng), keep_history=False, **options)
+        errors.append(result.error(truth))
+        starts.append(result.initial_error(truth))
+    return np.array(errors), np.array(starts)
+
+
+@pytest.mark.parametrize("method, bound", [("aic", 0.02), ("sic", 0.02), ("poic", 0.08)])
+def test_fitters_converge_from_perturbed_boxes(model, test_set, method, bound):
+    errors, starts = fit_errors(model, test_set, method=method)
+    assert starts.mean() > 0.08                     # the starts are genuinely off
+    assert errors.mean() < bound, errors
+    assert errors.mean() < 0.8 * starts.mean()
+
+
+def test_single_start_without_prior_still_improves(model, test_set):
+    errors, starts = fit_errors(model, test_set, method="sic", n_starts=1, prior=False)
+    assert np.median(errors) < 0.5 * np.median(starts)
+
+
+def test_recovers_a_model_instance_exactly(model):
+    """An image the model synthesised is fitted back to its own landmarks."""
+    rng = np.random.default_rng(7)
+    lv = model.levels[-1]
+    c = rng.uniform(-1, 1, model.shape_model.n_modes) * (np.arange(model.shape_model.n_modes) < 4)
+    b = np.zeros(lv.texture.n_modes)
+    b[:3] = rng.uniform(-1, 1, 3)
+    pose = np.array([model.meta["mean_training_scale"], 0.0, 128.0, 128.0])
+    background = cv2.GaussianBlur(rng.uniform(0, 255, (256, 256)).astype(np.float32), (0, 0), 4)
+    image, truth = model.synthesize(c, b, pose=pose, image=background)
+    start = model.shape_model.instance(np.zeros(model.shape_model.n_modes),
+                                       pose * [1.06, 0, 1, 1] + [0, 0.03 * pose[0], 4, -3])
+    start_err = np.sqrt(np.mean(np.sum((start - truth) ** 2, axis=1)))
+    assert start_err > 5
+    for method in ("aic", "sic", "poic"):
+        result = model.fit(image, initial_shape=start, method=method, prior=False,
+                           criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 0.01))
+        err = np.sqrt(np.mean(np.sum((result.points - truth) ** 2, axis=1)))
+        assert err < 1.0, (method, err)      # RMS pixels, from a start 6 px off
+
+
+def test_result_records_the_fit(model, test_set):
+    image, truth = test_set[0]
+    result = model.fit(image, box=bounding_box(truth))
+    n = model.n_points
+    assert result.points.shape == (n, 2) and result.initial_points.shape == (n, 2)
+    assert len(result.n_iter) == len(model.levels)
+    assert len(result.history) == sum(result.n_iter) + 1
+    assert len(result.costs) == sum(result.n_iter)
+    np.testing.assert_array_equal(result.history[0], result.initial_points)
+    np.testing.assert_allclose(result.history[-1], result.points)
+    assert result.status in ("converged", "max_iter") and result.converged == (result.status == "converged")
+    assert result.time_ms > 0 and np.isfinite(result.residual) and np.isfinite(result.mahalanobis)
+    assert result.params["shape"].shape == (model.shape_model.n_modes,)
+    assert result.params["pose"].shape == (4,)
+    assert result.error(truth) < 0.03
+    facemark = result.as_facemark()
+    assert facemark.shape == (1, n, 2) and facemark.dtype == np.float32
+
+
+def test_residual_and_mahalanobis_flag_a_non_face(model, test_set):
+    image, truth = test_set[1]
+    good = model.fit(image, box=bounding_box(truth))
+    noise = np.random.default_rng(0).uniform(0, 255, image.shape[:2]).astype(np.uint8)
+    bad = model.fit(noise, box=bounding_box(truth))
+    assert bad.residual > 1.5 * good.residual
+
+
+def test_criteria(model, test_set):
+    image, truth = test_set[2]
+    box = bounding_box(truth)
+    one = model.fit(image, box=box, criteria=(cv2.TERM_CRITERIA_COUNT, 1, 0), n_starts=1)
+    assert one.n_iter == [1] * len(model.levels)
+    with pytest.raises(ValueError, match="criteria"):
+        model.fit(image, box=box, criteria=(0, 10, 0.1))
+    with pytest.raises(ValueError, match="criteria"):
+        model.fit(image, box=box, criteria="fast")
+    with pytest.raises(ValueError, match="eps"):
+        model.fit(image, box=box, criteria=(cv2.TERM_CRITERIA_EPS, 10, 0))
+
+
+def test_no_nan_escapes(model, test_set):
+    image, truth = test_set[3]
+    flat = np.full((256, 256), 128, np.uint8)
+    for img, box in [(flat, bounding_box(truth)), (image, (5000, 5000, 100, 100)), (image, (0, 0, 3, 3))]:
+        for method in ("poic", "aic", "sic"):
+            result = model.fit(img, box=box, method=method)
+            assert np.isfinite(result.points).all()
+            assert np.isfinite(result.costs).all()
+
+
+def test_bad_fit_input(model, test_set):
+    image, truth = test_set[0]
+    with pytest.raises(ValueError, match="method"):
+        model.fit(image, box=bounding_box(truth), method="newton")
+    with pytest.raises(ValueError, match="box"):
+        model.fit(image, box=(0, 0, -5, 10))
+    with pytest.raises(ValueError, match="or an initial_shape"):
+        model.fit(image)
+    with pytest.raises(aam.ShapeError, match="initial_shape"):
+        model.fit(image, initial_shape=truth[:10])
+    with pytest.raises(aam.ImageError):
+        model.fit(np.zeros((0, 0)), box=bounding_box(truth))
+    with pytest.raises(aam.ImageError, match="NaN"):
+        model.fit(np.full((64, 64), np.nan, np.float32), box=(0, 0, 30, 30))
+
+
+def test_facemark_adapter(model, test_set):
+    image, truth = test_set[4]
+    facemark = aam.createFacemarkAAM(model, box_kind="landmarks")
+    ok, landmarks = facemark.fit(image, np.array([bounding_box(truth)]))
+    assert ok and len(landmarks) == 1
+    assert landmarks[0].shape == (1, model.n_points, 2) and landmarks[0].dtype == np.float32
+    assert aam.evaluation.normalised_error(landmarks[0][0], truth) < 0.03
+    ok, landmarks = facemark.fit(image, np.zeros((0, 4)))
+    assert not ok and landmarks == []
+
+
+def test_saved_model_fits_identically(model, test_set, tmp_path):
+    model.save(tmp_path / "m.npz")
+    loaded = aam.load_model(tmp_path / "m.npz")
+    image, truth = test_set[5]
+    a = model.fit(image, box=bounding_box(truth))
+    b = loaded.fit(image, box=bounding_box(truth))
+    np.testing.assert_array_equal(a.points, b.points)
