@@ -100,8 +100,8 @@ class AAM:
     # -- training ---------------------------------------------------------
     @classmethod
     def train(cls, images, shapes, scales=(0.25, 0.5, 1.0), frame_pixels=10000, n_shape_modes=None,
-              shape_variance=0.98, n_texture_modes=None, texture_variance=0.98,
-              appearance_variance=0.98, triangles=None, contours=None, features="intensity",
+              shape_variance=0.98, n_texture_modes=None, texture_variance=0.98, max_texture_modes=150,
+              appearance_variance=0.98, triangles=None, contours=None, features="igo",
               detector=True, progress=False):
         """Train an AAM from images and their landmarks.
 
@@ -118,12 +118,17 @@ class AAM:
             Number of pixels in the reference frame of the finest level.
         n_shape_modes, shape_variance, n_texture_modes, texture_variance, appearance_variance
             How many modes each PCA keeps (a count overrides the variance fraction).
+        max_texture_modes : int
+            Cap on the texture modes kept per level.
         triangles : (T, 3) array_like, optional
             Triangulation of the landmarks; Delaunay of the mean if omitted.
         contours : list of (indices, closed), optional
             Stored with the model, for drawing and profile search.
-        features : str
-            ``"intensity"``; see :mod:`aam.features`.
+        features : {"igo", "intensity"}
+            What the textures are built on (see :mod:`aam.features`). Image
+            gradient orientations by default: on 300-W LFPW they bring the
+            mean error from 0.065 (intensities) to 0.038; on IMM's uniform
+            studio images intensities are slightly better (0.032 vs 0.035).
         detector : bool
             Run the Haar face detector on the training images and learn how
             its boxes relate to the landmarks (for ``box_kind="detector"``).
@@ -169,7 +174,7 @@ class AAM:
                 textures.append(_sample_texture(warp, g, s, ref_scale / size, features))
                 bar.update(1)
             texture = TextureModel.train(np.array(textures), n_modes=n_texture_modes,
-                                         variance=texture_variance)
+                                         variance=texture_variance, max_modes=max_texture_modes)
             b_train = np.array([texture.project(t) for t in textures])
             appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
                                                variance=appearance_variance)

@@ -26,12 +26,14 @@ class PCA:
 
     def __init__(self, mean, components, variances, total_variance):
         self.mean = np.asarray(mean, dtype=np.float64)
-        self.components = np.asarray(components, dtype=np.float64)
+        components = np.asarray(components)
+        # float32 modes are kept as they are (large texture models); anything else is float64
+        self.components = components if components.dtype == np.float32 else components.astype(np.float64)
         self.variances = np.asarray(variances, dtype=np.float64)
         self.total_variance = float(total_variance)
 
     @classmethod
-    def fit(cls, data, n_modes=None, variance=0.98, min_variance=1e-12):
+    def fit(cls, data, n_modes=None, variance=0.98, min_variance=1e-12, max_modes=None):
         """Fit the model to the rows of `data`.
 
         Parameters
@@ -45,6 +47,8 @@ class PCA:
             total variance (0 < variance <= 1).
         min_variance : float
             Modes with a relative variance below this are always dropped.
+        max_modes : int, optional
+            Never keep more than this many modes.
         """
         data = np.asarray(data, dtype=np.float64)
         if data.ndim != 2 or data.shape[0] < 2:
@@ -64,7 +68,7 @@ class PCA:
         if n_modes is None:
             ratio = np.cumsum(var) / total
             n_modes = int(np.searchsorted(ratio, variance - 1e-12) + 1)
-        n_modes = int(min(max(n_modes, 0), keep))
+        n_modes = int(min(max(n_modes, 0), keep, max_modes if max_modes is not None else keep))
         return cls(mean, vt[:n_modes], var[:n_modes], total)
 
     @property

@@ -49,7 +49,7 @@ class TextureModel:
         self.intensity = np.asarray(intensity, dtype=np.float64)
 
     @classmethod
-    def train(cls, textures, n_modes=None, variance=0.98):
+    def train(cls, textures, n_modes=None, variance=0.98, max_modes=150):
         """Learn the model from raw sampled textures.
 
         Parameters
@@ -58,6 +58,10 @@ class TextureModel:
             Textures sampled by :meth:`aam.PiecewiseAffineWarp.sample`.
         n_modes : int, optional
         variance : float
+        max_modes : int, optional
+            Cap on the modes kept (dense features such as IGO spread their
+            variance over hundreds of modes; fitters use far fewer). The
+            modes are stored as float32.
         """
         textures = np.asarray(textures, dtype=np.float64)
         if textures.ndim < 2 or len(textures) < 2:
@@ -68,7 +72,8 @@ class TextureModel:
             n, ms = normalise_texture(t)
             rows.append(n.ravel())
             stats.append(ms)
-        pca = PCA.fit(np.array(rows), n_modes=n_modes, variance=variance)
+        pca = PCA.fit(np.array(rows), n_modes=n_modes, variance=variance, max_modes=max_modes)
+        pca.components = pca.components.astype(np.float32)
         return cls(pca, textures.shape[1:], np.mean(stats, axis=0))
 
     @property

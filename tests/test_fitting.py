@@ -22,7 +22,14 @@ def test_set():
 
 @pytest.fixture(scope="module")
 def model(train):
+    """The default model: image gradient orientations."""
     return aam.AAM.train(train.images, train.shapes, contours=train.contours)
+
+
+@pytest.fixture(scope="module")
+def intensity_model(train):
+    return aam.AAM.train(train.images, train.shapes, contours=train.contours, features="intensity",
+                         detector=False)
 
 
 def fit_errors(model, data, seed=0, **options):
@@ -35,9 +42,12 @@ def fit_errors(model, data, seed=0, **options):
     return np.array(errors), np.array(starts)
 
 
-@pytest.mark.parametrize("method, bound", [("aic", 0.02), ("sic", 0.02), ("poic", 0.08)])
-def test_fitters_converge_from_perturbed_boxes(model, test_set, method, bound):
-    errors, starts = fit_errors(model, test_set, method=method)
+@pytest.mark.parametrize("features, method, bound", [
+    ("igo", "aic", 0.02), ("igo", "sic", 0.02), ("igo", "poic", 0.05),
+    ("intensity", "aic", 0.02), ("intensity", "sic", 0.02), ("intensity", "poic", 0.08)])
+def test_fitters_converge_from_perturbed_boxes(model, intensity_model, test_set, features, method, bound):
+    m = model if features == "igo" else intensity_model
+    errors, starts = fit_errors(m, test_set, method=method)
     assert starts.mean() > 0.08                     # the starts are genuinely off
     assert errors.mean() < bound, errors
     assert errors.mean() < 0.8 * starts.mean()
@@ -48,8 +58,9 @@ def test_single_start_without_prior_still_improves(model, test_set):
     assert np.median(errors) < 0.5 * np.median(starts)
 
 
-def test_recovers_a_model_instance_exactly(model):
+def test_recovers_a_model_instance_exactly(intensity_model):
     """An image the model synthesised is fitted back to its own landmarks."""
+    model = intensity_model
     rng = np.random.default_rng(7)
     lv = model.levels[-1]
     c = rng.uniform(-1, 1, model.shape_model.n_modes) * (np.arange(model.shape_model.n_modes) < 4)

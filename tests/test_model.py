@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import aam
+import aam.features
 from aam.model_file import FORMAT_VERSION, read_model_file, write_model_file
 from aam.procrustes import apply_similarity
 
@@ -48,7 +49,8 @@ def data():
 @pytest.fixture(scope="module")
 def model(data):
     images, shapes = data
-    return aam.AAM.train(images, shapes, scales=(0.5, 1.0), frame_pixels=3000)
+    return aam.AAM.train(images, shapes, scales=(0.5, 1.0), frame_pixels=3000, features="intensity",
+                         detector=False)
 
 
 def test_training_finds_the_generating_modes(model):
@@ -165,3 +167,20 @@ def test_training_input_errors(data):
         aam.AAM.train(images[:3], shapes[:3], features="sift")
     with pytest.raises(ValueError, match="scales"):
         aam.AAM.train(images[:3], shapes[:3], scales=(0.5, 2.0))
+
+
+def test_igo_model_textures_are_orientations(data, tmp_path):
+    images, shapes = data
+    model = aam.AAM.train(images, shapes, scales=(1.0,), frame_pixels=2000, features="igo", detector=False)
+    assert model.levels[0].texture.texture_shape == (model.levels[0].warp.n_pixels, 2)
+    feat = aam.features.compute_features(images[0][..., 0].astype(np.float32), "igo")
+    norms = np.linalg.norm(feat, axis=2)
+    assert np.all((np.abs(norms - 1) < 1e-5) | (norms == 0))            # unit vectors (or no gradient)
+    tex = model.sample(images[0], shapes[0])                            # interpolated: at most unit length
+    assert np.linalg.norm(tex, axis=1).max() <= 1 + 1e-5
+    brighter = np.clip(images[0].astype(np.float32) * 0.6 + 40, 0, 255)
+    _, b, _ = model.project(images[0], shapes[0])
+    _, b2, _ = model.project(brighter, shapes[0])
+    assert np.abs(b2[:2] - b[:2]).max() < 0.05                          # gain and bias do not matter
+    model.save(tmp_path / "igo.npz")
+    assert aam.load_model(tmp_path / "igo.npz").features == "igo"
