@@ -1,4 +1,4 @@
-"""The ``aam`` command: train, info, synth, fit, eval, demo."""
+"""The ``aam`` command: train, info, synth, fit, eval, demo, figures."""
 
 import argparse
 import sys
@@ -268,6 +268,15 @@ def cmd_demo(args):
     return 0
 
 
+def cmd_figures(args):
+    from .figures import write_figures
+
+    paths = write_figures(args.out, data_dir=args.data, seed=args.seed)
+    for path in paths:
+        print(path)
+    return 0
+
+
 def _progress_iter(items, enabled, desc):
     if not enabled:
         return items
@@ -293,7 +302,7 @@ def build_parser():
     p.add_argument("--frame-pixels", type=int, default=10000, help="pixels of the finest reference frame")
     p.add_argument("--shape-variance", type=float, default=0.98)
     p.add_argument("--texture-variance", type=float, default=0.98)
-    p.add_argument("--features", default="intensity")
+    p.add_argument("--features", default="igo", choices=("igo", "intensity"))
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train)
 
@@ -342,6 +351,12 @@ def build_parser():
     _add_fit_options(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("figures", help="draw the model and a fit: modes, shape space, bases, successive guesses")
+    p.add_argument("--out", required=True)
+    p.add_argument("--data", default="data/synthetic", help="folder with train/ and test/")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_figures)
     return parser
 
 
