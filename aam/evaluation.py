@@ -122,3 +122,62 @@ def read_boxes(path):
         boxes[name] = b
         boxes.setdefault(os.path.splitext(name)[0], b)
     return boxes
+
+
+def shifted_start(shape_model, truth, magnitude, rng, relation=None):
+    """A start for convergence experiments: the mean shape fitted to the
+    ground truth's box, moved by `magnitude` face sizes in a random direction
+    and scaled by ``exp(+-magnitude)``."""
+    size = face_size(truth)
+    a, b, tx, ty = _similarity_to(shape_model.mean, truth)
+    angle = rng.uniform(0, 2 * np.pi)
+    shift = magnitude * size * np.array([np.cos(angle), np.sin(angle)])
+    scale = np.exp(magnitude * rng.choice([-1.0, 1.0]))
+    mean = shape_model.mean
+    return (mean @ np.array([[a, b], [-b, a]])) * scale + np.array([tx, ty]) + shift
+
+
+def _similarity_to(mean, truth):
+    from .procrustes import _fit_similarity
+
+    return _fit_similarity(mean, truth)
+
+
+def convergence_experiment(model, images, shapes, magnitudes, methods, n_trials=1, seed=0,
+                           threshold=0.02, fit_options=None, progress=False):
+    """Fraction of fits converging (final error < `threshold`) from growing perturbations.
+
+    In the manner of Matthews & Baker (2004): for each magnitude, every
+    image is fitted from `n_trials` starts perturbed by that many face sizes
+    (see :func:`shifted_start`); the same starts for every method.
+
+    Returns
+    -------
+    dict
+        ``{method: [fraction converged per magnitude]}``, plus ``"magnitudes"``.
+    """
+    fit_options = fit_options or {}
+    rng = np.random.default_rng(seed)
+    starts = [[[shifted_start(model.shape_model, gt, m, rng) for _ in range(n_trials)] for gt in shapes]
+              for m in magnitudes]
+    out = {"magnitudes": [float(m) for m in magnitudes]}
+    total = len(methods) * len(magnitudes) * len(shapes) * n_trials
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=total, desc="convergence", unit="fit")
+    for name, options in methods.items():
+        fractions = []
+        for per_image in starts:
+            ok = []
+            for image, gt, trials in zip(images, shapes, per_image):
+                for start in trials:
+                    r = model.fit(image, initial_shape=start, keep_history=False, **{**fit_options, **options})
+                    ok.append(normalised_error(r.points, gt) < threshold)
+                    if bar is not None:
+                        bar.update(1)
+            fractions.append(float(np.mean(ok)))
+        out[name] = fractions
+    if bar is not None:
+        bar.close()
+    return out

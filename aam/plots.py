@@ -36,3 +36,23 @@ def plot_ced(errors_by_name, path, max_error=0.1, title="Cumulative error distri
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_convergence(result, path, threshold=0.02, title="Convergence from perturbed starts"):
+    """Plot :func:`aam.evaluation.convergence_experiment` output: fraction converged vs perturbation."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
+    mags = result["magnitudes"]
+    for name, fractions in result.items():
+        if name != "magnitudes":
+            ax.plot(mags, fractions, marker="o", lw=2, label=name)
+    ax.set_xlabel("start perturbation (shift in face sizes; scale exp(+-m))")
+    ax.set_ylabel(f"fraction converged (error < {threshold})")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

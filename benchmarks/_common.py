@@ -1,0 +1,73 @@
+"""Shared pieces of the benchmark scripts: data paths, the IMM split, timing rows."""
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+import aam
+from aam.evaluation import bounding_box, normalised_error, summarise_errors
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "data"
+
+
+def imm_split():
+    """IMM train (persons 01-30) and test (31-40) datasets and the shared perturbed boxes."""
+    data = aam.load_dataset(SHARED / "imm_face_db")
+    train = data.subset(lambda name: int(name[:2]) <= 30)
+    test = data.subset(lambda name: int(name[:2]) > 30)
+    boxes = aam.evaluation.read_boxes(SHARED / "boxes" / "imm_test_perturbed.json")
+    return train, test, [boxes[n] for n in test.names]
+
+
+def lfpw_split():
+    train = aam.load_dataset(SHARED / "lfpw" / "trainset")
+    test = aam.load_dataset(SHARED / "lfpw" / "testset")
+    boxes = aam.evaluation.read_boxes(SHARED / "boxes" / "lfpw_test_perturbed.json")
+    return train, test, [boxes[n] for n in test.names]
+
+
+def evaluate(model, test, boxes, **options):
+    """Fit every test image from its box (after one warm-up fit); a summary row."""
+    grays = [aam.validation.as_gray(im) for im in test.images]
+    model.fit(grays[0], box=boxes[0], keep_history=False, **options)
+    errors, times = [], []
+    for g, box, truth in zip(grays, boxes, test.shapes):
+        t0 = time.perf_counter()
+        result = model.fit(g, box=box, keep_history=False, **options)
+        times.append(1e3 * (time.perf_counter() - t0))
+        errors.append(normalised_error(result.points, truth))
+    row = summarise_errors(errors)
+    row["median_ms"] = float(np.median(times))
+    row["fits_per_s"] = 1e3 / row["median_ms"]
+    row["errors"] = [float(e) for e in errors]
+    return row
+
+
+def no_fitting(model, test, boxes):
+    errors = [normalised_error(model.shape_from_box(b), t) for b, t in zip(boxes, test.shapes)]
+    row = summarise_errors(errors)
+    row["errors"] = errors
+    return row
+
+
+def gt_boxes(test):
+    return [bounding_box(s) for s in test.shapes]
+
+
+def table(rows, title):
+    lines = [f"\n{title}\n", "| fitter | mean | median | fail (>0.05) | median fit | fits/s |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for name, r in rows.items():
+        ms = f"{r['median_ms']:.2f} ms" if "median_ms" in r else "-"
+        fps = f"{r['fits_per_s']:.0f}" if "fits_per_s" in r else "-"
+        lines.append(f"| {name} | {r['mean']:.4f} | {r['median']:.4f} | {r['failure_rate']:.2f} | {ms} | {fps} |")
+    return "\n".join(lines)
+
+
+def dump(path, payload):
+    if path:
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(payload, f, indent=1)
