@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 import aam
-from aam.evaluation import bounding_box, normalised_error, summarise_errors
+from aam.evaluation import bounding_box, interocular_error, normalised_error, summarise_errors
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
@@ -33,13 +33,17 @@ def evaluate(model, test, boxes, **options):
     """Fit every test image from its box (after one warm-up fit); a summary row."""
     grays = [aam.validation.as_gray(im) for im in test.images]
     model.fit(grays[0], box=boxes[0], keep_history=False, **options)
-    errors, times = [], []
+    errors, times, interocular = [], [], []
     for g, box, truth in zip(grays, boxes, test.shapes):
         t0 = time.perf_counter()
         result = model.fit(g, box=box, keep_history=False, **options)
         times.append(1e3 * (time.perf_counter() - t0))
         errors.append(normalised_error(result.points, truth))
+        if len(truth) == 68:
+            interocular.append(interocular_error(result.points, truth))
     row = summarise_errors(errors)
+    if interocular:
+        row["interocular_mean"] = float(np.mean(interocular))
     row["median_ms"] = float(np.median(times))
     row["fits_per_s"] = 1e3 / row["median_ms"]
     row["errors"] = [float(e) for e in errors]
@@ -58,12 +62,15 @@ def gt_boxes(test):
 
 
 def table(rows, title):
-    lines = [f"\n{title}\n", "| fitter | mean | median | fail (>0.05) | median fit | fits/s |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    io = any("interocular_mean" in r for r in rows.values())
+    lines = [f"\n{title}\n", "| fitter | mean | median | fail (>0.05) | median fit | fits/s |"
+             + (" inter-ocular mean |" if io else ""), "| --- | --- | --- | --- | --- | --- |" + (" --- |" if io else "")]
     for name, r in rows.items():
         ms = f"{r['median_ms']:.2f} ms" if "median_ms" in r else "-"
         fps = f"{r['fits_per_s']:.0f}" if "fits_per_s" in r else "-"
-        lines.append(f"| {name} | {r['mean']:.4f} | {r['median']:.4f} | {r['failure_rate']:.2f} | {ms} | {fps} |")
+        extra = (f" {r['interocular_mean']:.4f} |" if "interocular_mean" in r else " - |") if io else ""
+        lines.append(f"| {name} | {r['mean']:.4f} | {r['median']:.4f} | {r['failure_rate']:.2f} | {ms} | {fps} |"
+                     + extra)
     return "\n".join(lines)
 
 

@@ -50,7 +50,10 @@ def main():
     peer = None
     if args.menpofit:
         out = ROOT / "benchmarks" / ".menpofit_imm.json"
-        subprocess.run([args.menpofit, str(ROOT / "benchmarks" / "peer_menpofit.py"), "--json", str(out)],
+        # the setting that reproduces the menpofit figures (reference face of 120 px
+        # diagonal, 95% of shape and appearance variance); menpofit's own defaults do worse here
+        subprocess.run([args.menpofit, str(ROOT / "benchmarks" / "peer_menpofit.py"), "--diagonal", "120",
+                        "--n-shape", "0.95", "--n-appearance", "0.95", "--json", str(out)],
                        check=True, stdout=sys.stderr)
         peer = json.loads(out.read_text())
         print(f"\n{peer['peer']}, same split and boxes, same machine and run:\n")

@@ -28,6 +28,14 @@ after one warm-up fit per algorithm.  Training uses whatever threads numpy's
 BLAS takes (both cores); the fits run one after another in this process, so
 each timed fit has the machine to itself.
 
+Options (all default to menpofit's own defaults): ``--diagonal`` (reference
+frame size), ``--n-shape`` / ``--n-appearance`` (components the fitter uses: a
+count, a variance fraction such as 0.95, or one value per scale as ``5,15``),
+``--max-iters`` (over all scales; menpofit's default 20, i.e. 10 per scale).
+With the defaults menpofit keeps every component (112 shape, 179 appearance)
+and a ~29,500-pixel frame; ``--diagonal 120 --n-shape 0.95 --n-appearance
+0.95`` is a leaner setting worth quoting beside it.
+
 menpo stores points as (y, x); every conversion to and from our (x, y)
 pixel arrays goes through `to_menpo` / `from_menpo` below.
 """
@@ -133,6 +141,9 @@ def main(argv=None):
     p.add_argument("--boxes", default=str(DEFAULT_BOXES), help="start boxes JSON")
     p.add_argument("--max-iters", type=int, default=20,
                    help="fit_from_bb max_iters, over all scales (menpofit's default 20)")
+    p.add_argument("--diagonal", type=float, default=None,
+                   help="HolisticAAM diagonal of the reference frame in pixels (default: None, menpofit's "
+                        "default: the mean training shape's own size)")
     p.add_argument("--n-shape", type=components, default=None,
                    help="fitter's n_shape: count, variance fraction or comma list per scale "
                         "(default: all, menpofit's default)")
@@ -165,7 +176,7 @@ def main(argv=None):
 
     t0 = time.perf_counter()
     aam = mfaam.HolisticAAM([im for _, im, _ in train], group="gt", holistic_features=no_op,
-                            diagonal=None, scales=(0.5, 1.0), verbose=False)
+                            diagonal=args.diagonal, scales=(0.5, 1.0), verbose=False)
     train_s = time.perf_counter() - t0
     print(f"trained HolisticAAM on {len(train)} images in {train_s:.1f} s; scales {aam.scales}, "
           f"shape components {[m.n_active_components for m in aam.shape_models]}, "
@@ -179,7 +190,7 @@ def main(argv=None):
         start_errors.append(normalised_error(from_menpo(init), gt))
     start = summarise(start_errors, [])
 
-    rows, per_image = [], {}
+    rows, per_image, used = [], {}, None
     wanted = set(args.only.split(",")) if args.only else {k for k, _ in ALGORITHMS}
     for key, cls_name in ALGORITHMS:
         if key not in wanted:
@@ -200,13 +211,14 @@ def main(argv=None):
         per_image[key] = dict(zip((n for n, _, _ in test), errors))
         used = ([m.n_active_components for m in aam.shape_models],
                 [m.n_active_components for m in aam.appearance_models])
-        print(f"  {cls_name} (shape / appearance components per scale {used[0]} / {used[1]}): mean {row['mean']:.4f}, median {row['median']:.4f}, "
+        print(f"  {cls_name} (shape / appearance components per scale {used[0]} / {used[1]}): "
+              f"mean {row['mean']:.4f}, median {row['median']:.4f}, "
               f"fail {row['failure_rate']:.2f}, {row['median_ms']:.1f} ms", flush=True)
 
     print()
     print(f"menpofit {menpofit.__version__} HolisticAAM (intensities, scales (0.5, 1.0)), IMM persons 31-40, "
           f"starts from {Path(args.boxes).name}, max_iters {args.max_iters}, "
-          f"n_shape {args.n_shape or 'all'}, n_appearance {args.n_appearance or 'all'}")
+          f"diagonal {args.diagonal}, n_shape {args.n_shape or 'all'}, n_appearance {args.n_appearance or 'all'}")
     print("| method | mean | median | failure rate (>0.05) | median fit time |")
     print("| --- | --- | --- | --- | --- |")
     print(f"| start (no fitting) | {start['mean']:.4f} | {start['median']:.4f} | {start['failure_rate']:.2f} | - |")
@@ -218,7 +230,7 @@ def main(argv=None):
         doc = {"peer": f"menpofit {menpofit.__version__} holistic AAM", "rows": rows,
                "start": {k: v for k, v in start.items() if k != "median_ms"},
                "settings": {"menpo": menpo.__version__, "numpy": np.__version__, "train_images": len(train),
-                            "test_images": len(test), "holistic_features": "no_op", "diagonal": None,
+                            "test_images": len(test), "holistic_features": "no_op", "diagonal": args.diagonal,
                             "scales": list(aam.scales), "max_iters": args.max_iters,
                             "n_shape": args.n_shape, "n_appearance": args.n_appearance,
                             "components_used": used,
