@@ -17,7 +17,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .drawing import to_bgr8
 from .evaluation import normalised_error, perturbed_box
+from .plots import _pyplot
 
 __all__ = [
     "write_figures",
@@ -35,23 +37,9 @@ _START, _FINAL, _TRUTH = "#f2c200", "#22b14c", "#e03030"
 _TRAIN, _TEST = "#1f77b4", "#ff7f0e"
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _rgb(image):
-    """An RGB uint8 view of a gray / BGR image (uint8 or float) for imshow."""
-    img = np.asarray(image)
-    if img.dtype != np.uint8:
-        img = np.clip(np.round(img), 0, 255).astype(np.uint8)
-    if img.ndim == 2:
-        return cv2.cvtColor(img, cv2.COLOR_GRAY2RGB)
-    return cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2RGB)
+    """An RGB uint8 copy of a gray / BGR image (uint8 or float) for imshow."""
+    return cv2.cvtColor(to_bgr8(image), cv2.COLOR_BGR2RGB)
 
 
 def _plot_shape(ax, points, contours, color, lw=1.2, ms=2.5, alpha=1.0, label=None, zorder=2):
