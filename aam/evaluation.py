@@ -144,8 +144,8 @@ def _similarity_to(mean, truth):
 
 
 def convergence_experiment(model, images, shapes, magnitudes, methods, n_trials=1, seed=0,
-                           threshold=0.02, fit_options=None, progress=False):
-    """Fraction of fits converging (final error < `threshold`) from growing perturbations.
+                           thresholds=(0.02,), fit_options=None, progress=False):
+    """Fraction of fits converging (final error below a threshold) from growing perturbations.
 
     In the manner of Matthews & Baker (2004): for each magnitude, every
     image is fitted from `n_trials` starts perturbed by that many face sizes
@@ -154,30 +154,33 @@ def convergence_experiment(model, images, shapes, magnitudes, methods, n_trials=
     Returns
     -------
     dict
-        ``{method: [fraction converged per magnitude]}``, plus ``"magnitudes"``.
+        ``"magnitudes"``, ``"thresholds"``, ``"errors"`` (``{method: [[final
+        errors] per magnitude]}``) and ``"converged"`` (``{threshold:
+        {method: [fraction per magnitude]}}``).
     """
     fit_options = fit_options or {}
     rng = np.random.default_rng(seed)
     starts = [[[shifted_start(model.shape_model, gt, m, rng) for _ in range(n_trials)] for gt in shapes]
               for m in magnitudes]
-    out = {"magnitudes": [float(m) for m in magnitudes]}
-    total = len(methods) * len(magnitudes) * len(shapes) * n_trials
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=total, desc="convergence", unit="fit")
+        bar = tqdm(total=len(methods) * len(magnitudes) * len(shapes) * n_trials, desc="convergence", unit="fit")
+    errors = {}
     for name, options in methods.items():
-        fractions = []
+        errors[name] = []
         for per_image in starts:
-            ok = []
+            e = []
             for image, gt, trials in zip(images, shapes, per_image):
                 for start in trials:
                     r = model.fit(image, initial_shape=start, keep_history=False, **{**fit_options, **options})
-                    ok.append(normalised_error(r.points, gt) < threshold)
+                    e.append(normalised_error(r.points, gt))
                     if bar is not None:
                         bar.update(1)
-            fractions.append(float(np.mean(ok)))
-        out[name] = fractions
+            errors[name].append(e)
     if bar is not None:
         bar.close()
-    return out
+    converged = {float(t): {name: [float(np.mean(np.array(e) < t)) for e in per_mag]
+                            for name, per_mag in errors.items()} for t in thresholds}
+    return {"magnitudes": [float(m) for m in magnitudes], "thresholds": [float(t) for t in thresholds],
+            "errors": errors, "converged": converged}

@@ -253,7 +253,7 @@ class AAM:
         return cache[key]
 
     def fit(self, image, box=None, initial_shape=None, method="aic", criteria=None, prior=True,
-            n_shape=None, n_appearance=None, n_starts=27, keep_history=True):
+            n_shape=None, n_appearance=None, n_starts=45, keep_history=True):
         """Fit the model to an image, coarse to fine.
 
         Parameters
@@ -279,7 +279,7 @@ class AAM:
             others 15 shape modes, with 30 appearance modes (50 at the finest).
         n_starts : int
             Starts tried together at the coarsest level (the given one and
-            its neighbours in shift and scale, see
+            its neighbours in shift, scale and the first shape mode, see
             :func:`aam.fitting.fitter.start_offsets`); they are halved by
             texture residual every few iterations and the best goes on to the
             finer levels. 1 fits from the given start only.

@@ -38,20 +38,22 @@ def plot_ced(errors_by_name, path, max_error=0.1, title="Cumulative error distri
     return path
 
 
-def plot_convergence(result, path, threshold=0.02, title="Convergence from perturbed starts"):
-    """Plot :func:`aam.evaluation.convergence_experiment` output: fraction converged vs perturbation."""
+def plot_convergence(result, path, title="Convergence from perturbed starts"):
+    """Plot :func:`aam.evaluation.convergence_experiment` output: fraction converged vs perturbation,
+    one panel per threshold."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
+    thresholds = result["thresholds"]
+    fig, axes = plt.subplots(1, len(thresholds), figsize=(5.5 * len(thresholds), 4.2), dpi=110, squeeze=False)
     mags = result["magnitudes"]
-    for name, fractions in result.items():
-        if name != "magnitudes":
+    for ax, t in zip(axes[0], thresholds):
+        for name, fractions in result["converged"][float(t)].items():
             ax.plot(mags, fractions, marker="o", lw=2, label=name)
-    ax.set_xlabel("start perturbation (shift in face sizes; scale exp(+-m))")
-    ax.set_ylabel(f"fraction converged (error < {threshold})")
-    ax.set_ylim(0, 1.02)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title)
+        ax.set_xlabel("start perturbation m (shift m face sizes, scale exp(+-m))")
+        ax.set_ylabel(f"fraction converged (final error < {t:g})")
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

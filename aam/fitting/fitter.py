@@ -100,7 +100,9 @@ class _Hypotheses:
         # the last accepted point, and the step taken from it
         self.best_cost = np.full(k, np.inf)
         self.base = (self.shapes.copy(), self.c.copy(), self.pose.copy())
+        self.best = (self.shapes.copy(), self.c.copy(), self.pose.copy())
         self.base_state = None if self.state is None else self.state.copy()
+        self.best_state = None if self.state is None else self.state.copy()
         self.last_delta = np.zeros((k, d.n_params))
         self.step_length = np.ones(k)
 
@@ -113,7 +115,13 @@ class _Hypotheses:
         worse = cost > self.best_cost[idx] * (1 + BACKTRACK_TOLERANCE)
         # accepted: this point becomes the base, the new step starts here
         acc, rej = idx[~worse], idx[worse]
-        self.best_cost[acc] = cost[~worse]
+        better = acc[cost[~worse] < self.best_cost[acc]]
+        if len(better):                          # the lowest cost seen, and where: the fallback
+            self.best_cost[better] = cost[np.searchsorted(idx, better)]
+            self.best[0][better], self.best[1][better], self.best[2][better] = (
+                self.shapes[better], self.c[better], self.pose[better])
+            if self.state is not None:
+                self.best_state[better] = state[np.searchsorted(idx, better)]
         self.base[0][acc], self.base[1][acc], self.base[2][acc] = self.shapes[acc], self.c[acc], self.pose[acc]
         self.last_delta[acc] = delta[~worse]
         self.step_length[acc] = np.minimum(1.0, 2 * self.step_length[acc])
@@ -158,16 +166,27 @@ class _Hypotheses:
         done = gi[moved < eps]
         self.status[done] = "converged"
         self.active[done] = False
-        # a step that keeps failing at 1/16 of its length: the base is a minimum
+        # a step that keeps failing at 1/16 of its length: the best point is a minimum
         stuck = idx[self.step_length[idx] < 1 / 16]
         if len(stuck):
-            self.shapes[stuck], self.c[stuck], self.pose[stuck] = (self.base[0][stuck], self.base[1][stuck],
-                                                                   self.base[2][stuck])
+            self.shapes[stuck], self.c[stuck], self.pose[stuck] = (self.best[0][stuck], self.best[1][stuck],
+                                                                   self.best[2][stuck])
             self.status[stuck] = "converged"
             self.active[stuck] = False
         still = np.flatnonzero(self.active)
         if len(still):
             self.textures[still] = _normalise_rows(d.warp.sample(self.feat, self.shapes[still]))
+
+    def settle(self):
+        """End the level on each hypothesis' lowest-cost point (the last step is not yet evaluated)."""
+        d = self.algo.d
+        tex = _normalise_rows(d.warp.sample(self.feat, self.shapes))
+        _, cost, _ = self.algo.step(tex, self.c, self.state)
+        back = np.flatnonzero(cost > self.best_cost)
+        if len(back):
+            self.shapes[back], self.c[back], self.pose[back] = self.best[0][back], self.best[1][back], self.best[2][back]
+            if self.state is not None:
+                self.state[back] = self.best_state[back]
 
     def residuals(self):
         """RMS residual of each hypothesis after the appearance model's best fit."""
@@ -183,26 +202,28 @@ class _Hypotheses:
                      "last_delta", "step_length"):
             setattr(self, name, getattr(self, name)[which])
         self.base = tuple(b[which] for b in self.base)
+        self.best = tuple(b[which] for b in self.best)
         if self.state is not None:
             self.state = self.state[which]
             self.base_state = self.base_state[which]
+            self.best_state = self.best_state[which]
         self.costs = [self.costs[i] for i in which]
         self.history = [self.history[i] for i in which]
 
 
 def start_offsets(n_starts):
-    """Similarity offsets ``(dx, dy, scale)`` (shift in face sizes) of a multi-start search.
+    """Offsets ``(dx, dy, scale, c1)`` of a multi-start search.
 
-    1 start is the given one; 9 adds the 8 neighbours on a grid of +-8% of
-    the face size; 27 does the same at scales 0.9, 1 and 1.1.
+    Shifts are in face sizes, `c1` is added to the first shape coordinate
+    (sigma units; on faces, mostly the turn of the head). The full pattern
+    has 45 starts: the given position and its 4 diagonal neighbours at +-8%
+    of the face size, at scales 1, 0.9 and 1.1, at first-mode offsets 0,
+    -1.5 and +1.5; fewer starts take the first `n_starts` of it (5: shifts
+    only, 15: shifts and scales). The given start comes first.
     """
-    if n_starts <= 1:
-        return [(0.0, 0.0, 1.0)]
-    grid = [(dx, dy) for dy in (-0.08, 0.0, 0.08) for dx in (-0.08, 0.0, 0.08)]
-    scales = (1.0,) if n_starts <= 9 else (1.0, 0.9, 1.1)
-    offsets = [(dx, dy, s) for s in scales for dx, dy in grid]
-    offsets.sort(key=lambda o: (o != (0.0, 0.0, 1.0)))
-    return offsets[:n_starts]
+    shifts = [(0.0, 0.0), (-0.08, -0.08), (0.08, -0.08), (-0.08, 0.08), (0.08, 0.08)]
+    offsets = [(dx, dy, s, m) for m in (0.0, -1.5, 1.5) for s in (1.0, 0.9, 1.1) for dx, dy in shifts]
+    return offsets[:max(1, n_starts)]
 
 
 def _run_level(algo, feat, shapes, c, max_iter, eps, to_image, n_keep_rounds=0):
@@ -220,6 +241,7 @@ def _run_level(algo, feat, shapes, c, max_iter, eps, to_image, n_keep_rounds=0):
             order = np.argsort(res, kind="stable")
             n = 1 if not hyp.active.any() else max(1, len(order) // 3)
             hyp.keep(order[:n])
+    hyp.settle()
     if len(hyp.c) > 1:
         res, _ = hyp.residuals()
         res[hyp.status == "diverged"] = np.inf
@@ -228,7 +250,7 @@ def _run_level(algo, feat, shapes, c, max_iter, eps, to_image, n_keep_rounds=0):
 
 
 def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None, prior=True,
-        n_shape=None, n_appearance=None, n_starts=27, keep_history=True):
+        n_shape=None, n_appearance=None, n_starts=45, keep_history=True):
     """Fit `model` to `image` by inverse-compositional alignment, coarse to fine.
 
     See :meth:`aam.AAM.fit` for the parameters.
@@ -260,9 +282,14 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
         if i == 0 and n_starts > 1:
             size = float(np.mean(s0.max(axis=0) - s0.min(axis=0)))
             centre = s0.mean(axis=0)
+            offsets = np.array(start_offsets(n_starts))
             starts = np.stack([(s0 - centre) * k + centre + np.array([dx, dy]) * size
-                               for dx, dy, k in start_offsets(n_starts)])
-            hyp = _run_level(algo, feat, starts, np.zeros((len(starts), d.n_shape)), max_iter, eps, to_image)
+                               for dx, dy, k, _ in offsets])
+            c0, pose0 = d.project_shape(starts, np.zeros((len(starts), d.n_shape)))
+            if d.n_shape:
+                c0[:, 0] += offsets[:, 3]
+                starts = d.shape_of(c0, pose0)
+            hyp = _run_level(algo, feat, starts, c0, max_iter, eps, to_image)
         else:
             hyp = _run_level(algo, feat, s0[None], c, max_iter, eps, to_image)
         c = hyp.c

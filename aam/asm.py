@@ -1,0 +1,701 @@
+"""Active Shape Model: gray-level profile models and multi-resolution search.
+
+The classical recipe of Cootes, Taylor, Cooper and Graham (CVIU 1995), as
+refined in Cootes & Taylor's technical report:
+
+- a point distribution model (:class:`~aam.shape_model.ShapeModel`);
+- at every level of a Gaussian pyramid and every landmark, a statistical
+  model of the image *profile* across the boundary: the derivative of the
+  gray levels sampled along the landmark's normal, divided by the sum of its
+  absolute values (so lighting gain and offset drop out), with its mean
+  ``g_mean`` and the inverse of its regularised covariance ``S^-1``;
+- search: at each offset ``d = -k..k`` along the normal the profile ``g_d``
+  is compared with the model by the Mahalanobis distance
+  ``f(d) = (g_d - g_mean)^T S^-1 (g_d - g_mean)``; every landmark moves to
+  its best offset, then the shape model (pose + modes) is fitted to the moved
+  points and its coordinates are pulled back into the plausible region
+  ``sum c_k^2 <= chi2_{K}(0.99)``; coarse to fine.
+
+Geometry
+--------
+Faces are first brought to a fixed *reference scale* (the median training
+size): the fit crops the image around the start, resizes it once so the face
+has that size, and builds the pyramid (``cv2.pyrDown``) on the crop. A pixel
+``p`` of the crop sits at ``p / 2**l`` on level ``l`` (pyrDown keeps the
+centre of its pixel ``i`` on the source's ``2 i``). Profiles are sampled with
+a spacing of one pixel of their level, so coarse levels see larger structures
+and search a range ``2**l`` times wider.
+
+Samples are taken at half-integer offsets ``t = j - m - 1/2`` (``j = 0..2m+1``)
+so that the ``2m + 1`` derivatives (`profile_length`) are centred exactly on
+offsets ``-m..m``; a search strip of ``2(k + m) + 2`` samples, all landmarks
+read in one ``cv2.remap``, gives the ``2k + 1`` candidate profiles.
+
+Normals
+-------
+A landmark on a contour takes the normal of the chord between its neighbours
+on that contour (the end of an open contour: the chord to its one neighbour);
+a landmark on several contours takes the first. A landmark on no contour
+(or on a contour of length 1) has no boundary direction: it gets *two*
+profile models, one along the model frame's x axis and one along its y axis
+(both turned with the current pose), searched independently, so it moves in
+2-D. Internally every profile is a *row*; rows map onto points.
+"""
+
+import os
+import time
+
+import cv2
+import numpy as np
+
+from .errors import AAMError, ModelFileError, ShapeError
+from .evaluation import bounding_box
+from .fitting.fitter import parse_criteria
+from .fitting.result import FitResult
+from .landmarks import default_contours, validate_contours
+from .model import box_relation, shape_in_box
+from .model_file import read_model_file, write_model_file
+from .procrustes import _fit_similarity
+from .shape_model import ShapeModel
+from .validation import as_gray, as_points
+
+__all__ = ["ASM", "load_asm", "profile_rows", "DEFAULT_ASM_CRITERIA"]
+
+#: Per level: at most 10 iterations, or stop when the mean landmark motion is
+#: below 0.2 pixels of that level.
+DEFAULT_ASM_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 0.2)
+_TINY = 1e-9
+
+
+# ---------------------------------------------------------------------------
+# rows: which profiles a landmark has, and their directions
+
+def profile_rows(contours, n_points):
+    """How landmarks map onto profile rows.
+
+    Parameters
+    ----------
+    contours : list of (indices, closed)
+    n_points : int
+
+    Returns
+    -------
+    dict
+        ``point`` (R,) the landmark of each row; ``prev``, ``next`` (Nc,) the
+        neighbours whose chord gives the normal of the first ``Nc`` rows
+        (contour points, in point order); ``isolated`` (Ni,) the landmarks on
+        no contour, whose rows ``Nc .. Nc+Ni-1`` look along the model x axis
+        and ``Nc+Ni .. R-1`` along its y axis.
+    """
+    prev = np.full(n_points, -1)
+    nxt = np.full(n_points, -1)
+    for idx, closed in contours:
+        n = len(idx)
+        if n < 2:
+            continue
+        closed = closed and n >= 3
+        for j, p in enumerate(idx):
+            if prev[p] >= 0:            # already on an earlier contour
+                continue
+            prev[p] = idx[j - 1] if (j > 0 or closed) else p
+            nxt[p] = idx[(j + 1) % n] if (j < n - 1 or closed) else p
+    on = np.flatnonzero(prev >= 0)
+    iso = np.flatnonzero(prev < 0)
+    return {"point": np.concatenate([on, iso, iso]).astype(np.intp), "prev": prev[on].astype(np.intp),
+            "next": nxt[on].astype(np.intp), "isolated": iso.astype(np.intp)}
+
+
+def _profiles(image, z, rot, rows, k, length):
+    """Normalised derivative profiles at offsets ``-k..k`` of every row.
+
+    Parameters
+    ----------
+    image : (H, W) float32
+    z : (N,) complex
+        Landmarks as ``x + iy`` on `image`.
+    rot : complex
+        Unit rotation of the pose (the isolated points' axes).
+    rows : dict
+        From :func:`profile_rows`.
+    k : int
+        Search offsets ``-k..k``.
+    length : int
+        Derivatives per profile.
+
+    Returns
+    -------
+    profiles : (R, 2k+1, length) ndarray
+    normals : (R,) complex
+        Unit sampling direction of each row.
+    """
+    # normal of the chord between the neighbours (tangent turned by +90 degrees)
+    n = 1j * (z[rows["next"]] - z[rows["prev"]])
+    size = np.abs(n)
+    n = np.where(size > _TINY, n / np.maximum(size, _TINY), rot)
+    ni = len(rows["isolated"])
+    if ni:
+        n = np.concatenate([n, np.full(ni, rot), np.full(ni, 1j * rot)])
+    half = k + (length + 1) // 2
+    # samples at half-integer offsets -half+1/2 .. half-1/2: the derivatives fall on integers
+    t = np.arange(2 * half, dtype=np.float64) - (half - 0.5)
+    p = z[rows["point"]][:, None] + t * n[:, None]
+    samples = cv2.remap(image, p.real.astype(np.float32), p.imag.astype(np.float32),
+                        cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return normalised_profiles(samples, length), n
+
+
+def normalised_profiles(samples, length):
+    """Normalised derivative profiles from strips of samples.
+
+    Parameters
+    ----------
+    samples : (R, S) array
+        Gray levels along each row's direction, one pixel apart.
+    length : int
+        Derivatives per profile (`profile_length`).
+
+    Returns
+    -------
+    (R, S - length, length) ndarray
+        Every window of `length` consecutive derivatives ``g[j+1] - g[j]``,
+        divided by the sum of its absolute values (zero for a flat window).
+    """
+    samples = np.asarray(samples, dtype=np.float64)
+    g = samples[:, 1:] - samples[:, :-1]
+    n_win = g.shape[1] - length + 1
+    win = g[:, np.arange(n_win)[:, None] + np.arange(length)]
+    norm = np.abs(win).sum(axis=2, keepdims=True)
+    return win / np.maximum(norm, _TINY)
+
+
+def _similarity(src, dst, w):
+    """Weighted least-squares similarity ``z -> A z + T`` taking `src` onto `dst`
+    (complex points; `w` sums to 1)."""
+    ms, mt = w @ src, w @ dst
+    s0 = src - ms
+    den = w @ (s0.real ** 2 + s0.imag ** 2)
+    if not den > 1e-300:
+        raise ShapeError("cannot align a degenerate shape (all points coincide)")
+    a = (w @ (s0.conj() * (dst - mt))) / den
+    return a, mt - a * ms
+
+
+def _chi2_bound(quantile, k):
+    """``sqrt(chi2.ppf(quantile, k))``."""
+    from scipy.special import gammaincinv
+
+    return float(np.sqrt(2.0 * gammaincinv(0.5 * k, quantile))) if k > 0 else 0.0
+
+
+def _crop_pyramid(gray, shape, f, pad, n_levels):
+    """Crop `gray` around `shape` (+ `pad` pixels), scale it by about `f`, build the pyramid.
+
+    Large reductions go through ``cv2.pyrDown`` first (fast and anti-aliased),
+    the rest is a bilinear ``cv2.resize``. Returns the levels (finest first)
+    and the map of the finest level: a point ``p`` of the image is at
+    ``(p * scale + shift) / 2**l`` on level ``l``.
+    """
+    h, w = gray.shape
+    lo, hi = shape.min(axis=0) - pad, shape.max(axis=0) + pad
+    x0, y0 = int(max(0, np.floor(lo[0]))), int(max(0, np.floor(lo[1])))
+    x1, y1 = int(min(w, np.ceil(hi[0]) + 1)), int(min(h, np.ceil(hi[1]) + 1))
+    if x1 - x0 < 4 or y1 - y0 < 4:      # shape (almost) off the image: keep all of it
+        x0, y0, x1, y1 = 0, 0, w, h
+    crop = gray[y0:y1, x0:x1]
+    scale, shift = 1.0, -np.array([x0, y0], dtype=np.float64)
+    while f < 0.75 and min(crop.shape) >= 8:
+        crop = cv2.pyrDown(crop)
+        f, scale, shift = 2.0 * f, 0.5 * scale, 0.5 * shift
+    if abs(f - 1.0) > 1e-3 and min(crop.shape) * f >= 4:
+        crop = cv2.resize(crop, (0, 0), fx=f, fy=f, interpolation=cv2.INTER_LINEAR)
+        scale, shift = scale * f, (shift + 0.5) * f - 0.5
+    pyramid = [np.ascontiguousarray(crop)]
+    for _ in range(1, n_levels):
+        if min(pyramid[-1].shape) < 2:
+            pyramid.append(pyramid[-1])
+        else:
+            pyramid.append(cv2.pyrDown(pyramid[-1]))
+    return pyramid, scale, shift
+
+
+def _shape_scale(mean, points):
+    a, b, _, _ = _fit_similarity(mean, points)
+    return float(np.hypot(a, b))
+
+
+def _check_box(box):
+    try:
+        b = np.asarray(box, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise ShapeError(f"box: expected (x, y, w, h), got {box!r}") from None
+    if b.shape != (4,):
+        raise ShapeError(f"box: expected (x, y, w, h), got {box!r}")
+    if not (np.all(np.isfinite(b)) and b[2] > 0 and b[3] > 0):
+        raise ShapeError(f"box: width and height must be positive and finite, got {b.tolist()}")
+    return b
+
+
+# ---------------------------------------------------------------------------
+
+class ASM:
+    """Active Shape Model: a shape model plus per-level profile models.
+
+    Build one with :meth:`ASM.train`, fit it with :meth:`fit`, keep it with
+    :meth:`save` / :func:`load_asm`.
+
+    Attributes
+    ----------
+    shape_model : ShapeModel
+    profile_means : list of (R, L) ndarray
+        Mean normalised derivative profile of every row, finest level first.
+    profile_icovs : list of (R, L, L) ndarray
+        Inverse of each row's regularised profile covariance.
+    profile_length : int
+        ``L``, derivatives per profile (odd).
+    search_length : int
+        ``k``: offsets ``-k..k`` (pixels of each level) are tried.
+    reference_scale : float
+        Scale (of the similarity from the normalised mean) the image is brought to.
+    meta : dict
+        Training information, the box relation and the shape bound quantile.
+
+    Examples
+    --------
+    >>> data = aam.load_dataset("data/synthetic/train")            # doctest: +SKIP
+    >>> asm = ASM.train(data.images, data.shapes)                   # doctest: +SKIP
+    >>> result = asm.fit(image, box=(60, 70, 120, 130))             # doctest: +SKIP
+    >>> result.points.shape                                         # doctest: +SKIP
+    (68, 2)
+    """
+
+    kind = "ASM"
+
+    def __init__(self, shape_model, profile_means, profile_icovs, profile_length, search_length,
+                 reference_scale, meta=None):
+        self.shape_model = shape_model
+        self.profile_means = [np.asarray(m, dtype=np.float64) for m in profile_means]
+        self.profile_icovs = [np.asarray(s, dtype=np.float64) for s in profile_icovs]
+        self.profile_length = int(profile_length)
+        self.search_length = int(search_length)
+        self.reference_scale = float(reference_scale)
+        self.meta = dict(meta or {})
+        n = shape_model.n_points
+        contours = shape_model.contours or default_contours(n)
+        self._rows = profile_rows(contours, n)
+        r = len(self._rows["point"])
+        scatter = np.zeros((n, r))
+        scatter[self._rows["point"], np.arange(r)] = 1.0
+        self._scatter = scatter
+        self._row_count = scatter.sum(axis=1)
+        self._identity_rows = r == n and bool(np.all(self._rows["point"] == np.arange(n)))
+        sm = shape_model
+        self._mean_flat = sm.mean.ravel().copy()
+        self._mean_c = sm.mean[:, 0] + 1j * sm.mean[:, 1]
+        self._basis = sm.sigmas[:, None] * sm.pca.components        # (K, 2N): c -> deformation
+        self._project = sm.pca.components.T / sm.sigmas              # (2N, K): deformation -> c
+        self._components_t = np.ascontiguousarray(sm.pca.components.T)
+        self.shape_bound = _chi2_bound(float(self.meta.get("shape_quantile", 0.99)), sm.n_modes)
+        self.noise = float(self.meta.get("noise", 1.0))
+
+    # -- training ---------------------------------------------------------
+    @classmethod
+    def train(cls, images, shapes, levels=3, profile_length=7, search_length=4, contours=None,
+              n_shape_modes=None, shape_variance=0.98, reference_scale=None, regularisation=0.05,
+              shape_quantile=0.99, noise=1.0):
+        """Train an ASM from images and their landmarks.
+
+        Parameters
+        ----------
+        images : sequence of ndarray
+            As OpenCV loads them (gray or BGR, uint8 or float).
+        shapes : sequence of (N, 2) array_like
+            Landmarks of each image, in pixels.
+        levels : int
+            Pyramid levels (each half the resolution of the one below).
+        profile_length : int
+            Derivatives per profile, odd (``2m + 1``, centred on the landmark).
+        search_length : int
+            Offsets ``-k..k`` (pixels of the level) searched per iteration.
+        contours : list of (indices, closed), optional
+            Give the normals; `default_contours` (iBUG 68 for 68 points) if omitted.
+        n_shape_modes, shape_variance
+            Modes of the shape model (a count overrides the variance fraction).
+        reference_scale : float, optional
+            Face scale the search works at (similarity scale of the unit-norm
+            mean); the median of the training faces by default.
+        regularisation : float
+            Each profile covariance gets ``regularisation * trace / L`` added
+            to its diagonal before it is inverted.
+        shape_quantile : float
+            Fitted shapes are kept within ``sum c**2 <= chi2.ppf(shape_quantile, K)``.
+        noise : float
+            Variance, in squared pixels of each level, assumed for the
+            landmark positions the profile search proposes: the weight of
+            the Gaussian shape prior (0: plain least squares).
+
+        Returns
+        -------
+        ASM
+        """
+        start = time.perf_counter()
+        images = list(images)
+        shapes = [as_points(s, name=f"shapes[{i}]") for i, s in enumerate(shapes)]
+        if len(images) != len(shapes):
+            raise ShapeError(f"images and shapes differ in length ({len(images)} vs {len(shapes)})")
+        if len(images) < 2:
+            raise ShapeError(f"need at least 2 training images, got {len(images)}")
+        n = len(shapes[0])
+        for i, s in enumerate(shapes):
+            if len(s) != n:
+                raise ShapeError(f"shapes[{i}]: expected {n} points (as shapes[0]), got {len(s)}")
+        levels, profile_length, search_length = int(levels), int(profile_length), int(search_length)
+        if levels < 1:
+            raise ValueError(f"levels: must be >= 1, got {levels}")
+        if profile_length < 1 or profile_length % 2 == 0:
+            raise ValueError(f"profile_length: must be a positive odd number, got {profile_length}")
+        if search_length < 1:
+            raise ValueError(f"search_length: must be >= 1, got {search_length}")
+        if not regularisation >= 0:
+            raise ValueError(f"regularisation: must be >= 0, got {regularisation}")
+        if not 0 < shape_quantile < 1:
+            raise ValueError(f"shape_quantile: must be in (0, 1), got {shape_quantile}")
+        contours = validate_contours(default_contours(n) if contours is None else contours, n)
+        shape_model = ShapeModel.train(shapes, n_modes=n_shape_modes, variance=shape_variance,
+                                       contours=contours)
+        mean = shape_model.mean
+        grays = [as_gray(im, name=f"images[{i}]") for i, im in enumerate(images)]
+        scales = np.array([_shape_scale(mean, s) for s in shapes])
+        if reference_scale is None:
+            reference_scale = float(np.median(scales))
+        elif not reference_scale > 0:
+            raise ValueError(f"reference_scale: must be > 0, got {reference_scale}")
+        rows = profile_rows(contours, n)
+        half = (profile_length + 1) // 2                  # samples either side
+        pad_ref = (half + 2) * 2 ** (levels - 1)
+
+        profiles = [[] for _ in range(levels)]
+        for g, s, scale in zip(grays, shapes, scales):
+            f = reference_scale / scale
+            pyramid, f, shift = _crop_pyramid(g, s, f, pad_ref / f, levels)
+            a, b, _, _ = _fit_similarity(mean, s)
+            rot = complex(a, b) / np.hypot(a, b)
+            x = s * f + shift
+            z = x[:, 0] + 1j * x[:, 1]
+            for lv in range(levels):
+                g_lv, _ = _profiles(pyramid[lv], z / 2 ** lv, rot, rows, 0, profile_length)
+                profiles[lv].append(g_lv[:, 0])
+        means, icovs = [], []
+        eye = np.eye(profile_length)
+        for lv in range(levels):
+            p = np.stack(profiles[lv], axis=1)            # (R, M, L)
+            m = p.mean(axis=1)
+            d = p - m[:, None]
+            cov = np.einsum("rmi,rmj->rij", d, d) / max(1, p.shape[1] - 1)
+            lam = regularisation * np.trace(cov, axis1=1, axis2=2) / profile_length + 1e-6
+            icovs.append(np.linalg.inv(cov + lam[:, None, None] * eye))
+            means.append(m)
+        meta = {
+            "n_training_images": len(images),
+            "training_seconds": round(time.perf_counter() - start, 3),
+            "regularisation": float(regularisation),
+            "shape_quantile": float(shape_quantile),
+            "noise": float(noise),
+            "box_init": {"landmarks": box_relation(mean, shapes, [bounding_box(s) for s in shapes])},
+        }
+        return cls(shape_model, means, icovs, profile_length, search_length, reference_scale, meta)
+
+    # -- properties -------------------------------------------------------
+    @property
+    def n_points(self):
+        return self.shape_model.n_points
+
+    @property
+    def n_levels(self):
+        return len(self.profile_means)
+
+    @property
+    def contours(self):
+        return self.shape_model.contours
+
+    def __repr__(self):
+        return (f"ASM(n_points={self.n_points}, shape_modes={self.shape_model.n_modes}, "
+                f"levels={self.n_levels}, profile_length={self.profile_length}, "
+                f"search_length={self.search_length}, reference_scale={self.reference_scale:.1f})")
+
+    def shape_from_box(self, box):
+        """The mean shape placed in a landmark box ``(x, y, w, h)`` as training learnt it."""
+        box = _check_box(box)
+        return shape_in_box(self.shape_model.mean, box, self.meta["box_init"]["landmarks"])
+
+    # -- shape model, lean -------------------------------------------------
+    def _instance(self, c, pose):
+        s = (self._mean_flat + c @ self._basis).reshape(-1, 2)
+        a, b, tx, ty = pose
+        return np.stack([a * s[:, 0] - b * s[:, 1] + tx, b * s[:, 0] + a * s[:, 1] + ty], axis=1)
+
+    def _model_c(self, c):
+        """The shape with coordinates `c` in the model frame, as complex points."""
+        return self._mean_c + (c @ self._basis[:len(c)]).view(np.complex128)
+
+    def _fit_shape(self, target, c, w, shrink, n_alt=1):
+        """Pose ``(A, T)`` and coordinates explaining complex points `target`, from `c`.
+
+        The pose is the `w`-weighted similarity. Given it, the coordinates are
+        the MAP estimate under a Gaussian prior: with orthonormal modes,
+        ``c_k = shrink_k e_k . (local - mean)`` where ``shrink_k = sigma_k /
+        (sigma_k^2 + rho)`` (`rho`: landmark noise variance in the model frame;
+        0 gives plain least squares). Then ``c`` is scaled back inside the
+        chi-square ball ``|c| <= shape_bound`` (the Mahalanobis clamp).
+        """
+        K = len(c)
+        comps = self._components_t[:, :K]
+        for _ in range(n_alt):
+            a, t = _similarity(self._model_c(c), target, w)
+            local = (target - t) / a
+            c = ((local - self._mean_c).view(np.float64) @ comps) * shrink
+            norm = float(np.sqrt(c @ c))
+            if norm > self.shape_bound:
+                c = c * (self.shape_bound / norm)
+        model = self._model_c(c)
+        a, t = _similarity(model, target, w)
+        return c, a, t, a * model + t
+
+    # -- fitting ----------------------------------------------------------
+    def fit(self, image, box=None, initial_shape=None, criteria=None, keep_history=True,
+            method="asm", n_shape=None):
+        """Search the image for the shape, coarse to fine.
+
+        Parameters
+        ----------
+        image : ndarray
+            Gray or BGR, as OpenCV loads it.
+        box : (x, y, w, h), optional
+            Landmark-box-like face box; the mean shape is placed in it as
+            training learnt.
+        initial_shape : (N, 2) array_like, optional
+            Start from these landmarks instead (projected onto the model).
+        criteria : (type, max_iter, eps), optional
+            OpenCV-style termination per level. A level also stops when
+            fewer than 10% of the landmarks want to move by more than half
+            the search range (Cootes et al.). `eps`: mean landmark motion in
+            pixels of the level. Default :data:`DEFAULT_ASM_CRITERIA`.
+        keep_history : bool
+            Record the landmarks after every iteration.
+        method : {"asm"}
+            Accepted for symmetry with :meth:`aam.AAM.fit`.
+        n_shape : int or sequence of int, optional
+            At most this many shape modes per level (coarse to fine); all by default.
+
+        Returns
+        -------
+        FitResult
+            ``params["appearance"]`` is empty; ``residual`` is the mean profile
+            Mahalanobis distance at the final shape (finest level).
+        """
+        t_start = time.perf_counter()
+        if method != "asm":
+            raise ValueError(f"method: an ASM fits with 'asm' only, got {method!r}")
+        max_iter, eps = parse_criteria(DEFAULT_ASM_CRITERIA if criteria is None else criteria)
+        gray = as_gray(image)
+        if initial_shape is not None:
+            start = as_points(initial_shape, n_points=self.n_points, name="initial_shape")
+            if np.ptp(start, axis=0).max() <= 1e-9:
+                raise ShapeError("initial_shape: degenerate (all points coincide)")
+        elif box is not None:
+            start = self.shape_from_box(box)
+        else:
+            raise ValueError("fit: give a box=(x, y, w, h) or an initial_shape")
+        n_levels, k, L = self.n_levels, self.search_length, self.profile_length
+        K = self.shape_model.n_modes
+        caps = self._mode_caps(n_shape)
+
+        scale0 = _shape_scale(self.shape_model.mean, start)
+        f = self.reference_scale / scale0
+        half = k + (L + 1) // 2
+        pad = 0.15 * np.ptp(start, axis=0).max() + (half + 2) * 2 ** (n_levels - 1) / f
+        pyramid, f, shift = _crop_pyramid(gray, start, f, pad, n_levels)
+        shift_c = complex(shift[0], shift[1])
+
+        def to_image(z, lv):
+            p = (z * 2 ** lv - shift_c) / f
+            return np.stack([p.real, p.imag], axis=1)
+
+        top = n_levels - 1
+        x0 = (start * f + shift) / 2 ** top
+        z = x0[:, 0] + 1j * x0[:, 1]
+        n = self.n_points
+        uniform = np.full(n, 1.0 / n)
+        c = np.zeros(K)
+        if initial_shape is not None:
+            c, a, t, z = self._fit_shape(z, c, uniform, 1.0 / self.shape_model.sigmas, n_alt=5)
+        else:
+            a, t = _similarity(self._mean_c, z, uniform)
+            z = a * self._mean_c + t
+        history = [start.copy()] if keep_history else []
+        costs, n_iter = [], []
+        status = "max_iter"
+        rr = np.arange(len(self._rows["point"]))
+        sig = self.shape_model.sigmas
+        for lv in range(top, -1, -1):
+            image_l, mean_l, icov_l = pyramid[lv], self.profile_means[lv][:, None], self.profile_icovs[lv]
+            cap = caps[top - lv]
+            rho = self.noise * (2 ** lv / self.reference_scale) ** 2
+            shrink = sig[:cap] / (sig[:cap] ** 2 + rho)
+            c = c[:cap].copy() if cap <= len(c) else np.concatenate([c, np.zeros(cap - len(c))])
+            it_done = 0
+            status = "max_iter"
+            for it in range(max_iter):
+                prof, normals = _profiles(image_l, z, a / abs(a), self._rows, k, L)
+                diff = prof - mean_l
+                cost = np.sum((diff @ icov_l) * diff, axis=2)           # (R, 2k+1) Mahalanobis^2
+                best = np.argmin(cost, axis=1)
+                # sub-sample refinement: vertex of the parabola through the best and its neighbours
+                inner = np.clip(best, 1, 2 * k - 1)
+                fm, f0, fp = cost[rr, inner - 1], cost[rr, inner], cost[rr, inner + 1]
+                curv = fm - 2 * f0 + fp
+                ok = (best == inner) & (curv > _TINY)
+                delta = np.where(ok, np.clip(0.5 * (fm - fp) / np.where(ok, curv, 1.0), -0.5, 0.5), 0.0)
+                move = (best - k + delta) * normals
+                costs.append(float(np.mean(np.sqrt(np.maximum(cost[:, k], 0.0)))))
+                far = float(np.mean(np.abs(best - k) > 0.5 * k))
+                w_rows = 1.0 / (1.0 + cost[rr, best] / L)
+                if self._identity_rows:
+                    target, w = z + move, w_rows
+                else:
+                    target = z + self._scatter @ move
+                    w = (self._scatter @ w_rows) / self._row_count
+                c_new, a_new, t_new, z_new = self._fit_shape(target, c, w / w.sum(), shrink)
+                it_done = it + 1
+                if not (np.all(np.isfinite(z_new)) and 0.125 < abs(a_new) * 2 ** lv / self.reference_scale < 8):
+                    status = "diverged"
+                    break
+                motion = float(np.mean(np.abs(z_new - z)))
+                c, a, t, z = c_new, a_new, t_new, z_new
+                if keep_history:
+                    history.append(to_image(z, lv))
+                if far < 0.1 or motion < eps:
+                    status = "converged"
+                    break
+            n_iter.append(it_done)
+            if status == "diverged":
+                break
+            if lv > 0:
+                a, t, z = 2.0 * a, 2.0 * t, 2.0 * z
+        lv_final = top - len(n_iter) + 1
+        # residual: profile Mahalanobis at the final shape, finest level reached
+        prof, _ = _profiles(pyramid[lv_final], z, a / abs(a), self._rows, 0, L)
+        diff = prof[:, 0] - self.profile_means[lv_final]
+        cost = np.einsum("ri,rij,rj->r", diff, self.profile_icovs[lv_final], diff)
+        residual = float(np.mean(np.sqrt(np.maximum(cost, 0.0))))
+        c_full = np.zeros(K)
+        c_full[:len(c)] = c
+        s = 2 ** lv_final / f
+        t_img = (t * 2 ** lv_final - shift_c) / f
+        pose_img = np.array([(a * s).real, (a * s).imag, t_img.real, t_img.imag])
+        points = self._instance(c_full, pose_img)
+        return FitResult(
+            points=points,
+            initial_points=start,
+            history=history,
+            costs=np.array(costs),
+            params={"shape": c_full, "appearance": np.zeros(0), "pose": pose_img},
+            n_iter=n_iter,
+            converged=status == "converged",
+            status=status,
+            time_ms=1e3 * (time.perf_counter() - t_start),
+            mahalanobis=float(np.sqrt(c_full @ c_full)),
+            residual=residual,
+            method="asm",
+        )
+
+    def _mode_caps(self, n_shape):
+        K, n_levels = self.shape_model.n_modes, self.n_levels
+        if n_shape is None:
+            n_shape = self.meta.get("n_shape")
+        if n_shape is None:
+            caps = [K] * n_levels
+        elif np.ndim(n_shape) == 0:
+            caps = [int(n_shape)] * n_levels
+        else:
+            caps = [int(v) for v in n_shape]
+            if len(caps) != n_levels:
+                raise ValueError(f"n_shape: expected one value per level ({n_levels}), got {len(caps)}")
+        if any(v < 0 for v in caps):
+            raise ValueError(f"n_shape: counts must be >= 0, got {n_shape!r}")
+        return [min(K, v) for v in caps]
+
+    # -- files ------------------------------------------------------------
+    def save(self, path):
+        """Write the model to `path` (``.npz``, no pickle); see :mod:`aam.model_file`."""
+        arrays = dict(self.shape_model.to_arrays("shape_"))
+        for i, (m, s) in enumerate(zip(self.profile_means, self.profile_icovs)):
+            arrays[f"level{i}_profile_mean"] = m
+            arrays[f"level{i}_profile_icov"] = s
+        meta = {
+            "n_points": self.n_points,
+            "n_levels": self.n_levels,
+            "profile_length": self.profile_length,
+            "search_length": self.search_length,
+            "reference_scale": self.reference_scale,
+            "contours": [[list(idx), closed] for idx, closed in self.contours],
+            "training": self.meta,
+        }
+        write_model_file(path, self.kind, meta, arrays)
+
+    @classmethod
+    def load(cls, path):
+        """Read a model written by :meth:`save`; raises `ModelFileError` naming the file."""
+        path = os.fspath(path)
+        meta, arrays = read_model_file(path, kind=cls.kind)
+        return cls._from_file(path, meta, arrays)
+
+    @classmethod
+    def _from_file(cls, path, meta, arrays):
+        try:
+            n = int(meta["n_points"])
+            n_levels = int(meta["n_levels"])
+            length = int(meta["profile_length"])
+            search = int(meta["search_length"])
+            ref = float(meta["reference_scale"])
+            training = dict(meta.get("training", {}))
+            relation = training["box_init"]["landmarks"]
+            if len(relation) != 3 or not np.all(np.isfinite(np.asarray(relation, dtype=np.float64))):
+                raise ModelFileError(f"{path}: bad box relation {relation!r}")
+            if n < 1 or n_levels < 1 or length < 1 or length % 2 == 0 or search < 1 or not ref > 0:
+                raise ModelFileError(f"{path}: bad ASM parameters (n_points={n}, levels={n_levels}, "
+                                     f"profile_length={length}, search_length={search}, reference_scale={ref})")
+            contours = validate_contours([(tuple(idx), bool(cl)) for idx, cl in meta.get("contours", [])], n)
+            shape_model = ShapeModel.from_arrays(arrays, "shape_", contours)
+            if shape_model.mean.shape != (n, 2) or shape_model.modes.shape[1:] != (n, 2) \
+                    or shape_model.sigmas.shape != (shape_model.n_modes,) or not np.all(shape_model.sigmas > 0):
+                raise ModelFileError(f"{path}: shape model does not have {n} points")
+            r = len(profile_rows(contours or default_contours(n), n)["point"])
+            means, icovs = [], []
+            for i in range(n_levels):
+                m = np.asarray(arrays[f"level{i}_profile_mean"], dtype=np.float64)
+                s = np.asarray(arrays[f"level{i}_profile_icov"], dtype=np.float64)
+                if m.shape != (r, length) or s.shape != (r, length, length):
+                    raise ModelFileError(f"{path}: level {i} profile model has shapes {m.shape}, {s.shape}; "
+                                         f"expected ({r}, {length}) and ({r}, {length}, {length})")
+                if not (np.all(np.isfinite(m)) and np.all(np.isfinite(s))):
+                    raise ModelFileError(f"{path}: level {i} profile model is not finite")
+                means.append(m)
+                icovs.append(s)
+        except ModelFileError:
+            raise
+        except (KeyError, TypeError, ValueError, AAMError, IndexError) as exc:
+            raise ModelFileError(f"{path}: inconsistent or incomplete ASM model file "
+                                 f"({type(exc).__name__}: {exc})") from None
+        return cls(shape_model, means, icovs, length, search, ref, training)
+
+
+def load_asm(path):
+    """Load an :class:`ASM` written by :meth:`ASM.save`.
+
+    Raises
+    ------
+    ModelFileError
+        When the file is missing, truncated, of another format version or
+        kind, holds pickled objects or is inconsistent.
+    """
+    return ASM.load(path)
