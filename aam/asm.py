@@ -12,15 +12,20 @@ refined in Cootes & Taylor's technical report:
 - search: at each offset ``d = -k..k`` along the normal the profile ``g_d``
   is compared with the model by the Mahalanobis distance
   ``f(d) = (g_d - g_mean)^T S^-1 (g_d - g_mean)``; every landmark moves to
-  its best offset, then the shape model (pose + modes) is fitted to the moved
-  points and its coordinates are pulled back into the plausible region
-  ``sum c_k^2 <= chi2_{K}(0.99)``; coarse to fine.
+  its best offset (refined to a fraction of a pixel by a parabola), then the
+  shape model is fitted to the moved points: the pose weighted by match
+  quality ``1 / (1 + f / L)``, the coordinates as the MAP estimate under a
+  Gaussian prior (landmark noise `noise` pixels^2 of the level), and then
+  pulled back into the plausible region ``sum c_k^2 <= chi2_K(0.99)`` (a
+  Mahalanobis bound, not a per-mode box); coarse to fine, each level until
+  fewer than 10% of the landmarks want to move by more than half the search
+  range, or the shape stops moving.
 
 Geometry
 --------
-Faces are first brought to a fixed *reference scale* (the median training
-size): the fit crops the image around the start, resizes it once so the face
-has that size, and builds the pyramid (``cv2.pyrDown``) on the crop. A pixel
+Faces are first brought to a fixed *reference scale* (by default a face size
+of 100 pixels): the fit crops the image around the start, scales it once so
+the face has that size, and builds the pyramid (``cv2.pyrDown``) on the crop. A pixel
 ``p`` of the crop sits at ``p / 2**l`` on level ``l`` (pyrDown keeps the
 centre of its pixel ``i`` on the source's ``2 i``). Profiles are sampled with
 a spacing of one pixel of their level, so coarse levels see larger structures
@@ -42,6 +47,7 @@ profile models, one along the model frame's x axis and one along its y axis
 2-D. Internally every profile is a *row*; rows map onto points.
 """
 
+import functools
 import os
 import time
 
@@ -50,6 +56,7 @@ import numpy as np
 
 from .errors import AAMError, ModelFileError, ShapeError
 from .evaluation import bounding_box
+from .evaluation import face_size as face_size_of
 from .fitting.fitter import parse_criteria
 from .fitting.result import FitResult
 from .landmarks import default_contours, validate_contours
@@ -144,6 +151,11 @@ def _profiles(image, z, rot, rows, k, length):
     return normalised_profiles(samples, length), n
 
 
+@functools.lru_cache(maxsize=64)
+def _window_index(n_win, length):
+    return np.arange(n_win)[:, None] + np.arange(length)
+
+
 def normalised_profiles(samples, length):
     """Normalised derivative profiles from strips of samples.
 
@@ -162,8 +174,7 @@ def normalised_profiles(samples, length):
     """
     samples = np.asarray(samples, dtype=np.float64)
     g = samples[:, 1:] - samples[:, :-1]
-    n_win = g.shape[1] - length + 1
-    win = g[:, np.arange(n_win)[:, None] + np.arange(length)]
+    win = g[:, _window_index(g.shape[1] - length + 1, length)]
     norm = np.abs(win).sum(axis=2, keepdims=True)
     return win / np.maximum(norm, _TINY)
 
@@ -292,16 +303,15 @@ class ASM:
         self._mean_flat = sm.mean.ravel().copy()
         self._mean_c = sm.mean[:, 0] + 1j * sm.mean[:, 1]
         self._basis = sm.sigmas[:, None] * sm.pca.components        # (K, 2N): c -> deformation
-        self._project = sm.pca.components.T / sm.sigmas              # (2N, K): deformation -> c
         self._components_t = np.ascontiguousarray(sm.pca.components.T)
         self.shape_bound = _chi2_bound(float(self.meta.get("shape_quantile", 0.99)), sm.n_modes)
         self.noise = float(self.meta.get("noise", 1.0))
 
     # -- training ---------------------------------------------------------
     @classmethod
-    def train(cls, images, shapes, levels=3, profile_length=7, search_length=4, contours=None,
-              n_shape_modes=None, shape_variance=0.98, reference_scale=None, regularisation=0.05,
-              shape_quantile=0.99, noise=1.0):
+    def train(cls, images, shapes, levels=4, profile_length=13, search_length=3, contours=None,
+              n_shape_modes=None, shape_variance=0.98, face_size=100.0, regularisation=0.05,
+              shape_quantile=0.99, noise=8.0):
         """Train an ASM from images and their landmarks.
 
         Parameters
@@ -320,9 +330,12 @@ class ASM:
             Give the normals; `default_contours` (iBUG 68 for 68 points) if omitted.
         n_shape_modes, shape_variance
             Modes of the shape model (a count overrides the variance fraction).
-        reference_scale : float, optional
-            Face scale the search works at (similarity scale of the unit-norm
-            mean); the median of the training faces by default.
+        face_size : float or None
+            Face size (mean of the landmark box's width and height), in
+            pixels, the finest level works at: every image is cropped and
+            scaled to it once. None keeps the median training size. On IMM
+            (faces ~200 px) 100 px gave a lower error than full resolution,
+            and is faster.
         regularisation : float
             Each profile covariance gets ``regularisation * trace / L`` added
             to its diagonal before it is inverted.
@@ -365,10 +378,13 @@ class ASM:
         mean = shape_model.mean
         grays = [as_gray(im, name=f"images[{i}]") for i, im in enumerate(images)]
         scales = np.array([_shape_scale(mean, s) for s in shapes])
-        if reference_scale is None:
+        if face_size is None:
             reference_scale = float(np.median(scales))
-        elif not reference_scale > 0:
-            raise ValueError(f"reference_scale: must be > 0, got {reference_scale}")
+        elif face_size > 0:
+            sizes = np.array([face_size_of(s) for s in shapes])
+            reference_scale = float(face_size * np.median(scales / np.maximum(sizes, _TINY)))
+        else:
+            raise ValueError(f"face_size: must be > 0 or None, got {face_size}")
         rows = profile_rows(contours, n)
         half = (profile_length + 1) // 2                  # samples either side
         pad_ref = (half + 2) * 2 ** (levels - 1)
@@ -422,8 +438,14 @@ class ASM:
                 f"levels={self.n_levels}, profile_length={self.profile_length}, "
                 f"search_length={self.search_length}, reference_scale={self.reference_scale:.1f})")
 
-    def shape_from_box(self, box):
-        """The mean shape placed in a landmark box ``(x, y, w, h)`` as training learnt it."""
+    def shape_from_box(self, box, kind="landmarks"):
+        """The mean shape placed in a landmark box ``(x, y, w, h)`` as training learnt it.
+
+        `kind` is accepted for symmetry with :meth:`aam.AAM.shape_from_box`;
+        an ASM learns the landmark-box relation only.
+        """
+        if kind != "landmarks":
+            raise AAMError(f"box: the ASM has no {kind!r} box relation (only 'landmarks')")
         box = _check_box(box)
         return shape_in_box(self.shape_model.mean, box, self.meta["box_init"]["landmarks"])
 
@@ -535,6 +557,7 @@ class ASM:
         costs, n_iter = [], []
         status = "max_iter"
         rr = np.arange(len(self._rows["point"]))
+        n_rows = len(rr)
         sig = self.shape_model.sigmas
         for lv in range(top, -1, -1):
             image_l, mean_l, icov_l = pyramid[lv], self.profile_means[lv][:, None], self.profile_icovs[lv]
@@ -550,14 +573,14 @@ class ASM:
                 cost = np.sum((diff @ icov_l) * diff, axis=2)           # (R, 2k+1) Mahalanobis^2
                 best = np.argmin(cost, axis=1)
                 # sub-sample refinement: vertex of the parabola through the best and its neighbours
-                inner = np.clip(best, 1, 2 * k - 1)
+                inner = np.minimum(np.maximum(best, 1), 2 * k - 1)
                 fm, f0, fp = cost[rr, inner - 1], cost[rr, inner], cost[rr, inner + 1]
                 curv = fm - 2 * f0 + fp
                 ok = (best == inner) & (curv > _TINY)
-                delta = np.where(ok, np.clip(0.5 * (fm - fp) / np.where(ok, curv, 1.0), -0.5, 0.5), 0.0)
+                delta = np.where(ok, np.minimum(np.maximum(0.5 * (fm - fp) / np.where(ok, curv, 1.0), -0.5), 0.5), 0.0)
                 move = (best - k + delta) * normals
-                costs.append(float(np.mean(np.sqrt(np.maximum(cost[:, k], 0.0)))))
-                far = float(np.mean(np.abs(best - k) > 0.5 * k))
+                costs.append(float(np.sqrt(np.maximum(cost[:, k], 0.0)).sum()) / n_rows)
+                far = np.count_nonzero(np.abs(best - k) > 0.5 * k) / n_rows
                 w_rows = 1.0 / (1.0 + cost[rr, best] / L)
                 if self._identity_rows:
                     target, w = z + move, w_rows
@@ -569,7 +592,7 @@ class ASM:
                 if not (np.all(np.isfinite(z_new)) and 0.125 < abs(a_new) * 2 ** lv / self.reference_scale < 8):
                     status = "diverged"
                     break
-                motion = float(np.mean(np.abs(z_new - z)))
+                motion = float(np.abs(z_new - z).sum()) / n
                 c, a, t, z = c_new, a_new, t_new, z_new
                 if keep_history:
                     history.append(to_image(z, lv))

@@ -64,7 +64,7 @@ def test_profile_model_of_a_step_edge():
     images, shapes = _step_images()
     L = 7
     asm = ASM.train(images, shapes, levels=2, profile_length=L, search_length=3,
-                    contours=[(tuple(range(9)), False)])
+                    contours=[(tuple(range(9)), False)], face_size=None)
     rows = profile_rows(asm.contours, 9)
     # the contour runs down the image, so the normal (tangent turned by +90 degrees) points to -x:
     # bright to dark, a negative derivative
@@ -75,7 +75,7 @@ def test_profile_model_of_a_step_edge():
         assert np.all(np.argmax(np.abs(mean), axis=1) == L // 2)    # peaks at the landmark
         assert np.all(mean[:, L // 2] < 0)                          # with the sign of the edge
         np.testing.assert_allclose(np.abs(mean).sum(axis=1), 1.0, atol=1e-9)
-    # the images are resampled to the reference scale, which blurs the step a little,
+    # the images are resampled to the (median) reference scale, which blurs the step a little,
     # but most of the finest profile is still at its centre, and it is nearly symmetric
     assert np.all(asm.profile_means[0][:, L // 2] < -0.6)
     np.testing.assert_allclose(asm.profile_means[0], asm.profile_means[0][:, ::-1], atol=0.1)
@@ -115,17 +115,17 @@ def test_search_converges_from_perturbed_boxes(asm, synthetic, starts):
         assert result.params["appearance"].size == 0
         before.append(result.initial_error(truth))
         after.append(result.error(truth))
+    # measured: start 0.095, fit 0.014 (worst single fit 0.019)
+    assert np.max(after) < 0.04
     before, after = np.mean(before), np.mean(after)
-    # measured: start 0.098, fit 0.016 (max single fit 0.025)
-    assert after < 0.4 * before
+    assert after < 0.3 * before
     assert after < 0.025
-    assert np.max(after) < 0.05
 
 
 def test_fit_from_ground_truth_stays(asm, synthetic):
     _, test = synthetic
     errors = [asm.fit(im, initial_shape=gt).error(gt) for im, gt in list(test)[:5]]
-    assert np.mean(errors) < 0.02
+    assert np.mean(errors) < 0.02                        # measured 0.0095
 
 
 def test_shape_coordinates_within_chi_square_bound(asm, synthetic):
