@@ -19,6 +19,7 @@ from .warp import PiecewiseAffineWarp
 from .texture_model import TextureModel
 from .appearance import AppearanceModel
 from .model import AAM, load_model
+from .asm import ASM
 from .validation import read_image
 from .detection import detect_faces
 from .facemark import createFacemarkAAM
@@ -28,6 +29,6 @@ __all__ = [
     "AAMError", "DatasetError", "FitError", "ImageError", "LandmarkFileError", "ModelFileError",
     "ShapeError", "Dataset", "load_dataset", "read_asf", "read_landmarks", "read_ljson", "read_pts",
     "write_asf", "write_ljson", "write_pts", "procrustes", "PCA", "ShapeModel",
-    "PiecewiseAffineWarp", "TextureModel", "AppearanceModel", "AAM", "load_model", "read_image",
+    "PiecewiseAffineWarp", "TextureModel", "AppearanceModel", "AAM", "ASM", "load_model", "read_image",
     "synthetic", "detect_faces", "createFacemarkAAM",
 ]

@@ -33,9 +33,14 @@ def cmd_train(args):
     t0 = time.perf_counter()
     data = load_dataset(args.data_dir)
     print(f"{len(data)} images with {data.shapes[0].shape[0]} landmarks from {args.data_dir}")
-    model = AAM.train(data.images, data.shapes, scales=args.scales, frame_pixels=args.frame_pixels,
-                      shape_variance=args.shape_variance, texture_variance=args.texture_variance,
-                      contours=data.contours, features=args.features, progress=not args.quiet)
+    if args.asm:
+        from .asm import ASM
+
+        model = ASM.train(data.images, data.shapes, contours=data.contours, shape_variance=args.shape_variance)
+    else:
+        model = AAM.train(data.images, data.shapes, scales=args.scales, frame_pixels=args.frame_pixels,
+                          shape_variance=args.shape_variance, texture_variance=args.texture_variance,
+                          contours=data.contours, features=args.features, progress=not args.quiet)
     model.save(args.out)
     print(summary(model))
     print(f"trained in {time.perf_counter() - t0:.1f} s, saved to {args.out}")
@@ -46,7 +51,8 @@ def summary(model):
     """A short human-readable account of a model."""
     sm = model.shape_model
     lines = [
-        f"{model.kind}: {model.n_points} points, features {model.features!r}",
+        f"{model.kind}: {model.n_points} points" + (f", features {model.features!r}" if hasattr(model, "features")
+                                                   else f", {model.n_levels} pyramid levels"),
         f"  shape model: {sm.n_modes} modes, {100 * sm.explained_variance_ratio.sum():.1f}% of the variance",
     ]
     for lv in getattr(model, "levels", []):
@@ -96,7 +102,15 @@ def _image_files(path):
     return [path]
 
 
-def _fit_options(args):
+def _fit_options(args, model=None):
+    """Fit keyword arguments from the command line; an ASM model file means method "asm"."""
+    if getattr(model, "kind", None) == "ASM" or args.method == "asm":
+        if getattr(model, "kind", "ASM") != "ASM":
+            raise AAMError(f"--method asm needs an ASM model file (train one with 'aam train --asm'), "
+                           f"got a {model.kind}")
+        return {"method": "asm"}
+    if getattr(model, "kind", "AAM") != "AAM":
+        raise AAMError(f"--method {args.method} needs an AAM model file, got a {model.kind}")
     opts = {"method": args.method, "prior": not args.no_prior}
     if args.starts is not None:
         opts["n_starts"] = args.starts
@@ -137,7 +151,8 @@ def cmd_fit(args):
                 if len(faces) == 0:
                     raise AAMError(f"{path}: no face detected (give --box or --boxes)")
                 box, kind = faces[0], "detector" if model.meta.get("box_init", {}).get("detector") else "landmarks"
-            result = model.fit(image, initial_shape=model.shape_from_box(box, kind=kind), **_fit_options(args))
+            result = model.fit(image, initial_shape=model.shape_from_box(box, kind=kind),
+                               **_fit_options(args, model))
         except AAMError as exc:
             failures += 1
             print(f"aam fit: {exc}", file=sys.stderr)
@@ -204,14 +219,14 @@ def cmd_eval(args):
     if data.n_points != model.n_points:
         raise AAMError(f"{args.test_dir}: landmarks have {data.n_points} points, the model {model.n_points}")
     boxes, how = _eval_boxes(args, data)
-    opts = _fit_options(args)
+    opts = _fit_options(args, model)
     errors, initial, times, _ = evaluate(model, data, boxes, opts, progress=not args.quiet)
     s, s0 = summarise_errors(errors), summarise_errors(initial)
     print(f"{len(data)} images from {args.test_dir}, starts: {how}")
     print(f"| method | mean | median | failure rate (>0.05) | median fit time |")
     print(f"| --- | --- | --- | --- | --- |")
     print(f"| start (no fitting) | {s0['mean']:.4f} | {s0['median']:.4f} | {s0['failure_rate']:.2f} | - |")
-    print(f"| {opts['method']}{'' if opts['prior'] else ' (no prior)'} | {s['mean']:.4f} | {s['median']:.4f} | "
+    print(f"| {opts['method']}{'' if opts.get('prior', True) else ' (no prior)'} | {s['mean']:.4f} | {s['median']:.4f} | "
           f"{s['failure_rate']:.2f} | {np.median(times):.2f} ms |")
     plot_ced({"start": initial, opts["method"]: errors}, args.ced, title=f"CED on {args.test_dir}")
     print(f"CED curve written to {args.ced}")
@@ -286,7 +301,8 @@ def _progress_iter(items, enabled, desc):
 
 
 def _add_fit_options(p):
-    p.add_argument("--method", choices=("poic", "sic", "aic"), default="aic")
+    p.add_argument("--method", choices=("poic", "sic", "aic", "asm"), default="aic",
+                   help="AAM fitter (an ASM model file always uses asm)")
     p.add_argument("--starts", type=int, default=None, help="starts tried at the coarsest level")
     p.add_argument("--no-prior", action="store_true", help="switch the shape/appearance prior off")
 
@@ -303,6 +319,7 @@ def build_parser():
     p.add_argument("--shape-variance", type=float, default=0.98)
     p.add_argument("--texture-variance", type=float, default=0.98)
     p.add_argument("--features", default="igo", choices=("igo", "intensity"))
+    p.add_argument("--asm", action="store_true", help="train an Active Shape Model instead of an AAM")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train)
 

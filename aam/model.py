@@ -500,7 +500,7 @@ def _progress(total, enabled, desc):
 
 
 def load_model(path):
-    """Load a model written by ``save``: an :class:`AAM` (or another kind of model).
+    """Load a model written by ``save``: an :class:`AAM` or an :class:`aam.ASM`.
 
     Raises
     ------
@@ -512,4 +512,8 @@ def load_model(path):
     kind = meta.get("kind")
     if kind == AAM.kind:
         return AAM._from_file(os.fspath(path), meta, arrays)
+    if kind == "ASM":
+        from .asm import ASM          # a higher layer, imported only when asked for
+
+        return ASM._from_file(os.fspath(path), meta, arrays)
     raise ModelFileError(f"{path}: unknown model kind {kind!r}")

@@ -57,3 +57,28 @@ def test_synth_writes_a_dataset(tmp_path):
     assert main(["synth", str(tmp_path / "s"), "--n", "3", "--seed", "5", "--quiet"]) == 0
     data = aam.load_dataset(tmp_path / "s")
     assert len(data) == 3 and data.n_points == 68
+
+
+def test_asm_from_the_command_line(tmp_path, capsys):
+    path = tmp_path / "asm.npz"
+    assert main(["train", str(SYNTHETIC / "train"), "--asm", "--out", str(path), "--quiet"]) == 0
+    assert isinstance(aam.load_model(path), aam.ASM)
+    assert main(["info", str(path)]) == 0
+    assert "ASM: 68 points" in capsys.readouterr().out
+    assert main(["eval", str(path), str(SYNTHETIC / "test"), "--perturb", "0.1", "0.05",
+                 "--ced", str(tmp_path / "c.png"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "| asm |" in out
+    model_path = tmp_path / "aam.npz"
+    assert main(["train", str(SYNTHETIC / "train"), "--out", str(model_path), "--quiet"]) == 0
+    assert main(["eval", str(model_path), str(SYNTHETIC / "test"), "--method", "asm", "--quiet"]) == 2
+    assert "needs an ASM model" in capsys.readouterr().err
+
+
+def test_facemark_adapter_drives_an_asm():
+    train = aam.load_dataset(SYNTHETIC / "train")
+    asm = aam.ASM.train(train.images, train.shapes, contours=train.contours)
+    image, truth = aam.load_dataset(SYNTHETIC / "test")[0]
+    ok, landmarks = aam.createFacemarkAAM(asm).fit(image, [aam.evaluation.bounding_box(truth)])
+    assert ok and landmarks[0].shape == (1, 68, 2)
+    assert aam.evaluation.normalised_error(landmarks[0][0], truth) < 0.05
