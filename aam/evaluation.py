@@ -151,6 +151,10 @@ def convergence_experiment(model, images, shapes, magnitudes, methods, n_trials=
     image is fitted from `n_trials` starts perturbed by that many face sizes
     (see :func:`shifted_start`); the same starts for every method.
 
+    `methods` maps a name to fit options for `model`, or to a pair
+    ``(other_model, options)`` to compare another model (an ASM, say) from
+    the same starts.
+
     Returns
     -------
     dict
@@ -168,12 +172,13 @@ def convergence_experiment(model, images, shapes, magnitudes, methods, n_trials=
         bar = tqdm(total=len(methods) * len(magnitudes) * len(shapes) * n_trials, desc="convergence", unit="fit")
     errors = {}
     for name, options in methods.items():
+        fitter, options = options if isinstance(options, tuple) else (model, {**fit_options, **options})
         errors[name] = []
         for per_image in starts:
             e = []
             for image, gt, trials in zip(images, shapes, per_image):
                 for start in trials:
-                    r = model.fit(image, initial_shape=start, keep_history=False, **{**fit_options, **options})
+                    r = fitter.fit(image, initial_shape=start, keep_history=False, **options)
                     e.append(normalised_error(r.points, gt))
                     if bar is not None:
                         bar.update(1)

@@ -5,7 +5,7 @@ scale exp(+-m)), the fraction of fits that converge (final error < 0.02, and
 < 0.04 since a generic model's error on unseen persons rarely goes below
 0.02), per fitter, on the 60 test images of persons 31-40, and on 60 images
 of training persons (the person-specific setting of Matthews & Baker); the
-same starts for every fitter. Prints tables and writes the plots.
+same starts for every fitter (the ASM too). Prints tables and writes the plots.
 
 Run: ``python benchmarks/convergence_imm.py [--out convergence_imm.png] [--trials 1]``
 """
@@ -29,8 +29,10 @@ def main():
     train, test, _ = imm_split()
     model = aam.AAM.train(train.images, train.shapes, contours=train.contours, detector=False)
     magnitudes = np.round(np.arange(0.0, 0.31, 0.05), 2)
+    asm = aam.ASM.train(train.images, train.shapes, contours=train.contours)
     methods = {"poic": {"method": "poic", "n_starts": 1}, "sic": {"method": "sic", "n_starts": 1},
-               "aic": {"method": "aic", "n_starts": 1}, "aic, 45 starts (default)": {"method": "aic"}}
+               "aic": {"method": "aic", "n_starts": 1}, "aic, 45 starts (default)": {"method": "aic"},
+               "asm": (asm, {})}
     seen = train.subset(list(range(0, len(train), 3)))          # 60 images of training persons
     report = {}
     for label, data in (("test persons 31-40", test), ("training persons (person-specific)", seen)):

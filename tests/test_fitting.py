@@ -164,3 +164,15 @@ def test_saved_model_fits_identically(model, test_set, tmp_path):
     a = model.fit(image, box=bounding_box(truth))
     b = loaded.fit(image, box=bounding_box(truth))
     np.testing.assert_array_equal(a.points, b.points)
+
+
+def test_convergence_experiment(model, test_set):
+    from aam.evaluation import convergence_experiment
+
+    images, shapes = test_set.images[:4], test_set.shapes[:4]
+    result = convergence_experiment(model, images, shapes, [0.0, 0.4], {"one": {"n_starts": 1}},
+                                    thresholds=(0.02, 0.05), seed=1)
+    assert result["magnitudes"] == [0.0, 0.4] and set(result["converged"]) == {0.02, 0.05}
+    near, far = result["converged"][0.05]["one"]
+    assert near == 1.0 and far < near                      # a start 40% of a face off is out of reach
+    assert len(result["errors"]["one"][0]) == 4
