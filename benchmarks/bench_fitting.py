@@ -39,12 +39,15 @@ def main():
                                                                         prior=prior)
     for method in ("aic", "sic", "poic"):
         rows[f"{method}, 1 start"] = evaluate(model, test, boxes, method=method, n_starts=1)
+    asm = aam.ASM.train(train.images, train.shapes, contours=train.contours)
+    rows["asm (Active Shape Model)"] = evaluate(asm, test, boxes)
     print(table(rows, "IMM, starts from ../shared/data/boxes/imm_test_perturbed.json"))
 
     gt = gt_boxes(test)
     gt_rows = {"no fitting": no_fitting(model, test, gt)}
     for method in ("aic", "sic", "poic"):
         gt_rows[method] = evaluate(model, test, gt, method=method)
+    gt_rows["asm"] = evaluate(asm, test, gt)
     print(table(gt_rows, "IMM, starts from the unperturbed ground-truth landmark boxes"))
 
     peer = None

@@ -32,6 +32,8 @@ def main():
         for method in args.methods.split(","):
             row = evaluate(model, test, boxes, method=method)
             rows[f"{method}, {features}"] = row
+    asm = aam.ASM.train(train.images, train.shapes, contours=train.contours)
+    rows["asm (Active Shape Model)"] = evaluate(asm, test, boxes)
     print(table(rows, "300-W LFPW testset, starts from ../shared/data/boxes/lfpw_test_perturbed.json"))
     dump(args.json, rows)
 
