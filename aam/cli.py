@@ -61,6 +61,12 @@ def summary(model):
         lines.append(f"  scale {lv.scale:g}: frame {w}x{h} ({lv.warp.n_pixels} pixels), texture {t.n_modes} modes "
                      f"({100 * t.explained_variance_ratio.sum():.1f}%), combined {lv.appearance.n_modes} modes")
     for key, value in model.meta.items():
+        if key == "box_init":
+            value = ", ".join(f"{k} box" for k, v in value.items() if v is not None) or "none"
+        elif isinstance(value, float):
+            value = f"{value:.4g}"
+        elif isinstance(value, dict):
+            value = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in value.items())
         lines.append(f"  {key.replace('_', ' ')}: {value}")
     return "\n".join(lines)
 
