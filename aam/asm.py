@@ -64,7 +64,7 @@ from .model import box_relation, shape_in_box
 from .model_file import read_model_file, write_model_file
 from .procrustes import _fit_similarity
 from .shape_model import ShapeModel
-from .validation import as_gray, as_points
+from .validation import as_gray, as_points, check_training_set
 
 __all__ = ["ASM", "load_asm", "profile_rows", "DEFAULT_ASM_CRITERIA"]
 
@@ -351,16 +351,8 @@ class ASM:
         ASM
         """
         start = time.perf_counter()
-        images = list(images)
-        shapes = [as_points(s, name=f"shapes[{i}]") for i, s in enumerate(shapes)]
-        if len(images) != len(shapes):
-            raise ShapeError(f"images and shapes differ in length ({len(images)} vs {len(shapes)})")
-        if len(images) < 2:
-            raise ShapeError(f"need at least 2 training images, got {len(images)}")
+        images, shapes = check_training_set(images, shapes)
         n = len(shapes[0])
-        for i, s in enumerate(shapes):
-            if len(s) != n:
-                raise ShapeError(f"shapes[{i}]: expected {n} points (as shapes[0]), got {len(s)}")
         levels, profile_length, search_length = int(levels), int(profile_length), int(search_length)
         if levels < 1:
             raise ValueError(f"levels: must be >= 1, got {levels}")

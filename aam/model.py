@@ -17,7 +17,7 @@ from .model_file import read_model_file, write_model_file
 from .procrustes import _fit_similarity, apply_similarity
 from .shape_model import ShapeModel
 from .texture_model import TextureModel
-from .validation import as_gray, as_points
+from .validation import as_gray, as_points, check_training_set
 from .warp import PiecewiseAffineWarp, triangulate
 
 __all__ = ["AAM", "AAMLevel", "load_model"]
@@ -140,12 +140,7 @@ class AAM:
         AAM
         """
         start = time.perf_counter()
-        images = list(images)
-        shapes = [as_points(s, name=f"shapes[{i}]") for i, s in enumerate(shapes)]
-        if len(images) != len(shapes):
-            raise ShapeError(f"images and shapes differ in length ({len(images)} vs {len(shapes)})")
-        if len(images) < 2:
-            raise ShapeError(f"need at least 2 training images, got {len(images)}")
+        images, shapes = check_training_set(images, shapes)
         scales = sorted(float(s) for s in scales)
         if not scales or scales[0] <= 0 or scales[-1] > 1:
             raise ValueError(f"scales: each must be in (0, 1], got {scales}")

@@ -7,7 +7,7 @@ import numpy as np
 
 from .errors import ImageError, ShapeError
 
-__all__ = ["as_points", "as_gray", "read_image"]
+__all__ = ["as_points", "as_gray", "read_image", "check_training_set"]
 
 
 def as_points(points, n_points=None, name="points"):
@@ -78,3 +78,22 @@ def read_image(path):
     if image is None:
         raise ImageError(f"{path}: not a readable image (corrupt or unsupported format)")
     return image
+
+
+def check_training_set(images, shapes):
+    """Training images and their landmarks as lists, checked to pair up.
+
+    Raises `ShapeError` unless there are at least 2 images, as many shapes
+    as images, and every shape is a finite ``(N, 2)`` array with the same N.
+    """
+    images = list(images)
+    shapes = [as_points(s, name=f"shapes[{i}]") for i, s in enumerate(shapes)]
+    if len(images) != len(shapes):
+        raise ShapeError(f"images and shapes differ in length ({len(images)} vs {len(shapes)})")
+    if len(images) < 2:
+        raise ShapeError(f"need at least 2 training images, got {len(images)}")
+    n = len(shapes[0])
+    for i, s in enumerate(shapes):
+        if len(s) != n:
+            raise ShapeError(f"shapes[{i}]: expected {n} points (as shapes[0]), got {len(s)}")
+    return images, shapes
