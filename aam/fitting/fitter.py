@@ -179,14 +179,13 @@ class _Hypotheses:
 
     def settle(self):
         """End the level on each hypothesis' lowest-cost point (the last step is not yet evaluated)."""
-        d = self.algo.d
-        tex = _normalise_rows(d.warp.sample(self.feat, self.shapes))
-        _, cost, _ = self.algo.step(tex, self.c, self.state)
+        cost, _ = self.residuals()
         back = np.flatnonzero(cost > self.best_cost)
         if len(back):
             self.shapes[back], self.c[back], self.pose[back] = self.best[0][back], self.best[1][back], self.best[2][back]
             if self.state is not None:
                 self.state[back] = self.best_state[back]
+        return np.minimum(cost, self.best_cost)
 
     def residuals(self):
         """RMS residual of each hypothesis after the appearance model's best fit."""
@@ -241,9 +240,8 @@ def _run_level(algo, feat, shapes, c, max_iter, eps, to_image, n_keep_rounds=0):
             order = np.argsort(res, kind="stable")
             n = 1 if not hyp.active.any() else max(1, len(order) // 3)
             hyp.keep(order[:n])
-    hyp.settle()
+    res = hyp.settle()
     if len(hyp.c) > 1:
-        res, _ = hyp.residuals()
         res[hyp.status == "diverged"] = np.inf
         hyp.keep([int(np.argmin(res))])
     return hyp
