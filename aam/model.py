@@ -271,7 +271,7 @@ class AAM:
             At most this many shape / appearance modes are used, for every
             level or per level (coarse to fine). By default the coarsest
             level fits pose and 3 shape modes with 30 appearance modes, the
-            others 15 shape modes, with 30 appearance modes (50 at the finest).
+            others 15 shape modes, all with 30 appearance modes.
         n_starts : int
             Starts tried together at the coarsest level (the given one and
             its neighbours in shift, scale and the first shape mode, see
@@ -415,7 +415,7 @@ class AAM:
 
 
 DEFAULT_FIT_SHAPE_MODES = (3, 15)          # coarsest level, the others
-DEFAULT_FIT_APPEARANCE_MODES = (30, 50)    # all but the finest, the finest
+DEFAULT_FIT_APPEARANCE_MODES = (30, 30)    # all but the finest, the finest
 
 
 def _per_level(value, n_levels, cap, name, default=None):

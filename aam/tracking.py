@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .errors import AAMError, ImageError
+from .errors import ImageError
 from .validation import as_gray, as_points
 
 __all__ = [
