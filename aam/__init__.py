@@ -24,11 +24,13 @@ from .validation import read_image
 from .detection import detect_faces
 from .facemark import createFacemarkAAM
 from . import synthetic
+from .tracking import Tracker, TrackResult, VideoError, calibrate_tracking, open_video, track_video
 
 __all__ = [
     "AAMError", "DatasetError", "FitError", "ImageError", "LandmarkFileError", "ModelFileError",
     "ShapeError", "Dataset", "load_dataset", "read_asf", "read_landmarks", "read_ljson", "read_pts",
     "write_asf", "write_ljson", "write_pts", "procrustes", "PCA", "ShapeModel",
     "PiecewiseAffineWarp", "TextureModel", "AppearanceModel", "AAM", "ASM", "load_model", "read_image",
-    "synthetic", "detect_faces", "createFacemarkAAM",
+    "synthetic", "detect_faces", "createFacemarkAAM", "Tracker", "TrackResult", "VideoError",
+    "calibrate_tracking", "open_video", "track_video",
 ]

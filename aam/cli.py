@@ -1,4 +1,4 @@
-"""The ``aam`` command: train, info, synth, fit, eval, demo, figures."""
+"""The ``aam`` command: train, info, synth, fit, eval, track, demo, figures."""
 
 import argparse
 import sys
@@ -289,6 +289,23 @@ def cmd_demo(args):
     return 0
 
 
+def cmd_track(args):
+    from .model import load_model
+    from .tracking import track_video
+
+    model = load_model(args.model)
+    options = {"smoothing": "one_euro" if args.smooth else None}
+    if args.method:
+        options["method"] = args.method
+    source = int(args.video) if args.video.isdigit() else args.video
+    summary = track_video(model, source, out_csv=args.out, pts_dir=args.pts_dir, overlay=args.overlay,
+                          box=args.box, progress=not args.quiet, **options)
+    print(f"{summary['frames']} frames: {summary['lost']} lost, {summary['missing']} missing; "
+          f"{summary['fps']:.0f} frames/s end to end, {summary['fps_tracking']:.0f} frames/s tracking; "
+          f"landmarks in {args.out}")
+    return 0
+
+
 def cmd_figures(args):
     from .figures import write_figures
 
@@ -374,6 +391,18 @@ def build_parser():
     _add_fit_options(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("track", help="track landmarks through a video, a camera or a folder of frames")
+    p.add_argument("model")
+    p.add_argument("video", help="a video file OpenCV reads, a camera index, or a folder of images")
+    p.add_argument("--out", required=True, help="CSV: frame,state,quality,x0,y0,x1,y1,...")
+    p.add_argument("--pts-dir", help="also write one .pts file per frame here")
+    p.add_argument("--overlay", help="also write a video with the landmarks drawn")
+    p.add_argument("--box", type=_box, help="face box x,y,w,h in the first frame (default: detector)")
+    p.add_argument("--method", choices=("poic", "sic", "aic"), help="tracking update rule (default poic)")
+    p.add_argument("--smooth", action="store_true", help="One-Euro smoothing of the landmarks")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_track)
 
     p = sub.add_parser("figures", help="draw the model and a fit: modes, shape space, bases, successive guesses")
     p.add_argument("--out", required=True)

@@ -82,3 +82,20 @@ def test_facemark_adapter_drives_an_asm():
     ok, landmarks = aam.createFacemarkAAM(asm).fit(image, [aam.evaluation.bounding_box(truth)])
     assert ok and landmarks[0].shape == (1, 68, 2)
     assert aam.evaluation.normalised_error(landmarks[0][0], truth) < 0.05
+
+
+def test_track_writes_one_csv_row_per_frame(model_path, tmp_path, capsys):
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    video = aam.synthetic.make_video(n_frames=12, seed=2, image_size=(256, 256), jump_at=(), no_face=())
+    import cv2
+
+    for i, frame in enumerate(video.frames):
+        cv2.imwrite(str(frames / f"f{i:03d}.png"), frame)
+    (frames / "f005.png").write_bytes(b"broken")                     # a frame that cannot be decoded
+    out = tmp_path / "t.csv"
+    assert main(["track", str(model_path), str(frames), "--out", str(out), "--quiet"]) == 0
+    rows = out.read_text().strip().splitlines()
+    assert rows[0].startswith("frame,state,quality,x0,y0") and len(rows) == 13
+    assert rows[6].split(",")[1] == "missing"
+    assert "12 frames" in capsys.readouterr().out

@@ -63,10 +63,9 @@ def test_synthetic_video(model, video, smoothing):
     assert np.all((q >= 0) & (q <= 1)) and np.median(q) > 0.5
 
 
-def test_default_thresholds_track_without_calibration(video):
-    images, shapes = make_dataset(40, seed=2, image_size=SIZE)
-    m = aam.AAM.train(images, shapes, detector=True)
-    tracker = Tracker(m)
+def test_default_thresholds_track_without_calibration(model, video):
+    meta = {k: v for k, v in model.meta.items() if k != "tracking"}
+    tracker = Tracker(aam.AAM(model.shape_model, model.levels, model.features, meta))
     assert tracker.thresholds["source"] == "default"
     results = [tracker.update(f) for f in video.frames[:60]] + [tracker.update(f) for f in video.frames[218:226]]
     assert all(r.state in ("tracking", "reacquired") for r in results[:60])
@@ -80,7 +79,7 @@ def test_state_machine_with_fake_detector(model):
     allowed = set(range(0, 20)) | set(range(27, 40))
     false_box = np.array([[5.0, 5.0, 60.0, 60.0]])          # clutter in a corner: must not pass verification
 
-    tracker = Tracker(model, detector=lambda f: np.zeros((0, 4)), box_kind="landmarks")
+    tracker = Tracker(model, detector=lambda f: np.zeros((0, 4)), box_kind="landmarks", reacquire_starts=15)
     states = []
     for i, frame in enumerate(clip.frames):
         def detect(f, i=i):
