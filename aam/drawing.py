@@ -3,7 +3,7 @@
 import cv2
 import numpy as np
 
-__all__ = ["to_bgr8", "draw_landmarks", "draw_fit"]
+__all__ = ["to_bgr8", "draw_landmarks", "draw_fit", "draw_label"]
 
 GREEN, RED, YELLOW, CYAN = (60, 220, 60), (60, 60, 235), (0, 220, 255), (230, 200, 40)
 
@@ -46,7 +46,11 @@ def draw_fit(image, result, contours=None, ground_truth=None, label=None):
     if ground_truth is not None:
         draw_landmarks(out, ground_truth, contours, RED, radius=1)
     draw_landmarks(out, result.points, contours, GREEN)
-    text = label or f"{result.method} {result.status} {result.time_ms:.1f} ms"
-    cv2.putText(out, text, (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
-    return out
+    return draw_label(out, label or f"{result.method} {result.status} {result.time_ms:.1f} ms")
+
+
+def draw_label(image, text, colour=(255, 255, 255)):
+    """Write `text` in the top-left corner, outlined in black so it reads on any background."""
+    cv2.putText(image, text, (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(image, text, (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
+    return image

@@ -941,7 +941,7 @@ def draw_track(frame, result, contours=None):
     Green: tracking, yellow: re-acquired, red text: lost. A missing frame
     (None) gives None.
     """
-    from .drawing import draw_landmarks, to_bgr8
+    from .drawing import draw_label, draw_landmarks, to_bgr8
 
     if frame is None:
         return None
@@ -950,10 +950,7 @@ def draw_track(frame, result, contours=None):
     if result.points is not None:
         draw_landmarks(out, result.points, contours, colour)
     q = "" if not np.isfinite(result.quality) else f" q={result.quality:.2f}"
-    text = f"{result.frame_index} {result.state}{q}"
-    cv2.putText(out, text, (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
-    return out
+    return draw_label(out, f"{result.frame_index} {result.state}{q}", colour)
 
 
 _OVERLAY_CODECS = {".mp4": ("mp4v", "avc1"), ".m4v": ("mp4v",), ".mov": ("mp4v",), ".avi": ("MJPG", "XVID"),
