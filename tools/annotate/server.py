@@ -24,7 +24,6 @@ files that are not images, links leading out of the folder, bodies over
 `MAX_BODY` bytes, POST bodies that are not JSON.
 """
 
-import argparse
 import hashlib
 import http.server
 import json
@@ -571,6 +570,10 @@ class Handler(http.server.BaseHTTPRequestHandler):
                     raise Refused(400, "body must be a JSON object")
                 self._post(ws, parts, body)
         except Refused as exc:
+            self.server.refusals.append((exc.status, self.command, self.path, str(exc)))
+            del self.server.refusals[:-100]
+            if self.server.verbose:
+                self.log_message("refused %d: %s", exc.status, exc)
             self._error(exc.status, str(exc))
         except AAMError as exc:
             self._error(422, str(exc))
@@ -649,6 +652,7 @@ class AnnotateServer(http.server.ThreadingHTTPServer):
     def __init__(self, workspace, port=0, verbose=False):
         self.workspace = workspace
         self.verbose = verbose
+        self.refusals = []        # the last (status, method, path, reason) refused, for tests and logs
         self.static_files = frozenset(n for n in os.listdir(STATIC_DIR) if not n.startswith("."))
         super().__init__(("127.0.0.1", port), Handler)
 
@@ -696,32 +700,7 @@ def serve(server, open_browser=False, out=sys.stdout):
     return 0
 
 
-def add_arguments(parser):
-    """The options of ``aam annotate``."""
-    parser.add_argument("images_dir", help="folder of images; .pts files are written next to them")
-    parser.add_argument("--template", metavar="FILE.pts|MODEL.npz",
-                        help="points to place (a .pts) or a trained model (mean shape, contours, propose); "
-                             "default: the folder's .pts point count, else the 68-point iBUG markup")
-    parser.add_argument("--port", type=int, default=8765, help="port on 127.0.0.1 (0: any free port)")
-    parser.add_argument("--open", action="store_true", help="also open the page in the default browser")
-    parser.add_argument("--verbose", action="store_true", help="log every request")
-    return parser
-
-
 def run(args, out=sys.stdout):
+    """Serve parsed ``aam annotate`` arguments (see ``aam/annotate_cli.py``)."""
     server = make_server(args.images_dir, args.template, args.port, args.verbose)
     return serve(server, open_browser=args.open, out=out)
-
-
-def main(argv=None):
-    parser = add_arguments(argparse.ArgumentParser(prog="aam annotate", description=__doc__.split("\n")[0]))
-    args = parser.parse_args(argv)
-    try:
-        return run(args)
-    except AAMError as exc:
-        print(f"aam annotate: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())
