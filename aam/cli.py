@@ -1,4 +1,4 @@
-"""The ``aam`` command: train, info, synth, fit, eval, track, demo, figures."""
+"""The ``aam`` command: train, info, synth, fit, eval, track, demo, figures, annotate."""
 
 import argparse
 import sys
@@ -409,6 +409,10 @@ def build_parser():
     p.add_argument("--data", default="data/synthetic", help="folder with train/ and test/")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_figures)
+
+    from . import annotate_cli
+
+    annotate_cli.add_parser(sub)
     return parser
 
 
