@@ -5,6 +5,7 @@ import sys
 import time
 
 from .errors import AAMError
+from .progress import progress
 
 __all__ = ["main"]
 
@@ -140,7 +141,7 @@ def cmd_fit(args):
     os.makedirs(args.out, exist_ok=True)
     files = _image_files(args.image)
     failures = 0
-    for path in _progress_iter(files, not args.quiet and len(files) > 1, "fitting"):
+    for path in progress(files, desc="fitting", enabled=not args.quiet and len(files) > 1):
         name = os.path.basename(path)
         stem = os.path.splitext(name)[0]
         try:
@@ -172,13 +173,13 @@ def cmd_fit(args):
     return 0 if failures == 0 else 1
 
 
-def evaluate(model, dataset, boxes, fit_options, progress=False):
+def evaluate(model, dataset, boxes, fit_options, show_progress=False):
     """Fit every image of `dataset` from its box; per-image errors, times and results."""
     from .evaluation import normalised_error
 
     errors, initial, times, results = [], [], [], []
     items = list(zip(dataset.names, dataset.image_paths, dataset.shapes))
-    for i, (name, _, gt) in enumerate(_progress_iter(items, progress, "evaluating")):
+    for i, (name, _, gt) in enumerate(progress(items, desc="evaluating", enabled=show_progress)):
         result = model.fit(dataset.image(i), box=boxes[i], keep_history=False, **fit_options)
         errors.append(normalised_error(result.points, gt))
         initial.append(normalised_error(result.initial_points, gt))
@@ -226,11 +227,11 @@ def cmd_eval(args):
         raise AAMError(f"{args.test_dir}: landmarks have {data.n_points} points, the model {model.n_points}")
     boxes, how = _eval_boxes(args, data)
     opts = _fit_options(args, model)
-    errors, initial, times, _ = evaluate(model, data, boxes, opts, progress=not args.quiet)
+    errors, initial, times, _ = evaluate(model, data, boxes, opts, show_progress=not args.quiet)
     s, s0 = summarise_errors(errors), summarise_errors(initial)
     print(f"{len(data)} images from {args.test_dir}, starts: {how}")
-    print(f"| method | mean | median | failure rate (>0.05) | median fit time |")
-    print(f"| --- | --- | --- | --- | --- |")
+    print("| method | mean | median | failure rate (>0.05) | median fit time |")
+    print("| --- | --- | --- | --- | --- |")
     print(f"| start (no fitting) | {s0['mean']:.4f} | {s0['median']:.4f} | {s0['failure_rate']:.2f} | - |")
     print(f"| {opts['method']}{'' if opts.get('prior', True) else ' (no prior)'} | {s['mean']:.4f} | {s['median']:.4f} | "
           f"{s['failure_rate']:.2f} | {np.median(times):.2f} ms |")
@@ -245,7 +246,6 @@ def cmd_eval(args):
 
 def cmd_demo(args):
     import json
-    import os
     from pathlib import Path
 
     import cv2
@@ -270,7 +270,7 @@ def cmd_demo(args):
     rng = np.random.default_rng(args.seed)
     boxes = [perturbed_box(gt, rng) for gt in test.shapes]
     opts = _fit_options(args)
-    errors, initial, times, results = evaluate(model, test, boxes, opts, progress=not args.quiet)
+    errors, initial, times, results = evaluate(model, test, boxes, opts, show_progress=not args.quiet)
     for name, (image, gt), result in zip(test.names, test, results):
         write_pts(out / "overlays" / f"{name}.pts", result.points)
         cv2.imwrite(str(out / "overlays" / f"{name}_fit.png"), draw_fit(image, result, model.contours, gt))
@@ -313,14 +313,6 @@ def cmd_figures(args):
     for path in paths:
         print(path)
     return 0
-
-
-def _progress_iter(items, enabled, desc):
-    if not enabled:
-        return items
-    from tqdm import tqdm
-
-    return tqdm(items, desc=desc, unit="img")
 
 
 def _add_fit_options(p):

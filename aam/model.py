@@ -4,7 +4,7 @@ frame and a shape-free texture model (and their combined appearance model).
 
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -14,7 +14,8 @@ from .errors import AAMError, ModelFileError, ShapeError
 from .evaluation import bounding_box
 from .features import compute_features, n_channels
 from .model_file import read_model_file, write_model_file
-from .procrustes import _fit_similarity, apply_similarity
+from .procrustes import _fit_similarity
+from .progress import progress as progress_bar
 from .shape_model import ShapeModel
 from .texture_model import TextureModel
 from .validation import as_gray, as_points, check_training_set
@@ -159,7 +160,7 @@ class AAM:
         sizes = [_shape_scale(mean, s) for s in shapes]
 
         levels = []
-        bar = _progress(total=len(scales) * len(images), enabled=progress, desc="training AAM")
+        bar = progress_bar(total=len(scales) * len(images), desc="training AAM", enabled=progress)
         for scale in scales:
             warp = PiecewiseAffineWarp.from_shape(mean, n_pixels=frame_pixels * scale ** 2, triangles=tris)
             ref_pose = _fit_similarity(mean, warp.reference_shape)
@@ -477,21 +478,6 @@ def _sample_texture(warp, gray, points, factor, features):
     downscaled by `factor` (when < 1) so the frame does not alias."""
     small, f = _resize_for(gray, min(1.0, factor))
     return warp.sample(compute_features(small, features), _map_points(points, f))
-
-
-class _NoBar:
-    def update(self, n=1):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress(total, enabled, desc):
-    if not enabled:
-        return _NoBar()
-    from tqdm import tqdm
-    return tqdm(total=total, desc=desc, unit="img")
 
 
 def load_model(path):

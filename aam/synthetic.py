@@ -37,13 +37,13 @@ Examples
 import dataclasses
 import math
 import os
-import sys
 from collections.abc import Sequence
 
 import cv2
 import numpy as np
 
 from .errors import AAMError, ImageError
+from .progress import progress as progress_bar
 from .validation import as_points
 
 __all__ = [
@@ -1121,7 +1121,7 @@ def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progres
         write_pts = _write_pts_fallback
     out_dir = os.fspath(out_dir)
     os.makedirs(out_dir, exist_ok=True)
-    bar = _progress_bar(n, "synth") if progress else None
+    bar = progress_bar(total=n, desc="synth") if progress else None
     paths = []
     for i in range(n):
         image, points = make_face(np.random.default_rng([seed, i]), image_size, **options)
@@ -1134,29 +1134,6 @@ def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progres
     if bar is not None:
         bar.close()
     return paths
-
-
-class _Counter:
-    """A plain stderr counter standing in for tqdm."""
-
-    def __init__(self, total, desc):
-        self.total, self.desc, self.n = total, desc, 0
-
-    def update(self, k):
-        self.n += k
-        print(f"\r{self.desc}: {self.n}/{self.total}", end="", file=sys.stderr, flush=True)
-
-    def close(self):
-        if self.n:
-            print(file=sys.stderr)
-
-
-def _progress_bar(total, desc):
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return _Counter(total, desc)
-    return tqdm(total=total, desc=desc, unit="img")
 
 
 # ---------------------------------------------------------------------------
