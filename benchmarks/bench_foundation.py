@@ -10,7 +10,6 @@ import time
 import warnings
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 import aam
@@ -62,8 +61,8 @@ def main():
     t_train = time.perf_counter() - t0
 
     print(f"image 640x480, reference frame {w}x{h} with {warp.n_pixels} pixels, {len(mean)} points\n")
-    print(f"| operation | time | vs scikit-image |")
-    print(f"| --- | --- | --- |")
+    print("| operation | time | vs scikit-image |")
+    print("| --- | --- | --- |")
     print(f"| aam PiecewiseAffineWarp.sample | {1e3 * t_ours:.3f} ms | {t_sk / t_ours:.0f}x faster |")
     print(f"| skimage PiecewiseAffineTransform + warp | {1e3 * t_sk:.2f} ms | 1x |")
     print(f"| aam PiecewiseAffineWarp.render (640x480) | {1e3 * t_render:.2f} ms | |")

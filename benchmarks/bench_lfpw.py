@@ -9,8 +9,6 @@ normalised error as in DESIGN.md (also the inter-ocular variant).
 import argparse
 import time
 
-import numpy as np
-
 import aam
 from _common import dump, evaluate, lfpw_split, no_fitting, table
 
@@ -22,7 +20,7 @@ def main():
     parser.add_argument("--json")
     args = parser.parse_args()
     train, test, boxes = lfpw_split()
-    rows, report = {}, {}
+    rows = {}
     for features in args.features.split(","):
         t0 = time.perf_counter()
         model = aam.AAM.train(train.images, train.shapes, contours=train.contours, features=features)

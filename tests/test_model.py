@@ -1,6 +1,4 @@
-import io
 import json
-import zipfile
 
 import cv2
 import numpy as np

@@ -4,7 +4,6 @@ import pytest
 import aam
 from aam.procrustes import (align, apply_similarity, compose_similarity, generalized_procrustes,
                             invert_similarity, similarity_matrix)
-from conftest import imm_person
 
 
 def random_similarity(rng):

@@ -33,7 +33,6 @@ iteration rather than one per start.
 
 import numpy as np
 
-from ..procrustes import _fit_similarity
 from ..shape_model import similarity_basis
 
 __all__ = ["LevelData", "ProjectOut", "Simultaneous", "Alternating", "ALGORITHMS"]

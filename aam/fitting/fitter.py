@@ -5,11 +5,10 @@ import time
 import cv2
 import numpy as np
 
-from ..errors import FitError
 from ..features import compute_features
 from ..procrustes import _fit_similarity
 from ..validation import as_gray, as_points
-from .algorithms import ALGORITHMS, LevelData
+from .algorithms import ALGORITHMS
 from .result import FitResult
 
 __all__ = ["fit", "parse_criteria", "DEFAULT_CRITERIA"]
