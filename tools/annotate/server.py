@@ -29,7 +29,6 @@ import http.server
 import json
 import math
 import os
-import secrets
 import sys
 import threading
 import urllib.parse
@@ -38,7 +37,7 @@ from collections import Counter
 import numpy as np
 
 from aam.errors import AAMError, LandmarkFileError
-from aam.landmarks import IMAGE_EXTENSIONS, IBUG68_CONTOURS, default_contours, read_pts, write_pts
+from aam.landmarks import IMAGE_EXTENSIONS, IBUG68_CONTOURS, _write_text_atomic, default_contours, read_pts, write_pts
 
 __all__ = ["Template", "Workspace", "Refused", "make_server", "serve", "point_names", "MAX_BODY"]
 
@@ -194,23 +193,8 @@ def _sha256(path):
 
 
 def _write_json_atomic(path, obj):
-    """Write JSON through a temporary file in the same folder, then rename it over `path`."""
-    folder = os.path.dirname(os.path.abspath(path))
-    tmp = os.path.join(folder, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            json.dump(obj, f, indent=1)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    """Write `obj` as JSON next to the image: temporary file, fsync, rename."""
+    _write_text_atomic(path, json.dumps(obj, indent=1) + "\n")
 
 
 def _stat_key(path):
