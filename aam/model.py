@@ -276,8 +276,8 @@ class AAM:
         n_starts : int
             Starts tried together at the coarsest level (the given one and
             its neighbours in shift, scale and the first shape mode, see
-            :func:`aam.fitting.fitter.start_offsets`); they are halved by
-            texture residual every few iterations and the best goes on to the
+            :func:`aam.fitting.fitter.start_offsets`); the best third by
+            texture residual is kept every few iterations and the best goes on to the
             finer levels. 1 fits from the given start only.
         keep_history : bool
             Record the landmarks after every iteration.

@@ -224,9 +224,9 @@ def start_offsets(n_starts):
     return offsets[:max(1, n_starts)]
 
 
-def _run_level(algo, feat, shapes, c, max_iter, eps, to_image, n_keep_rounds=0):
-    """Fit K hypotheses on one level; with several, halve them by residual
-    every few iterations (successive halving) until one is left."""
+def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
+    """Fit K hypotheses on one level; with several, keep the best third by
+    texture residual every few iterations until one is left."""
     hyp = _Hypotheses(algo, feat, shapes, c)
     it = 0
     round_len = max(2, max_iter // 6)
