@@ -42,6 +42,10 @@ def cmd_train(args):
         model = AAM.train(data.images, data.shapes, scales=args.scales, frame_pixels=args.frame_pixels,
                           shape_variance=args.shape_variance, texture_variance=args.texture_variance,
                           contours=data.contours, features=args.features, progress=not args.quiet)
+    if args.tracking:
+        from .tracking import calibrate_tracking
+
+        calibrate_tracking(model, data.images, data.shapes)       # thresholds go into model.meta
     model.save(args.out)
     print(summary(model))
     print(f"trained in {time.perf_counter() - t0:.1f} s, saved to {args.out}")
@@ -64,6 +68,8 @@ def summary(model):
     for key, value in model.meta.items():
         if key == "box_init":
             value = ", ".join(f"{k} box" for k, v in value.items() if v is not None) or "none"
+        elif key == "tracking":
+            value = f"loss thresholds calibrated ({len(value.get('calibrations', []))} tracker setting(s))"
         elif isinstance(value, float):
             value = f"{value:.4g}"
         elif isinstance(value, dict):
@@ -335,6 +341,8 @@ def build_parser():
     p.add_argument("--texture-variance", type=float, default=0.98)
     p.add_argument("--features", default="igo", choices=("igo", "intensity"))
     p.add_argument("--asm", action="store_true", help="train an Active Shape Model instead of an AAM")
+    p.add_argument("--tracking", action="store_true",
+                   help="also calibrate the tracker's loss thresholds on the training images (aam track)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train)
 

@@ -98,3 +98,10 @@ def test_track_writes_one_csv_row_per_frame(model_path, tmp_path, capsys):
     assert rows[0].startswith("frame,state,quality,x0,y0") and len(rows) == 13
     assert rows[6].split(",")[1] == "missing"
     assert "12 frames" in capsys.readouterr().out
+
+
+def test_train_can_calibrate_tracking(tmp_path):
+    path = tmp_path / "tracked.npz"
+    assert main(["train", str(SYNTHETIC / "train"), "--out", str(path), "--tracking", "--quiet"]) == 0
+    thresholds = aam.load_model(path).meta["tracking"]
+    assert thresholds                      # calibrated thresholds travel with the model file
