@@ -11,31 +11,13 @@ process, after one warm-up fit.
 import argparse
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 
 import aam
 from aam.asm import ASM
-from aam.evaluation import interocular_error, normalised_error, read_boxes, summarise_errors
-
-ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared" / "data"
-
-
-def imm():
-    data = aam.load_dataset(SHARED / "imm_face_db")
-    train = data.subset(lambda n: int(n[:2]) <= 30)
-    test = data.subset(lambda n: int(n[:2]) > 30)
-    boxes = read_boxes(SHARED / "boxes" / "imm_test_perturbed.json")
-    return train, test, [boxes[n] for n in test.names]
-
-
-def lfpw():
-    train = aam.load_dataset(SHARED / "lfpw" / "trainset")
-    test = aam.load_dataset(SHARED / "lfpw" / "testset")
-    boxes = read_boxes(SHARED / "boxes" / "lfpw_test_perturbed.json")
-    return train, test, [boxes[n] for n in test.names]
+from aam.evaluation import interocular_error, normalised_error, summarise_errors
+from _common import imm_split as imm, lfpw_split as lfpw
 
 
 def evaluate(model, test, boxes, repeats=3):
