@@ -76,16 +76,9 @@ class LevelData:
         # gradients of template and modes over the frame: (m+1, P, C, 2)
         textures = np.vstack([tex.pca.mean[None], tex.pca.components[: self.n_appearance]])
         self.gradients = np.stack([warp.gradient(t) for t in textures.reshape(-1, P, self.channels)])
-        # Matthews-Baker composition: inverse edge matrices of the reference triangles
-        tri = warp.triangles
-        e0 = np.stack([s0[tri[:, 1]] - s0[tri[:, 0]], s0[tri[:, 2]] - s0[tri[:, 0]]], axis=2)
-        self.edge_inv = np.linalg.inv(e0)                                               # (T, 2, 2)
-        n = warp.n_points
-        counts = np.bincount(tri.ravel(), minlength=n).astype(float)
-        avg = np.zeros((n, len(tri)))
-        for k in range(3):
-            avg[tri[:, k], np.arange(len(tri))] += 1.0
-        self.vertex_average = avg / np.maximum(counts, 1)[:, None]                      # (N, T)
+        # Matthews-Baker composition: every vertex's average of its triangles'
+        # affine maps is linear in the shape, so it is one precomputed matrix
+        self.vertex_affine_map = _vertex_affine_map(s0, warp.triangles)                # (2N, 4N)
         self.prior = np.zeros(self.n_params)
         self.prior[4:] = 1.0
         # shape projection (model frame)
@@ -93,7 +86,9 @@ class LevelData:
         self.mean_flat = self.mean.ravel()
         self.modes = shape_model.modes[: self.n_shape].reshape(self.n_shape, -1)
         self.sigmas = shape_model.sigmas[: self.n_shape]
-        self._swap_sign = np.tile([1.0, -1.0], n)
+        self.scaled_modes = self.modes * self.sigmas[:, None]                           # c -> offsets
+        self.unscaled_modes = (self.modes / self.sigmas[:, None]).T                     # offsets -> c
+        self._swap_sign = np.tile([1.0, -1.0], warp.n_points)
 
     def steepest_descent(self, gradient):
         """``(D, n_p)`` steepest-descent images of a ``(P, C, 2)`` gradient."""
@@ -105,14 +100,10 @@ class LevelData:
         """Shapes of ``W(shape) o W(delta)^-1`` (Matthews & Baker's vertex rule):
         the reference vertices moved by ``-basis delta``, mapped through each
         current warp with every vertex's average of its triangles' affines."""
-        tri = self.warp.triangles
-        a, b, c = shapes[:, tri[:, 0]], shapes[:, tri[:, 1]], shapes[:, tri[:, 2]]
-        e = np.stack([b - a, c - a], axis=3)                                              # (K, T, 2, 2)
-        affine = e @ self.edge_inv                                                         # (K, T, 2, 2)
-        k, t = affine.shape[:2]
-        vertex_affine = (self.vertex_average @ affine.reshape(k, t, 4)).reshape(k, -1, 2, 2)
-        step = (delta @ self.basis).reshape(k, -1, 2, 1)
-        return shapes - (vertex_affine @ step)[..., 0]
+        k, n = len(shapes), self.warp.n_points
+        vertex_affine = (shapes.reshape(k, -1) @ self.vertex_affine_map).reshape(k, n, 2, 2)
+        step = (delta @ self.basis).reshape(k, n, 2)
+        return shapes - np.einsum("knij,knj->kni", vertex_affine, step)
 
     def project_shape(self, shapes, c, n_iter=2):
         """Model coordinates ``(c, pose)`` nearest to each of `shapes`, warm-started at `c`.
@@ -128,28 +119,50 @@ class LevelData:
         pose : (K, 4) ndarray
         """
         c = _fit_length(c, self.n_shape)
+        k = len(shapes)
         t = shapes.mean(axis=1)                                                           # (K, 2)
-        centred = shapes - t[:, None]
-        u = centred.reshape(len(shapes), -1)
-        v = centred[:, :, ::-1].reshape(len(shapes), -1) * self._swap_sign               # (u_y, -u_x)
-        for _ in range(n_iter):
-            inst = self.mean_flat + (c * self.sigmas) @ self.modes
-            n2 = np.einsum("ki,ki->k", inst, inst)
-            a = np.einsum("ki,ki->k", inst, u) / n2                                       # similarity inst -> shape
-            b = np.einsum("ki,ki->k", inst, v) / n2
-            local = (a[:, None] * u + b[:, None] * v) / (a * a + b * b)[:, None]
-            c = (local @ self.modes.T) / self.sigmas
-        inst = self.mean_flat + (c * self.sigmas) @ self.modes
-        n2 = np.einsum("ki,ki->k", inst, inst)
-        pose = np.stack([np.einsum("ki,ki->k", inst, u) / n2, np.einsum("ki,ki->k", inst, v) / n2,
-                         t[:, 0], t[:, 1]], axis=1)
+        u = (shapes - t[:, None]).reshape(k, -1)
+        v = u.reshape(k, -1, 2)[:, :, ::-1].reshape(k, -1) * self._swap_sign             # (u_y, -u_x)
+        uv = np.stack([u, v], axis=1)                                                     # (K, 2, 2N)
+        for i in range(n_iter + 1):
+            inst = self.mean_flat + c @ self.scaled_modes
+            # least-squares similarity (a, b) taking the instance to the shape
+            ab = np.einsum("ki,kji->kj", inst, uv) / np.einsum("ki,ki->k", inst, inst)[:, None]
+            if i == n_iter:
+                break
+            local = (ab[:, :1] * u + ab[:, 1:] * v) / np.sum(ab * ab, axis=1, keepdims=True)
+            c = local @ self.unscaled_modes
+        pose = np.hstack([ab, t])
         return c, pose
 
     def shape_of(self, c, pose):
         """The shapes ``(K, N, 2)`` with coordinates `c` under `pose`."""
-        inst = (self.mean_flat + (c * self.sigmas) @ self.modes).reshape(len(c), len(self.mean), 2)
+        inst = (self.mean_flat + c @ self.scaled_modes).reshape(len(c), len(self.mean), 2)
         a, b, tx, ty = (pose[:, i, None] for i in range(4))
         return np.stack([a * inst[..., 0] - b * inst[..., 1] + tx, b * inst[..., 0] + a * inst[..., 1] + ty], axis=2)
+
+
+def _vertex_affine_map(reference, triangles):
+    """``(2N, 4N)`` matrix taking a flattened shape to every vertex's mean affine.
+
+    The linear part of the affine map of triangle ``t`` from the reference
+    to a shape is ``E_t(shape) E_t(reference)^-1`` with ``E`` the matrix of
+    the triangle's two edge vectors; it is linear in the shape, and so is
+    its average over the triangles around each vertex.
+    """
+    n = len(reference)
+    tri = triangles
+    e0 = np.stack([reference[tri[:, 1]] - reference[tri[:, 0]], reference[tri[:, 2]] - reference[tri[:, 0]]], axis=2)
+    edge_inv = np.linalg.inv(e0)                                                          # (T, 2, 2)
+    counts = np.bincount(tri.ravel(), minlength=n).astype(float)
+    average = np.zeros((n, len(tri)))
+    for k in range(3):
+        average[tri[:, k], np.arange(len(tri))] += 1.0
+    average /= np.maximum(counts, 1)[:, None]                                             # (N, T)
+    unit = np.eye(2 * n).reshape(2 * n, n, 2)                                             # each coordinate alone
+    a, b, c = unit[:, tri[:, 0]], unit[:, tri[:, 1]], unit[:, tri[:, 2]]
+    affine = np.stack([b - a, c - a], axis=3) @ edge_inv                                  # (2N, T, 2, 2)
+    return (average @ affine.reshape(2 * n, len(tri), 4)).reshape(2 * n, 4 * n)
 
 
 def _fit_length(c, n):
