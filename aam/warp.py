@@ -246,7 +246,7 @@ class PiecewiseAffineWarp:
         total = k * n
         rows = -(-total // _REMAP_WIDTH)
         maps = np.empty((rows * _REMAP_WIDTH, 2), dtype=np.float32)
-        maps[:total] = coords.reshape(n, k, 2).transpose(1, 0, 2).reshape(total, 2)
+        maps[:total].reshape(k, n, 2)[...] = coords.reshape(n, k, 2).transpose(1, 0, 2)   # one strided pass
         maps[total:] = -10
         out = cv2.remap(image, maps.reshape(rows, _REMAP_WIDTH, 2), None, interpolation,
                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)
