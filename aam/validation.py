@@ -63,7 +63,8 @@ def as_gray(image, name="image"):
         out = img.astype(np.float32) / 257.0
     else:
         out = img.astype(np.float32, copy=img.dtype != np.float32)
-    if np.issubdtype(image.dtype, np.floating) and not np.all(np.isfinite(out)):
+    # min and max are NaN or infinite exactly when some pixel is, and need no image-sized mask
+    if np.issubdtype(image.dtype, np.floating) and not (np.isfinite(out.min()) and np.isfinite(out.max())):
         raise ImageError(f"{name}: contains NaN or inf")
     return out
 
