@@ -245,9 +245,8 @@ class _AppearanceAware:
         sdtsd = (outer @ self.gram).reshape(k, n_p, n_p).astype(np.float64)
         asd = (beta @ self.cross).reshape(k, m, n_p)
         grad = (self.grad_template + b.astype(np.float32) @ self.grad_modes).reshape(k, -1, d.channels, 2)
-        weighted = grad * r.reshape(k, -1, d.channels, 1)
-        if d.channels > 1:
-            weighted = weighted.sum(axis=2)
+        # summed over channels in the product (a sum over a short middle axis is slow in numpy)
+        weighted = np.einsum("kpcd,kpc->kpd", grad, r.reshape(k, -1, d.channels))
         sdtr = (weighted.reshape(k, -1) @ self.jacobian).astype(np.float64)
         return sdtsd, asd, sdtr
 
