@@ -135,20 +135,14 @@ def _profiles(image, z, rot, rows, k, length):
     normals : (R,) complex
         Unit sampling direction of each row.
     """
-    # normal of the chord between the neighbours (tangent turned by +90 degrees)
-    n = 1j * (z[rows["next"]] - z[rows["prev"]])
-    size = np.abs(n)
-    n = np.where(size > _TINY, n / np.maximum(size, _TINY), rot)
-    ni = len(rows["isolated"])
-    if ni:
-        n = np.concatenate([n, np.full(ni, rot), np.full(ni, 1j * rot)])
-    half = k + (length + 1) // 2
+    from . import profile_search
+
+    z = np.ascontiguousarray(z, dtype=np.complex128)
+    normals = profile_search.row_normals(z, complex(rot), rows["point"], rows["prev"], rows["next"],
+                                         len(rows["isolated"]))
     # samples at half-integer offsets -half+1/2 .. half-1/2: the derivatives fall on integers
-    t = np.arange(2 * half, dtype=np.float64) - (half - 0.5)
-    p = z[rows["point"]][:, None] + t * n[:, None]
-    samples = cv2.remap(image, p.real.astype(np.float32), p.imag.astype(np.float32),
-                        cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return normalised_profiles(samples, length), n
+    samples = profile_search.sample_strips(image, z[rows["point"]], normals, k + (length + 1) // 2)
+    return normalised_profiles(samples, length), normals
 
 
 @functools.lru_cache(maxsize=64)
@@ -177,18 +171,6 @@ def normalised_profiles(samples, length):
     win = g[:, _window_index(g.shape[1] - length + 1, length)]
     norm = np.abs(win).sum(axis=2, keepdims=True)
     return win / np.maximum(norm, _TINY)
-
-
-def _similarity(src, dst, w):
-    """Weighted least-squares similarity ``z -> A z + T`` taking `src` onto `dst`
-    (complex points; `w` sums to 1)."""
-    ms, mt = w @ src, w @ dst
-    s0 = src - ms
-    den = w @ (s0.real ** 2 + s0.imag ** 2)
-    if not den > 1e-300:
-        raise ShapeError("cannot align a degenerate shape (all points coincide)")
-    a = (w @ (s0.conj() * (dst - mt))) / den
-    return a, mt - a * ms
 
 
 def _chi2_bound(quantile, k):
@@ -293,17 +275,10 @@ class ASM:
         n = shape_model.n_points
         contours = shape_model.contours or default_contours(n)
         self._rows = profile_rows(contours, n)
-        r = len(self._rows["point"])
-        scatter = np.zeros((n, r))
-        scatter[self._rows["point"], np.arange(r)] = 1.0
-        self._scatter = scatter
-        self._row_count = scatter.sum(axis=1)
-        self._identity_rows = r == n and bool(np.all(self._rows["point"] == np.arange(n)))
         sm = shape_model
-        self._mean_flat = sm.mean.ravel().copy()
         self._mean_c = sm.mean[:, 0] + 1j * sm.mean[:, 1]
-        self._basis = sm.sigmas[:, None] * sm.pca.components        # (K, 2N): c -> deformation
-        self._components_t = np.ascontiguousarray(sm.pca.components.T)
+        self._modes = np.ascontiguousarray(sm.pca.components, dtype=np.float64)   # (K, 2N) orthonormal
+        self._sigmas = np.ascontiguousarray(sm.sigmas, dtype=np.float64)
         self.shape_bound = _chi2_bound(float(self.meta.get("shape_quantile", 0.99)), sm.n_modes)
         self.noise = float(self.meta.get("noise", 1.0))
 
@@ -442,17 +417,8 @@ class ASM:
         return shape_in_box(self.shape_model.mean, box, self.meta["box_init"]["landmarks"])
 
     # -- shape model, lean -------------------------------------------------
-    def _instance(self, c, pose):
-        s = (self._mean_flat + c @ self._basis).reshape(-1, 2)
-        a, b, tx, ty = pose
-        return np.stack([a * s[:, 0] - b * s[:, 1] + tx, b * s[:, 0] + a * s[:, 1] + ty], axis=1)
-
-    def _model_c(self, c):
-        """The shape with coordinates `c` in the model frame, as complex points."""
-        return self._mean_c + (c @ self._basis[:len(c)]).view(np.complex128)
-
     def _fit_shape(self, target, c, w, shrink, n_alt=1):
-        """Pose ``(A, T)`` and coordinates explaining complex points `target`, from `c`.
+        """Pose ``(a, t)`` and coordinates explaining complex points `target`, from `c`.
 
         The pose is the `w`-weighted similarity. Given it, the coordinates are
         the MAP estimate under a Gaussian prior: with orthonormal modes,
@@ -460,19 +426,16 @@ class ASM:
         (sigma_k^2 + rho)`` (`rho`: landmark noise variance in the model frame;
         0 gives plain least squares). Then ``c`` is scaled back inside the
         chi-square ball ``|c| <= shape_bound`` (the Mahalanobis clamp).
+        Returns ``c, a, t`` and the shape ``a shape(c) + t``.
         """
+        from . import profile_search
+
         K = len(c)
-        comps = self._components_t[:, :K]
-        for _ in range(n_alt):
-            a, t = _similarity(self._model_c(c), target, w)
-            local = (target - t) / a
-            c = ((local - self._mean_c).view(np.float64) @ comps) * shrink
-            norm = float(np.sqrt(c @ c))
-            if norm > self.shape_bound:
-                c = c * (self.shape_bound / norm)
-        model = self._model_c(c)
-        a, t = _similarity(model, target, w)
-        return c, a, t, a * model + t
+        return profile_search.fit_shape(np.ascontiguousarray(target, dtype=np.complex128),
+                                        np.ascontiguousarray(w, dtype=np.float64),
+                                        np.asarray(c, dtype=np.float64), self._mean_c, self._modes[:K],
+                                        self._sigmas[:K], np.asarray(shrink, dtype=np.float64),
+                                        self.shape_bound, int(n_alt))
 
     # -- fitting ----------------------------------------------------------
     def fit(self, image, box=None, initial_shape=None, criteria=None, keep_history=True,
@@ -506,6 +469,8 @@ class ASM:
             ``params["appearance"]`` is empty; ``residual`` is the mean profile
             Mahalanobis distance at the final shape (finest level).
         """
+        from . import profile_search
+
         t_start = time.perf_counter()
         if method != "asm":
             raise ValueError(f"method: an ASM fits with 'asm' only, got {method!r}")
@@ -523,7 +488,9 @@ class ASM:
         K = self.shape_model.n_modes
         caps = self._mode_caps(n_shape)
 
-        scale0 = _shape_scale(self.shape_model.mean, start)
+        n = self.n_points
+        uniform = np.full(n, 1.0 / n)
+        scale0 = abs(profile_search.similarity(self._mean_c, start[:, 0] + 1j * start[:, 1], uniform)[0])
         f = self.reference_scale / scale0
         half = k + (L + 1) // 2
         pad = 0.15 * np.ptp(start, axis=0).max() + (half + 2) * 2 ** (n_levels - 1) / f
@@ -537,51 +504,36 @@ class ASM:
         top = n_levels - 1
         x0 = (start * f + shift) / 2 ** top
         z = x0[:, 0] + 1j * x0[:, 1]
-        n = self.n_points
-        uniform = np.full(n, 1.0 / n)
         c = np.zeros(K)
         if initial_shape is not None:
             c, a, t, z = self._fit_shape(z, c, uniform, 1.0 / self.shape_model.sigmas, n_alt=5)
         else:
-            a, t = _similarity(self._mean_c, z, uniform)
+            a, t = profile_search.similarity(self._mean_c, z, uniform)
             z = a * self._mean_c + t
         history = [start.copy()] if keep_history else []
         costs, n_iter = [], []
         status = "max_iter"
-        rr = np.arange(len(self._rows["point"]))
-        n_rows = len(rr)
-        sig = self.shape_model.sigmas
+        rows = self._rows
+        point, prev, nxt, n_iso = rows["point"], rows["prev"], rows["next"], len(rows["isolated"])
+        move, weight = np.empty(n, dtype=np.complex128), np.empty(n)
+        sig = self._sigmas
         for lv in range(top, -1, -1):
-            image_l, mean_l, icov_l = pyramid[lv], self.profile_means[lv][:, None], self.profile_icovs[lv]
+            image_l, mean_l, icov_l = pyramid[lv], self.profile_means[lv], self.profile_icovs[lv]
             cap = caps[top - lv]
             rho = self.noise * (2 ** lv / self.reference_scale) ** 2
             shrink = sig[:cap] / (sig[:cap] ** 2 + rho)
+            modes, sig_l = self._modes[:cap], sig[:cap]
             c = c[:cap].copy() if cap <= len(c) else np.concatenate([c, np.zeros(cap - len(c))])
             it_done = 0
             status = "max_iter"
             for it in range(max_iter):
-                prof, normals = _profiles(image_l, z, a / abs(a), self._rows, k, L)
-                diff = prof - mean_l
-                cost = np.sum((diff @ icov_l) * diff, axis=2)           # (R, 2k+1) Mahalanobis^2
-                best = np.argmin(cost, axis=1)
-                # sub-sample refinement: vertex of the parabola through the best and its neighbours
-                inner = np.minimum(np.maximum(best, 1), 2 * k - 1)
-                fm, f0, fp = cost[rr, inner - 1], cost[rr, inner], cost[rr, inner + 1]
-                curv = fm - 2 * f0 + fp
-                ok = (best == inner) & (curv > _TINY)
-                delta = np.where(ok, np.minimum(np.maximum(0.5 * (fm - fp) / np.where(ok, curv, 1.0), -0.5), 0.5), 0.0)
-                move = (best - k + delta) * normals
-                costs.append(float(np.sqrt(np.maximum(cost[:, k], 0.0)).sum()) / n_rows)
-                far = np.count_nonzero(np.abs(best - k) > 0.5 * k) / n_rows
-                w_rows = 1.0 / (1.0 + cost[rr, best] / L)
-                if self._identity_rows:
-                    target, w = z + move, w_rows
-                else:
-                    target = z + self._scatter @ move
-                    w = (self._scatter @ w_rows) / self._row_count
-                c_new, a_new, t_new, z_new = self._fit_shape(target, c, w / w.sum(), shrink)
+                center, far = profile_search.search(image_l, z, a / abs(a), point, prev, nxt, n_iso, k,
+                                                    mean_l, icov_l, move, weight)
+                costs.append(center)
+                c_new, a_new, t_new, z_new = profile_search.fit_shape(
+                    z + move, weight, c, self._mean_c, modes, sig_l, shrink, self.shape_bound, 1)
                 it_done = it + 1
-                if not (np.all(np.isfinite(z_new)) and 0.125 < abs(a_new) * 2 ** lv / self.reference_scale < 8):
+                if not (np.isfinite(a_new) and np.isfinite(t_new) and 0.125 < abs(a_new) * 2 ** lv / self.reference_scale < 8):
                     status = "diverged"
                     break
                 motion = float(np.abs(z_new - z).sum()) / n
@@ -597,17 +549,16 @@ class ASM:
             if lv > 0:
                 a, t, z = 2.0 * a, 2.0 * t, 2.0 * z
         lv_final = top - len(n_iter) + 1
-        # residual: profile Mahalanobis at the final shape, finest level reached
-        prof, _ = _profiles(pyramid[lv_final], z, a / abs(a), self._rows, 0, L)
-        diff = prof[:, 0] - self.profile_means[lv_final]
-        cost = np.einsum("ri,rij,rj->r", diff, self.profile_icovs[lv_final], diff)
-        residual = float(np.mean(np.sqrt(np.maximum(cost, 0.0))))
+        # residual: the mean profile Mahalanobis distance of staying put, at the final shape
+        residual, _ = profile_search.search(pyramid[lv_final], z, a / abs(a), point, prev, nxt, n_iso, k,
+                                            self.profile_means[lv_final], self.profile_icovs[lv_final],
+                                            move, weight)
         c_full = np.zeros(K)
         c_full[:len(c)] = c
         s = 2 ** lv_final / f
         t_img = (t * 2 ** lv_final - shift_c) / f
         pose_img = np.array([(a * s).real, (a * s).imag, t_img.real, t_img.imag])
-        points = self._instance(c_full, pose_img)
+        points = to_image(z, lv_final)        # = the instance of c_full under pose_img
         return FitResult(
             points=points,
             initial_points=start,

@@ -103,6 +103,45 @@ def test_isolated_points_get_two_axis_profiles(synthetic):
     assert normalised_error(result.points, truth) < 0.05
 
 
+def test_compiled_search_matches_the_numpy_definition(synthetic):
+    """profile_search.search against _profiles + the Mahalanobis cost, rows with isolated points."""
+    from aam import profile_search
+
+    _, test = synthetic
+    image, truth = test[0]
+    gray = aam.validation.as_gray(image)
+    contours = [c for c in aam.landmarks.IBUG68_CONTOURS if 30 not in c[0]]
+    rows = profile_rows(contours, 68)
+    n_rows, k, L = len(rows["point"]), 3, 7
+    rng = np.random.default_rng(5)
+    mean = rng.normal(0, 0.1, (n_rows, L))
+    a = rng.normal(size=(n_rows, L, L))
+    icov = np.einsum("rij,rkj->rik", a, a) + np.eye(L)
+    z = truth[:, 0] + 1j * truth[:, 1] + rng.normal(0, 2, 68) + 1j * rng.normal(0, 2, 68)
+    rot = np.exp(0.3j)
+    prof, normals = _profiles(gray, z, rot, rows, k, L)
+    diff = prof - mean[:, None]
+    cost = np.einsum("rdi,rij,rdj->rd", diff, icov, diff)
+    best = cost.argmin(axis=1)
+    r = np.arange(n_rows)
+    inner = np.clip(best, 1, 2 * k - 1)
+    fm, f0, fp = cost[r, inner - 1], cost[r, inner], cost[r, inner + 1]
+    ok = (best == inner) & (fm - 2 * f0 + fp > 1e-9)
+    delta = np.where(ok, np.clip(0.5 * (fm - fp) / np.where(ok, fm - 2 * f0 + fp, 1), -0.5, 0.5), 0)
+    want_move = np.zeros(68, complex)
+    np.add.at(want_move, rows["point"], (best - k + delta) * normals)
+    want_weight = np.bincount(rows["point"], 1 / (1 + cost[r, best] / L), 68) / np.bincount(rows["point"], None, 68)
+
+    move, weight = np.empty(68, complex), np.empty(68)
+    center, far = profile_search.search(gray, z, rot, rows["point"], rows["prev"], rows["next"],
+                                        len(rows["isolated"]), k, mean, icov, move, weight)
+    np.testing.assert_allclose(move, want_move, atol=1e-9)
+    np.testing.assert_allclose(weight, want_weight, rtol=1e-9)
+    assert center == pytest.approx(np.sqrt(cost[:, k]).mean())
+    assert far == pytest.approx(np.mean(np.abs(best - k) > k / 2))
+    assert np.count_nonzero(best != k) > n_rows // 2          # the test exercises real moves
+
+
 # -- (b) search on synthetic faces ----------------------------------------------
 
 def test_search_converges_from_perturbed_boxes(asm, synthetic, starts):
@@ -145,7 +184,8 @@ def test_shape_coordinates_within_chi_square_bound(asm, synthetic):
     # and the points are exactly that model instance
     np.testing.assert_allclose(result.points, asm.shape_model.instance(c, result.params["pose"]), atol=1e-8)
     # the clamp itself: a target far outside the model is pulled onto the ball
-    z = asm._mean_c + 10 * (asm._basis[0] * 50).view(np.complex128)
+    d = 500 * asm.shape_model.sigmas[0] * asm.shape_model.modes[0]
+    z = asm._mean_c + d[:, 0] + 1j * d[:, 1]
     w = np.full(68, 1 / 68)
     c_fit, *_ = asm._fit_shape(z, np.zeros(K), w, 1 / asm.shape_model.sigmas, n_alt=3)
     assert np.sqrt(c_fit @ c_fit) == pytest.approx(asm.shape_bound)
