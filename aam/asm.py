@@ -64,14 +64,16 @@ from .model import box_relation, shape_in_box
 from .model_file import read_model_file, write_model_file
 from .procrustes import _fit_similarity
 from .shape_model import ShapeModel
-from .validation import as_gray, as_points, check_training_set
+from .validation import as_gray, as_points, check_image, check_training_set
 
-__all__ = ["ASM", "load_asm", "profile_rows", "DEFAULT_ASM_CRITERIA"]
+__all__ = ["ASM", "load_asm", "profile_rows", "DEFAULT_ASM_CRITERIA", "FIRST_MODE_STARTS"]
 
 #: Per level: at most 10 iterations, or stop when the mean landmark motion is
 #: below 0.2 pixels of that level.
 DEFAULT_ASM_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 0.2)
 _TINY = 1e-9
+#: First shape coordinates (sigma units) of the hypotheses a box fit starts from.
+FIRST_MODE_STARTS = (0.0, -1.5, 1.5)
 
 
 # ---------------------------------------------------------------------------
@@ -180,21 +182,23 @@ def _chi2_bound(quantile, k):
     return float(np.sqrt(2.0 * gammaincinv(0.5 * k, quantile))) if k > 0 else 0.0
 
 
-def _crop_pyramid(gray, shape, f, pad, n_levels):
-    """Crop `gray` around `shape` (+ `pad` pixels), scale it by about `f`, build the pyramid.
+def _crop_pyramid(image, shape, f, pad, n_levels, name="image"):
+    """Crop `image` around `shape` (+ `pad` pixels), scale it by about `f`, build the pyramid.
 
-    Large reductions go through ``cv2.pyrDown`` first (fast and anti-aliased),
-    the rest is a bilinear ``cv2.resize``. Returns the levels (finest first)
-    and the map of the finest level: a point ``p`` of the image is at
-    ``(p * scale + shift) / 2**l`` on level ``l``.
+    Only the crop is converted to gray (:func:`~aam.validation.as_gray`): a
+    fit reads the pixels it uses and no others. Large reductions go through
+    ``cv2.pyrDown`` first (fast and anti-aliased), the rest is a bilinear
+    ``cv2.resize``. Returns the levels (finest first) and the map of the
+    finest level: a point ``p`` of the image is at ``(p * scale + shift) /
+    2**l`` on level ``l``.
     """
-    h, w = gray.shape
+    h, w = check_image(image, name)
     lo, hi = shape.min(axis=0) - pad, shape.max(axis=0) + pad
     x0, y0 = int(max(0, np.floor(lo[0]))), int(max(0, np.floor(lo[1])))
     x1, y1 = int(min(w, np.ceil(hi[0]) + 1)), int(min(h, np.ceil(hi[1]) + 1))
     if x1 - x0 < 4 or y1 - y0 < 4:      # shape (almost) off the image: keep all of it
         x0, y0, x1, y1 = 0, 0, w, h
-    crop = gray[y0:y1, x0:x1]
+    crop = as_gray(image[y0:y1, x0:x1], name)
     scale, shift = 1.0, -np.array([x0, y0], dtype=np.float64)
     while f < 0.75 and min(crop.shape) >= 8:
         crop = cv2.pyrDown(crop)
@@ -266,8 +270,8 @@ class ASM:
     def __init__(self, shape_model, profile_means, profile_icovs, profile_length, search_length,
                  reference_scale, meta=None):
         self.shape_model = shape_model
-        self.profile_means = [np.asarray(m, dtype=np.float64) for m in profile_means]
-        self.profile_icovs = [np.asarray(s, dtype=np.float64) for s in profile_icovs]
+        self.profile_means = [np.ascontiguousarray(m, dtype=np.float64) for m in profile_means]
+        self.profile_icovs = [np.ascontiguousarray(s, dtype=np.float64) for s in profile_icovs]
         self.profile_length = int(profile_length)
         self.search_length = int(search_length)
         self.reference_scale = float(reference_scale)
@@ -438,8 +442,31 @@ class ASM:
                                         self.shape_bound, int(n_alt))
 
     # -- fitting ----------------------------------------------------------
+    def start_shapes(self, box, n_starts=3):
+        """Start shapes for a landmark box, one per hypothesis of the search.
+
+        The first is the mean placed as training learnt (:meth:`shape_from_box`).
+        The others move along the first shape mode (``c_1 =`` -1.5, then +1.5
+        sigmas: on faces, the turn of the head), each scaled and centred so
+        that its landmark box has the first one's centre and size (mean of
+        width and height): a turned face fills its box differently from a
+        frontal one, and the box, not the mean's pose, is what the caller
+        knows.
+        """
+        first = self.shape_from_box(box)
+        starts = [first]
+        lo, hi = first.min(axis=0), first.max(axis=0)
+        for value in FIRST_MODE_STARTS[1:max(1, int(n_starts))]:
+            c = np.zeros(self.shape_model.n_modes)
+            c[0] = value
+            shape = self.shape_model.instance(c)
+            s_lo, s_hi = shape.min(axis=0), shape.max(axis=0)
+            scale = np.sum(hi - lo) / max(np.sum(s_hi - s_lo), _TINY)
+            starts.append((shape - 0.5 * (s_lo + s_hi)) * scale + 0.5 * (lo + hi))
+        return starts
+
     def fit(self, image, box=None, initial_shape=None, criteria=None, keep_history=True,
-            method="asm", n_shape=None):
+            method="asm", n_shape=None, n_starts=3):
         """Search the image for the shape, coarse to fine.
 
         Parameters
@@ -447,21 +474,26 @@ class ASM:
         image : ndarray
             Gray or BGR, as OpenCV loads it.
         box : (x, y, w, h), optional
-            Landmark-box-like face box; the mean shape is placed in it as
-            training learnt.
+            Landmark-box-like face box; the search starts from
+            :meth:`start_shapes` in it.
         initial_shape : (N, 2) array_like, optional
-            Start from these landmarks instead (projected onto the model).
+            Start from these landmarks instead (projected onto the model; a
+            single hypothesis).
         criteria : (type, max_iter, eps), optional
             OpenCV-style termination per level. A level also stops when
             fewer than 10% of the landmarks want to move by more than half
             the search range (Cootes et al.). `eps`: mean landmark motion in
             pixels of the level. Default :data:`DEFAULT_ASM_CRITERIA`.
         keep_history : bool
-            Record the landmarks after every iteration.
+            Record the landmarks after every iteration (of the hypothesis kept).
         method : {"asm"}
             Accepted for symmetry with :meth:`aam.AAM.fit`.
         n_shape : int or sequence of int, optional
             At most this many shape modes per level (coarse to fine); all by default.
+        n_starts : {1, 2, 3}
+            Hypotheses from a box (:meth:`start_shapes`). Each is searched
+            on the coarsest level, and the one whose profiles match best
+            there goes on alone.
 
         Returns
         -------
@@ -474,14 +506,18 @@ class ASM:
         t_start = time.perf_counter()
         if method != "asm":
             raise ValueError(f"method: an ASM fits with 'asm' only, got {method!r}")
+        if not 1 <= int(n_starts) <= len(FIRST_MODE_STARTS):
+            raise ValueError(f"n_starts: must be 1 to {len(FIRST_MODE_STARTS)}, got {n_starts!r}")
         max_iter, eps = parse_criteria(DEFAULT_ASM_CRITERIA if criteria is None else criteria)
-        gray = as_gray(image)
+        check_image(image)
         if initial_shape is not None:
             start = as_points(initial_shape, n_points=self.n_points, name="initial_shape")
             if np.ptp(start, axis=0).max() <= 1e-9:
                 raise ShapeError("initial_shape: degenerate (all points coincide)")
+            starts = [start]
         elif box is not None:
-            start = self.shape_from_box(box)
+            starts = self.start_shapes(box, n_starts)
+            start = starts[0]
         else:
             raise ValueError("fit: give a box=(x, y, w, h) or an initial_shape")
         n_levels, k, L = self.n_levels, self.search_length, self.profile_length
@@ -493,8 +529,10 @@ class ASM:
         scale0 = abs(profile_search.similarity(self._mean_c, start[:, 0] + 1j * start[:, 1], uniform)[0])
         f = self.reference_scale / scale0
         half = k + (L + 1) // 2
-        pad = 0.15 * np.ptp(start, axis=0).max() + (half + 2) * 2 ** (n_levels - 1) / f
-        pyramid, f, shift = _crop_pyramid(gray, start, f, pad, n_levels)
+        # room for the coarsest level's strips; beyond half their reach the edge is replicated,
+        # which cost no accuracy (IMM, cross-validated) and saves reading most of a large image
+        pad = 0.15 * np.ptp(start, axis=0).max() + 0.5 * (half + 2) * 2 ** (n_levels - 1) / f
+        pyramid, f, shift = _crop_pyramid(image, start, f, pad, n_levels)
         shift_c = complex(shift[0], shift[1])
 
         def to_image(z, lv):
@@ -502,57 +540,66 @@ class ASM:
             return np.stack([p.real, p.imag], axis=1)
 
         top = n_levels - 1
-        x0 = (start * f + shift) / 2 ** top
-        z = x0[:, 0] + 1j * x0[:, 1]
-        c = np.zeros(K)
-        if initial_shape is not None:
-            c, a, t, z = self._fit_shape(z, c, uniform, 1.0 / self.shape_model.sigmas, n_alt=5)
-        else:
-            a, t = profile_search.similarity(self._mean_c, z, uniform)
-            z = a * self._mean_c + t
-        history = [start.copy()] if keep_history else []
-        costs, n_iter = [], []
-        status = "max_iter"
         rows = self._rows
         point, prev, nxt, n_iso = rows["point"], rows["prev"], rows["next"], len(rows["isolated"])
-        move, weight = np.empty(n, dtype=np.complex128), np.empty(n)
         sig = self._sigmas
-        for lv in range(top, -1, -1):
-            image_l, mean_l, icov_l = pyramid[lv], self.profile_means[lv], self.profile_icovs[lv]
+        status_names = {profile_search.MAX_ITER: "max_iter", profile_search.CONVERGED: "converged",
+                        profile_search.DIVERGED: "diverged"}
+        path, level_costs = np.empty((max_iter, n), dtype=np.complex128), np.empty(max_iter)
+
+        def run_level(h, lv):
+            """Iterate hypothesis `h` (a dict of its state) on level `lv`."""
             cap = caps[top - lv]
             rho = self.noise * (2 ** lv / self.reference_scale) ** 2
             shrink = sig[:cap] / (sig[:cap] ** 2 + rho)
-            modes, sig_l = self._modes[:cap], sig[:cap]
+            c = h["c"]
             c = c[:cap].copy() if cap <= len(c) else np.concatenate([c, np.zeros(cap - len(c))])
-            it_done = 0
-            status = "max_iter"
-            for it in range(max_iter):
-                center, far = profile_search.search(image_l, z, a / abs(a), point, prev, nxt, n_iso, k,
-                                                    mean_l, icov_l, move, weight)
-                costs.append(center)
-                c_new, a_new, t_new, z_new = profile_search.fit_shape(
-                    z + move, weight, c, self._mean_c, modes, sig_l, shrink, self.shape_bound, 1)
-                it_done = it + 1
-                if not (np.isfinite(a_new) and np.isfinite(t_new) and 0.125 < abs(a_new) * 2 ** lv / self.reference_scale < 8):
-                    status = "diverged"
-                    break
-                motion = float(np.abs(z_new - z).sum()) / n
-                c, a, t, z = c_new, a_new, t_new, z_new
-                if keep_history:
-                    history.append(to_image(z, lv))
-                if far < 0.1 or motion < eps:
-                    status = "converged"
-                    break
-            n_iter.append(it_done)
-            if status == "diverged":
+            scale_range = np.array([0.125, 8.0]) * self.reference_scale / 2 ** lv
+            c, a, t, z, it_done, status = profile_search.search_level(
+                pyramid[lv], h["z"], c, h["a"], h["t"], point, prev, nxt, n_iso, k,
+                self.profile_means[lv], self.profile_icovs[lv], self._mean_c, self._modes[:cap], sig[:cap],
+                shrink, self.shape_bound, max_iter, eps, scale_range, path, level_costs)
+            h.update(c=c, a=a, t=t, z=z, status=status_names[status])
+            h["n_iter"].append(it_done)
+            h["costs"].extend(level_costs[:it_done].tolist())
+            if keep_history:
+                done = it_done - (status == profile_search.DIVERGED)
+                h["history"].extend(to_image(p, lv) for p in path[:done])
+
+        hypotheses = []
+        for s0 in starts:
+            x0 = (s0 * f + shift) / 2 ** top
+            z = x0[:, 0] + 1j * x0[:, 1]
+            if initial_shape is not None:
+                c, a, t, z = self._fit_shape(z, np.zeros(K), uniform, 1.0 / sig, n_alt=5)
+            else:
+                c = np.zeros(K)
+                if len(hypotheses):                       # a start along the first mode
+                    c[0] = FIRST_MODE_STARTS[len(hypotheses)]
+                model = profile_search.model_points(self._mean_c, self._modes, sig, c)
+                a, t = profile_search.similarity(model, z, uniform)
+                z = a * model + t
+            hypotheses.append({"c": c, "a": a, "t": t, "z": z, "costs": [], "n_iter": [], "status": "max_iter",
+                               "history": [s0.copy()] if keep_history else []})
+        for lv in range(top, -1, -1):
+            for h in hypotheses:
+                run_level(h, lv)
+            if len(hypotheses) > 1:
+                # keep the hypothesis whose profiles match best (mean Mahalanobis distance, last iteration)
+                score = [h["costs"][-1] if h["status"] != "diverged" else np.inf for h in hypotheses]
+                hypotheses = [hypotheses[int(np.argmin(score))]]
+            if hypotheses[0]["status"] == "diverged":
                 break
             if lv > 0:
-                a, t, z = 2.0 * a, 2.0 * t, 2.0 * z
+                for h in hypotheses:
+                    h.update(a=2.0 * h["a"], t=2.0 * h["t"], z=2.0 * h["z"])
+        h = hypotheses[0]
+        c, a, t, z, n_iter = h["c"], h["a"], h["t"], h["z"], h["n_iter"]
         lv_final = top - len(n_iter) + 1
         # residual: the mean profile Mahalanobis distance of staying put, at the final shape
         residual, _ = profile_search.search(pyramid[lv_final], z, a / abs(a), point, prev, nxt, n_iso, k,
                                             self.profile_means[lv_final], self.profile_icovs[lv_final],
-                                            move, weight)
+                                            np.empty(n, dtype=np.complex128), np.empty(n))
         c_full = np.zeros(K)
         c_full[:len(c)] = c
         s = 2 ** lv_final / f
@@ -562,12 +609,12 @@ class ASM:
         return FitResult(
             points=points,
             initial_points=start,
-            history=history,
-            costs=np.array(costs),
+            history=h["history"],
+            costs=np.array(h["costs"]),
             params={"shape": c_full, "appearance": np.zeros(0), "pose": pose_img},
             n_iter=n_iter,
-            converged=status == "converged",
-            status=status,
+            converged=h["status"] == "converged",
+            status=h["status"],
             time_ms=1e3 * (time.perf_counter() - t_start),
             mahalanobis=float(np.sqrt(c_full @ c_full)),
             residual=residual,

@@ -191,7 +191,7 @@ def similarity(src, dst, w):
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _model_points(mean, modes, sigmas, c):
+def model_points(mean, modes, sigmas, c):
     """``mean + sum_k c_k sigma_k mode_k``: the shape with coordinates `c`."""
     out = mean.copy()
     flat = out.view(np.float64)                   # x0, y0, x1, y1, ... as the modes are laid out
@@ -238,7 +238,7 @@ def fit_shape(target, w, c, mean, modes, sigmas, shrink, bound, n_alt):
     local = np.empty_like(mean)
     flat = local.view(np.float64)
     for _ in range(n_alt):
-        a, t = similarity(_model_points(mean, modes, sigmas, c), target, w)
+        a, t = similarity(model_points(mean, modes, sigmas, c), target, w)
         inv = 1.0 / a
         for i in range(mean.shape[0]):
             local[i] = (target[i] - t) * inv - mean[i]
@@ -252,8 +252,76 @@ def fit_shape(target, w, c, mean, modes, sigmas, shrink, bound, n_alt):
         norm = np.sqrt(norm)
         if norm > bound:
             c *= bound / norm
-    model = _model_points(mean, modes, sigmas, c)
+    model = model_points(mean, modes, sigmas, c)
     a, t = similarity(model, target, w)
     for i in range(model.shape[0]):
         model[i] = a * model[i] + t
     return c, a, t, model
+
+
+#: Status codes of :func:`search_level`.
+MAX_ITER, CONVERGED, DIVERGED = 0, 1, 2
+
+
+@njit(cache=True, nogil=True)
+def search_level(image, z, c, a, t, point, prev, nxt, n_isolated, k, mean, icov, mean_shape, modes, sigmas,
+                 shrink, bound, max_iter, eps, scale_range, path, costs):
+    """The iterations of one pyramid level: search, fit the shape, repeat.
+
+    Each iteration moves the landmarks by :func:`search` and explains the
+    moved points by :func:`fit_shape` (match-weighted). The level ends after
+    `max_iter` iterations, when fewer than 10% of the rows want to move by
+    more than ``k / 2`` (Cootes et al.), or when the mean landmark motion is
+    below `eps` pixels; it fails when the pose leaves ``|a|`` in
+    `scale_range` or stops being finite (the last good state is kept).
+
+    Parameters
+    ----------
+    image : (H, W) float32
+    z : (N,) complex
+        Landmarks on the level, ``a shape(c) + t``.
+    c : (K,) float64
+    a, t : complex
+    point, prev, nxt, n_isolated, k, mean, icov
+        As for :func:`search`.
+    mean_shape, modes, sigmas, shrink, bound
+        As for :func:`fit_shape`.
+    max_iter : int
+    eps : float
+    scale_range : (2,) float64
+        Bounds of a plausible ``|a|``.
+    path : (max_iter, N) complex, output
+        The landmarks after every iteration.
+    costs : (max_iter,) float64, output
+        The mean profile distance of staying put, before every iteration.
+
+    Returns
+    -------
+    c, a, t, z
+        The final state.
+    n_iter : int
+    status : int
+        :data:`MAX_ITER`, :data:`CONVERGED` or :data:`DIVERGED`.
+    """
+    n = z.shape[0]
+    move = np.empty(n, dtype=np.complex128)
+    weight = np.empty(n)
+    target = np.empty(n, dtype=np.complex128)
+    for it in range(max_iter):
+        center, far = search(image, z, a / abs(a), point, prev, nxt, n_isolated, k, mean, icov, move, weight)
+        costs[it] = center
+        for i in range(n):
+            target[i] = z[i] + move[i]
+        c_new, a_new, t_new, z_new = fit_shape(target, weight, c, mean_shape, modes, sigmas, shrink, bound, 1)
+        size = abs(a_new)
+        if not (np.isfinite(size) and np.isfinite(t_new.real) and np.isfinite(t_new.imag)
+                and scale_range[0] < size < scale_range[1]):
+            return c, a, t, z, it + 1, DIVERGED
+        motion = 0.0
+        for i in range(n):
+            motion += abs(z_new[i] - z[i])
+        c, a, t, z = c_new, a_new, t_new, z_new
+        path[it] = z
+        if far < 0.1 or motion / n < eps:
+            return c, a, t, z, it + 1, CONVERGED
+    return c, a, t, z, max_iter, MAX_ITER

@@ -36,11 +36,12 @@ def as_points(points, n_points=None, name="points"):
     return arr
 
 
-def as_gray(image, name="image"):
-    """Return `image` as a float32 gray array in [0, 255] scale.
+def check_image(image, name="image"):
+    """Check that `image` is an image as OpenCV holds one; return its ``(H, W)``.
 
-    Accepts what OpenCV returns: ``uint8``/``uint16``/float, ``(H, W)`` gray,
-    ``(H, W, 3)`` BGR or ``(H, W, 4)`` BGRA.
+    Raises `ImageError` naming `name` for anything but a non-empty integer
+    or float ``(H, W)`` / ``(H, W, C)`` numpy array. Pixel values are not
+    read (see :func:`as_gray`).
     """
     if not isinstance(image, np.ndarray):
         raise ImageError(f"{name}: expected a numpy array, got {type(image).__name__}")
@@ -49,6 +50,18 @@ def as_gray(image, name="image"):
     if image.dtype == np.bool_ or not (np.issubdtype(image.dtype, np.integer)
                                        or np.issubdtype(image.dtype, np.floating)):
         raise ImageError(f"{name}: unsupported dtype {image.dtype}")
+    return image.shape[:2]
+
+
+def as_gray(image, name="image"):
+    """Return `image` as a float32 gray array in [0, 255] scale.
+
+    Accepts what OpenCV returns: ``uint8``/``uint16``/float, ``(H, W)`` gray,
+    ``(H, W, 3)`` BGR or ``(H, W, 4)`` BGRA. A caller that needs only part
+    of a large image passes that slice (after :func:`check_image`): only
+    its pixels are converted and checked.
+    """
+    check_image(image, name)
     img = image
     if img.ndim == 3:
         if img.shape[2] == 1:

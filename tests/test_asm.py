@@ -11,7 +11,7 @@ from aam.asm import ASM, _profiles, load_asm, normalised_profiles, profile_rows
 from aam.evaluation import normalised_error, perturbed_box
 from aam.model_file import write_model_file
 
-from conftest import SYNTHETIC
+from conftest import SYNTHETIC, shared_path
 
 
 @pytest.fixture(scope="module")
@@ -203,6 +203,43 @@ def test_criteria_and_box_relation(asm, synthetic):
         asm.fit(image, box=box, criteria=(0, 1, 0.1))
 
 
+def test_start_shapes_move_along_the_first_mode_in_the_same_box(asm, synthetic):
+    _, test = synthetic
+    box = aam.evaluation.bounding_box(test.shapes[0])
+    starts = asm.start_shapes(box)
+    assert len(starts) == len(aam.asm.FIRST_MODE_STARTS) == 3
+    np.testing.assert_allclose(starts[0], asm.shape_from_box(box))
+    lo, hi = starts[0].min(axis=0), starts[0].max(axis=0)
+    for start, value in zip(starts, aam.asm.FIRST_MODE_STARTS):
+        c, _ = asm.shape_model.project(start)
+        assert c[0] == pytest.approx(value, abs=1e-6)
+        np.testing.assert_allclose(c[1:], 0, atol=1e-6)
+        s_lo, s_hi = start.min(axis=0), start.max(axis=0)
+        np.testing.assert_allclose(s_lo + s_hi, lo + hi, atol=1e-9)            # same centre
+        assert np.sum(s_hi - s_lo) == pytest.approx(np.sum(hi - lo))          # same size
+    assert len(asm.start_shapes(box, n_starts=1)) == 1
+
+
+def test_first_mode_starts_capture_turned_imm_faces():
+    """Real data, lean: IMM persons 01-30 train; the 20 turned faces (types 3, 4) of 31-40
+    from the shared perturbed boxes. The turn hypotheses must cut the error of one start."""
+    folder = shared_path("imm_face_db")
+    data = aam.load_dataset(folder)
+    train = data.subset(lambda name: int(name[:2]) <= 30)
+    turned = data.subset(lambda name: int(name[:2]) > 30 and name[3] in "34")
+    boxes = aam.evaluation.read_boxes(shared_path("boxes", "imm_test_perturbed.json"))
+    model = ASM.train(train.images, train.shapes, contours=train.contours)
+    errors = {}
+    for n_starts in (1, 3):
+        errors[n_starts] = np.array([normalised_error(model.fit(image, box=boxes[name], n_starts=n_starts,
+                                                                keep_history=False).points, truth)
+                                     for image, truth, name in zip(turned.images, turned.shapes, turned.names)])
+    assert len(turned) == 20
+    assert errors[3].mean() < 0.9 * errors[1].mean()        # measured: 0.033 vs 0.040
+    assert errors[3].mean() < 0.037
+    assert np.mean(errors[3] > 0.05) <= 0.1
+
+
 # -- (c) files ------------------------------------------------------------------
 
 def test_save_load_round_trip(asm, synthetic, starts, tmp_path):
@@ -284,6 +321,12 @@ def test_bad_inputs(asm, synthetic):
         asm.fit(image)
     with pytest.raises(ValueError, match="method"):
         asm.fit(image, box=(10, 10, 50, 50), method="aic")
+    with pytest.raises(ValueError, match="n_starts"):
+        asm.fit(image, box=(10, 10, 50, 50), n_starts=0)
+    holed = aam.validation.as_gray(image)
+    holed[int(truth[30, 1]), int(truth[30, 0])] = np.nan       # inside the face: in the pixels read
+    with pytest.raises(aam.ImageError, match="NaN"):
+        asm.fit(holed, box=aam.evaluation.bounding_box(truth))
     with pytest.raises(aam.ShapeError, match="differ in length"):
         ASM.train(train.images[:3], train.shapes[:2])
     with pytest.raises(aam.ShapeError, match=r"shapes\[1\]"):
