@@ -72,8 +72,11 @@ __all__ = ["ASM", "load_asm", "profile_rows", "DEFAULT_ASM_CRITERIA", "FIRST_MOD
 #: below 0.2 pixels of that level.
 DEFAULT_ASM_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 0.2)
 _TINY = 1e-9
-#: First shape coordinates (sigma units) of the hypotheses a box fit starts from.
-FIRST_MODE_STARTS = (0.0, -1.5, 1.5)
+#: First shape coordinates (sigma units) of the hypotheses a box fit starts from, in
+#: order; the fit takes the first `n_starts` (3 by default: on IMM, cross-validated in
+#: the training persons, 5 cut the error a little more, 0.0369 -> 0.0348, but not on
+#: the test persons, at 40% more time).
+FIRST_MODE_STARTS = (0.0, -1.5, 1.5, -3.0, 3.0)
 
 
 # ---------------------------------------------------------------------------
@@ -446,8 +449,9 @@ class ASM:
         """Start shapes for a landmark box, one per hypothesis of the search.
 
         The first is the mean placed as training learnt (:meth:`shape_from_box`).
-        The others move along the first shape mode (``c_1 =`` -1.5, then +1.5
-        sigmas: on faces, the turn of the head), each scaled and centred so
+        The others move along the first shape mode (``c_1`` from
+        :data:`FIRST_MODE_STARTS`: -1.5, +1.5, -3, +3 sigmas; on faces, the
+        turn of the head), each scaled and centred so
         that its landmark box has the first one's centre and size (mean of
         width and height): a turned face fills its box differently from a
         frontal one, and the box, not the mean's pose, is what the caller
@@ -490,7 +494,7 @@ class ASM:
             Accepted for symmetry with :meth:`aam.AAM.fit`.
         n_shape : int or sequence of int, optional
             At most this many shape modes per level (coarse to fine); all by default.
-        n_starts : {1, 2, 3}
+        n_starts : int, 1 to 5
             Hypotheses from a box (:meth:`start_shapes`). Each is searched
             on the coarsest level, and the one whose profiles match best
             there goes on alone.

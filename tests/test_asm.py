@@ -206,8 +206,8 @@ def test_criteria_and_box_relation(asm, synthetic):
 def test_start_shapes_move_along_the_first_mode_in_the_same_box(asm, synthetic):
     _, test = synthetic
     box = aam.evaluation.bounding_box(test.shapes[0])
-    starts = asm.start_shapes(box)
-    assert len(starts) == len(aam.asm.FIRST_MODE_STARTS) == 3
+    starts = asm.start_shapes(box, n_starts=5)
+    assert len(starts) == len(aam.asm.FIRST_MODE_STARTS) == 5
     np.testing.assert_allclose(starts[0], asm.shape_from_box(box))
     lo, hi = starts[0].min(axis=0), starts[0].max(axis=0)
     for start, value in zip(starts, aam.asm.FIRST_MODE_STARTS):
@@ -217,7 +217,7 @@ def test_start_shapes_move_along_the_first_mode_in_the_same_box(asm, synthetic):
         s_lo, s_hi = start.min(axis=0), start.max(axis=0)
         np.testing.assert_allclose(s_lo + s_hi, lo + hi, atol=1e-9)            # same centre
         assert np.sum(s_hi - s_lo) == pytest.approx(np.sum(hi - lo))          # same size
-    assert len(asm.start_shapes(box, n_starts=1)) == 1
+    assert len(asm.start_shapes(box)) == 3 and len(asm.start_shapes(box, n_starts=1)) == 1
 
 
 def test_first_mode_starts_capture_turned_imm_faces():
@@ -323,6 +323,8 @@ def test_bad_inputs(asm, synthetic):
         asm.fit(image, box=(10, 10, 50, 50), method="aic")
     with pytest.raises(ValueError, match="n_starts"):
         asm.fit(image, box=(10, 10, 50, 50), n_starts=0)
+    with pytest.raises(ValueError, match="n_starts"):
+        asm.fit(image, box=(10, 10, 50, 50), n_starts=6)
     holed = aam.validation.as_gray(image)
     holed[int(truth[30, 1]), int(truth[30, 0])] = np.nan       # inside the face: in the pixels read
     with pytest.raises(aam.ImageError, match="NaN"):
