@@ -286,13 +286,21 @@ class ASM:
         self._mean_c = sm.mean[:, 0] + 1j * sm.mean[:, 1]
         self._modes = np.ascontiguousarray(sm.pca.components, dtype=np.float64)   # (K, 2N) orthonormal
         self._sigmas = np.ascontiguousarray(sm.sigmas, dtype=np.float64)
+        # the first-mode start shapes, centred, with a landmark box of unit width + height
+        self._mode_starts = []
+        for value in FIRST_MODE_STARTS:
+            c = np.zeros(sm.n_modes)
+            c[:1] = value
+            shape = sm.instance(c)
+            lo, hi = shape.min(axis=0), shape.max(axis=0)
+            self._mode_starts.append((shape - 0.5 * (lo + hi)) / max(np.sum(hi - lo), _TINY))
         self.shape_bound = _chi2_bound(float(self.meta.get("shape_quantile", 0.99)), sm.n_modes)
         self.noise = float(self.meta.get("noise", 1.0))
 
     # -- training ---------------------------------------------------------
     @classmethod
     def train(cls, images, shapes, levels=4, profile_length=13, search_length=3, contours=None,
-              n_shape_modes=None, shape_variance=0.98, face_size=100.0, regularisation=0.05,
+              n_shape_modes=None, shape_variance=0.98, face_size=150.0, regularisation=0.05,
               shape_quantile=0.99, noise=8.0):
         """Train an ASM from images and their landmarks.
 
@@ -315,9 +323,10 @@ class ASM:
         face_size : float or None
             Face size (mean of the landmark box's width and height), in
             pixels, the finest level works at: every image is cropped and
-            scaled to it once. None keeps the median training size. On IMM
-            (faces ~200 px) 100 px gave a lower error than full resolution,
-            and is faster.
+            scaled to it once. None keeps the median training size.
+            Cross-validated inside the training sets (3 folds, three
+            hypotheses): IMM 0.0369 at 100 px, 0.0348 at 125, 0.0309 at 150,
+            0.0303 at 175; LFPW 0.0715, 0.0615, 0.0497, 0.0502 (0.0496 at 200).
         regularisation : float
             Each profile covariance gets ``regularisation * trace / L`` added
             to its diagonal before it is inverted.
@@ -458,16 +467,9 @@ class ASM:
         knows.
         """
         first = self.shape_from_box(box)
-        starts = [first]
         lo, hi = first.min(axis=0), first.max(axis=0)
-        for value in FIRST_MODE_STARTS[1:max(1, int(n_starts))]:
-            c = np.zeros(self.shape_model.n_modes)
-            c[0] = value
-            shape = self.shape_model.instance(c)
-            s_lo, s_hi = shape.min(axis=0), shape.max(axis=0)
-            scale = np.sum(hi - lo) / max(np.sum(s_hi - s_lo), _TINY)
-            starts.append((shape - 0.5 * (s_lo + s_hi)) * scale + 0.5 * (lo + hi))
-        return starts
+        size, centre = np.sum(hi - lo), 0.5 * (lo + hi)
+        return [first] + [unit * size + centre for unit in self._mode_starts[1:max(1, int(n_starts))]]
 
     def fit(self, image, box=None, initial_shape=None, criteria=None, keep_history=True,
             method="asm", n_shape=None, n_starts=3):

@@ -235,7 +235,7 @@ def test_first_mode_starts_capture_turned_imm_faces():
                                                                 keep_history=False).points, truth)
                                      for image, truth, name in zip(turned.images, turned.shapes, turned.names)])
     assert len(turned) == 20
-    assert errors[3].mean() < 0.9 * errors[1].mean()        # measured: 0.033 vs 0.040
+    assert errors[3].mean() < 0.6 * errors[1].mean()        # measured: 0.031 vs 0.087
     assert errors[3].mean() < 0.037
     assert np.mean(errors[3] > 0.05) <= 0.1
 
