@@ -286,11 +286,12 @@ class ASM:
         self._mean_c = sm.mean[:, 0] + 1j * sm.mean[:, 1]
         self._modes = np.ascontiguousarray(sm.pca.components, dtype=np.float64)   # (K, 2N) orthonormal
         self._sigmas = np.ascontiguousarray(sm.sigmas, dtype=np.float64)
-        # the first-mode start shapes, centred, with a landmark box of unit width + height
+        # the box hypotheses: their coordinates, and their shapes centred with a
+        # landmark box of unit width + height
+        self._start_coords = np.zeros((len(FIRST_MODE_STARTS), sm.n_modes))
+        self._start_coords[:, :1] = np.array(FIRST_MODE_STARTS)[:, None]
         self._mode_starts = []
-        for value in FIRST_MODE_STARTS:
-            c = np.zeros(sm.n_modes)
-            c[:1] = value
+        for c in self._start_coords:
             shape = sm.instance(c)
             lo, hi = shape.min(axis=0), shape.max(axis=0)
             self._mode_starts.append((shape - 0.5 * (lo + hi)) / max(np.sum(hi - lo), _TINY))
@@ -512,8 +513,8 @@ class ASM:
         t_start = time.perf_counter()
         if method != "asm":
             raise ValueError(f"method: an ASM fits with 'asm' only, got {method!r}")
-        if not 1 <= int(n_starts) <= len(FIRST_MODE_STARTS):
-            raise ValueError(f"n_starts: must be 1 to {len(FIRST_MODE_STARTS)}, got {n_starts!r}")
+        if not 1 <= int(n_starts) <= len(self._start_coords):
+            raise ValueError(f"n_starts: must be 1 to {len(self._start_coords)}, got {n_starts!r}")
         max_iter, eps = parse_criteria(DEFAULT_ASM_CRITERIA if criteria is None else criteria)
         check_image(image)
         if initial_shape is not None:
@@ -579,9 +580,7 @@ class ASM:
             if initial_shape is not None:
                 c, a, t, z = self._fit_shape(z, np.zeros(K), uniform, 1.0 / sig, n_alt=5)
             else:
-                c = np.zeros(K)
-                if len(hypotheses):                       # a start along the first mode
-                    c[0] = FIRST_MODE_STARTS[len(hypotheses)]
+                c = self._start_coords[len(hypotheses)].copy()
                 model = profile_search.model_points(self._mean_c, self._modes, sig, c)
                 a, t = profile_search.similarity(model, z, uniform)
                 z = a * model + t
