@@ -15,6 +15,9 @@ import numpy as np
 from numba import njit
 
 _TINY = 1e-9
+#: Fast-math flags of the loops: reassociation (so sums vectorise) but not the
+#: "no NaN / no inf" assumptions, which would let a diverging fit go unnoticed.
+_FAST = {"reassoc", "contract", "nsz", "arcp"}
 
 
 @njit(cache=True, nogil=True)
@@ -77,7 +80,7 @@ def sample_strips(image, z, normals, half):
     return out
 
 
-@njit(cache=True, nogil=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=_FAST)
 def search(image, z, rot, point, prev, nxt, n_isolated, k, mean, icov, move, weight):
     """One profile search: where along its normal each landmark wants to go.
 
@@ -190,7 +193,7 @@ def similarity(src, dst, w):
     return a, md - a * ms
 
 
-@njit(cache=True, nogil=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=_FAST)
 def model_points(mean, modes, sigmas, c):
     """``mean + sum_k c_k sigma_k mode_k``: the shape with coordinates `c`."""
     out = mean.copy()
@@ -202,7 +205,7 @@ def model_points(mean, modes, sigmas, c):
     return out
 
 
-@njit(cache=True, nogil=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=_FAST)
 def fit_shape(target, w, c, mean, modes, sigmas, shrink, bound, n_alt):
     """Pose and shape coordinates explaining the points `target`.
 
