@@ -167,6 +167,9 @@ class PiecewiseAffineWarp:
         cols = tris[self.pixel_triangle].ravel()
         self._bary_matrix = scipy.sparse.csr_matrix(
             (self.barycentric.ravel(), (rows, cols)), shape=(n, len(ref)))
+        # the same, for the compiled sampler: each pixel's three corners and weights
+        self._pixel_vertices = np.ascontiguousarray(tris[self.pixel_triangle], dtype=np.int64)
+        self._pixel_weights = np.ascontiguousarray(self.barycentric, dtype=np.float64)
         # Padded layout for cv2.remap: rows of _REMAP_WIDTH samples.
         self._remap_rows = -(-n // _REMAP_WIDTH)
         self._remap_pad = self._remap_rows * _REMAP_WIDTH - n
@@ -241,13 +244,13 @@ class PiecewiseAffineWarp:
             raise ShapeError(f"shape: expected ({self.n_points}, 2) points, got {shape.shape}")
         if not np.isfinite(shapes).all():
             raise ShapeError("shape: contains NaN or inf")
+        from . import compiled
+
         k, n = len(shapes), self.n_pixels
-        coords = self._bary_matrix @ shapes.transpose(1, 0, 2).reshape(self.n_points, 2 * k)   # (P, 2K)
         total = k * n
         rows = -(-total // _REMAP_WIDTH)
         maps = np.empty((rows * _REMAP_WIDTH, 2), dtype=np.float32)
-        maps[:total].reshape(k, n, 2)[...] = coords.reshape(n, k, 2).transpose(1, 0, 2)   # one strided pass
-        maps[total:] = -10
+        compiled.warp_maps(self._pixel_vertices, self._pixel_weights, np.ascontiguousarray(shapes), maps)
         out = cv2.remap(image, maps.reshape(rows, _REMAP_WIDTH, 2), None, interpolation,
                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         out = out.reshape((rows * _REMAP_WIDTH,) + image.shape[2:])[:total]

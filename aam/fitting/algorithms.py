@@ -83,12 +83,11 @@ class LevelData:
         self.prior[4:] = 1.0
         # shape projection (model frame)
         self.mean = shape_model.mean
-        self.mean_flat = self.mean.ravel()
+        self.mean_flat = np.ascontiguousarray(self.mean.ravel(), dtype=np.float64)
         self.modes = shape_model.modes[: self.n_shape].reshape(self.n_shape, -1)
         self.sigmas = shape_model.sigmas[: self.n_shape]
-        self.scaled_modes = self.modes * self.sigmas[:, None]                           # c -> offsets
-        self.unscaled_modes = (self.modes / self.sigmas[:, None]).T                     # offsets -> c
-        self._swap_sign = np.tile([1.0, -1.0], warp.n_points)
+        self.scaled_modes = np.ascontiguousarray(self.modes * self.sigmas[:, None])     # c -> offsets
+        self.unscaled_modes = np.ascontiguousarray((self.modes / self.sigmas[:, None]).T)   # offsets -> c
 
     def steepest_descent(self, gradient):
         """``(D, n_p)`` steepest-descent images of a ``(P, C, 2)`` gradient."""
@@ -118,28 +117,23 @@ class LevelData:
         c : (K, n) ndarray
         pose : (K, 4) ndarray
         """
-        c = _fit_length(c, self.n_shape)
-        k = len(shapes)
-        t = shapes.mean(axis=1)                                                           # (K, 2)
-        u = (shapes - t[:, None]).reshape(k, -1)
-        v = u.reshape(k, -1, 2)[:, :, ::-1].reshape(k, -1) * self._swap_sign             # (u_y, -u_x)
-        uv = np.stack([u, v], axis=1)                                                     # (K, 2, 2N)
-        for i in range(n_iter + 1):
-            inst = self.mean_flat + c @ self.scaled_modes
-            # least-squares similarity (a, b) taking the instance to the shape
-            ab = np.einsum("ki,kji->kj", inst, uv) / np.einsum("ki,ki->k", inst, inst)[:, None]
-            if i == n_iter:
-                break
-            local = (ab[:, :1] * u + ab[:, 1:] * v) / np.sum(ab * ab, axis=1, keepdims=True)
-            c = local @ self.unscaled_modes
-        pose = np.hstack([ab, t])
-        return c, pose
+        from .. import compiled
+
+        c = np.ascontiguousarray(_fit_length(c, self.n_shape), dtype=np.float64)
+        shapes = np.ascontiguousarray(shapes, dtype=np.float64)
+        c_out, pose = np.empty_like(c), np.empty((len(shapes), 4))
+        compiled.project_shapes(shapes, c, self.mean_flat, self.scaled_modes, self.unscaled_modes, n_iter,
+                                c_out, pose)
+        return c_out, pose
 
     def shape_of(self, c, pose):
         """The shapes ``(K, N, 2)`` with coordinates `c` under `pose`."""
-        inst = (self.mean_flat + c @ self.scaled_modes).reshape(len(c), len(self.mean), 2)
-        a, b, tx, ty = (pose[:, i, None] for i in range(4))
-        return np.stack([a * inst[..., 0] - b * inst[..., 1] + tx, b * inst[..., 0] + a * inst[..., 1] + ty], axis=2)
+        from .. import compiled
+
+        out = np.empty((len(c), len(self.mean), 2))
+        compiled.shapes_of(np.ascontiguousarray(c, dtype=np.float64), np.ascontiguousarray(pose, dtype=np.float64),
+                           self.mean_flat, self.scaled_modes, out)
+        return out
 
 
 def _vertex_affine_map(reference, triangles):

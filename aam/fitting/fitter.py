@@ -68,11 +68,13 @@ def _level_view(gray, shape, ref_scale, model_mean, features):
 
 
 def _normalise_rows(textures):
-    """Each texture (row) to zero mean and unit standard deviation (float32)."""
-    flat = textures.reshape(len(textures), -1)
-    flat = flat - flat.mean(axis=1, keepdims=True)
-    std = np.sqrt(np.mean(flat * flat, axis=1, keepdims=True))
-    return flat * (1.0 / np.where(std > 1e-12, std, 1.0)).astype(np.float32)
+    """Each texture (row) to zero mean and unit standard deviation (float32, (K, D))."""
+    from .. import compiled
+
+    flat = np.ascontiguousarray(textures.reshape(len(textures), -1), dtype=np.float32)
+    out = np.empty_like(flat)
+    compiled.normalise_rows(flat, out)
+    return out
 
 
 class _Hypotheses:

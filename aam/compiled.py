@@ -1,0 +1,153 @@
+"""Small inner loops of warping and fitting, compiled with numba.
+
+Each of these replaced a handful of numpy calls on arrays of a few thousand
+values, run every iteration of every fit, where the calls' overheads and
+temporaries cost more than the arithmetic. The numpy definitions they
+replace are kept as the reference in the tests (``tests/test_compiled.py``).
+Import this module only where a kernel is called: numba takes ~0.4 s to
+import, and the first call of each kernel compiles it (cached on disk).
+"""
+
+import numpy as np
+from numba import njit
+
+__all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of"]
+
+#: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
+#: assumptions (a diverging fit shows itself by non-finite values).
+FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def warp_maps(vertices, weights, shapes, out):
+    """Image positions of the frame's pixels for each of K shapes, as remap maps.
+
+    Pixel ``p`` lies in the triangle with corners `vertices[p]` at the
+    barycentric `weights[p]`; warped onto a shape it lands at the same
+    barycentric combination of that shape's corners.
+
+    Parameters
+    ----------
+    vertices : (P, 3) int64
+    weights : (P, 3) float64
+    shapes : (K, N, 2) float64
+    out : (M, 2) float32, M >= K P, output
+        Rows ``k P .. (k+1) P - 1`` get shape ``k``'s positions; the rest is
+        set to -10 (outside any image: samples there are the border value).
+    """
+    n_pix = vertices.shape[0]
+    for k in range(shapes.shape[0]):
+        base = k * n_pix
+        for p in range(n_pix):
+            a, b, c = vertices[p, 0], vertices[p, 1], vertices[p, 2]
+            wa, wb, wc = weights[p, 0], weights[p, 1], weights[p, 2]
+            out[base + p, 0] = wa * shapes[k, a, 0] + wb * shapes[k, b, 0] + wc * shapes[k, c, 0]
+            out[base + p, 1] = wa * shapes[k, a, 1] + wb * shapes[k, b, 1] + wc * shapes[k, c, 1]
+    out[shapes.shape[0] * n_pix:] = -10.0
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def normalise_rows(textures, out):
+    """Each row of `textures` (K, D) to zero mean and unit standard deviation.
+
+    A constant row (standard deviation <= 1e-12) is only centred. `out` may
+    be `textures` itself.
+    """
+    n_rows, dim = textures.shape
+    for k in range(n_rows):
+        total = 0.0
+        for i in range(dim):
+            total += textures[k, i]
+        mu = total / dim
+        sq = 0.0
+        for i in range(dim):
+            d = textures[k, i] - mu
+            sq += d * d
+        sd = np.sqrt(sq / dim)
+        inv = 1.0 / sd if sd > 1e-12 else 1.0
+        for i in range(dim):
+            out[k, i] = (textures[k, i] - mu) * inv
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def project_shapes(shapes, c0, mean_flat, scaled_modes, unscaled_modes, n_iter, c_out, pose_out):
+    """Shape coordinates and similarity nearest to each of K shapes.
+
+    The mean is centred and the modes are orthogonal to translation, so the
+    translation is the shape's centroid; then `n_iter` alternations, from
+    `c0`, of the least-squares rotation-scale ``(a, b)`` taking the instance
+    ``mean + c scaled_modes`` onto the centred shape ``u``, and of the
+    coordinates ``c = R(a, b)^-1 u unscaled_modes``; a last ``(a, b)`` ends it.
+
+    Parameters
+    ----------
+    shapes : (K, N, 2) float64
+    c0 : (K, n) float64
+    mean_flat : (2N,) float64
+    scaled_modes : (n, 2N) float64
+        ``c -> offsets``.
+    unscaled_modes : (2N, n) float64
+        ``offsets -> c``.
+    n_iter : int
+    c_out : (K, n) float64, output
+    pose_out : (K, 4) float64, output
+        ``(a, b, tx, ty)``.
+    """
+    n_shapes, n_points = shapes.shape[0], shapes.shape[1]
+    n, dim = c0.shape[1], 2 * n_points
+    u = np.empty(dim)
+    v = np.empty(dim)
+    inst = np.empty(dim)
+    local = np.empty(dim)
+    for k in range(n_shapes):
+        tx, ty = 0.0, 0.0
+        for i in range(n_points):
+            tx += shapes[k, i, 0]
+            ty += shapes[k, i, 1]
+        tx, ty = tx / n_points, ty / n_points
+        for i in range(n_points):
+            ux, uy = shapes[k, i, 0] - tx, shapes[k, i, 1] - ty
+            u[2 * i], u[2 * i + 1] = ux, uy
+            v[2 * i], v[2 * i + 1] = uy, -ux          # u turned by -90 degrees
+        for j in range(n):
+            c_out[k, j] = c0[k, j]
+        a, b = 0.0, 0.0
+        for it in range(n_iter + 1):
+            for i in range(dim):
+                inst[i] = mean_flat[i]
+            for j in range(n):
+                cj = c_out[k, j]
+                for i in range(dim):
+                    inst[i] += cj * scaled_modes[j, i]
+            su, sv, ss = 0.0, 0.0, 0.0
+            for i in range(dim):
+                su += inst[i] * u[i]
+                sv += inst[i] * v[i]
+                ss += inst[i] * inst[i]
+            a, b = su / ss, sv / ss
+            if it == n_iter:
+                break
+            r = a * a + b * b
+            for i in range(dim):
+                local[i] = (a * u[i] + b * v[i]) / r
+            for j in range(n):
+                acc = 0.0
+                for i in range(dim):
+                    acc += local[i] * unscaled_modes[i, j]
+                c_out[k, j] = acc
+        pose_out[k, 0], pose_out[k, 1], pose_out[k, 2], pose_out[k, 3] = a, b, tx, ty
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def shapes_of(c, pose, mean_flat, scaled_modes, out):
+    """The shapes ``(K, N, 2)`` with coordinates `c` (K, n) under `pose` (K, 4)."""
+    n_points = out.shape[1]
+    for k in range(c.shape[0]):
+        a, b, tx, ty = pose[k, 0], pose[k, 1], pose[k, 2], pose[k, 3]
+        for i in range(n_points):
+            x, y = mean_flat[2 * i], mean_flat[2 * i + 1]
+            for j in range(c.shape[1]):
+                x += c[k, j] * scaled_modes[j, 2 * i]
+                y += c[k, j] * scaled_modes[j, 2 * i + 1]
+            out[k, i, 0] = a * x - b * y + tx
+            out[k, i, 1] = b * x + a * y + ty

@@ -1,0 +1,101 @@
+"""The compiled loops of aam.compiled against their numpy definitions."""
+
+import numpy as np
+import pytest
+
+import aam
+from aam import compiled
+from aam.fitting.algorithms import LevelData
+
+from conftest import SYNTHETIC
+
+
+# -- numpy definitions (what the kernels replaced) -------------------------------
+
+def warp_positions_numpy(warp, shapes):
+    """(K, P, 2) positions of the frame's pixels on each shape, via the sparse barycentric matrix."""
+    return np.stack([warp._bary_matrix @ s for s in shapes])
+
+
+def normalise_rows_numpy(textures):
+    flat = textures - textures.mean(axis=1, keepdims=True)
+    std = np.sqrt(np.mean(flat * flat, axis=1, keepdims=True))
+    return flat / np.where(std > 1e-12, std, 1.0)
+
+
+def project_shapes_numpy(d, shapes, c, n_iter=2):
+    k = len(shapes)
+    t = shapes.mean(axis=1)
+    u = (shapes - t[:, None]).reshape(k, -1)
+    v = (u.reshape(k, -1, 2)[:, :, ::-1] * [1.0, -1.0]).reshape(k, -1)        # (u_y, -u_x)
+    for i in range(n_iter + 1):
+        inst = d.mean_flat + c @ d.scaled_modes
+        ab = np.stack([np.sum(inst * u, axis=1), np.sum(inst * v, axis=1)], axis=1) / np.sum(inst * inst, axis=1)[:, None]
+        if i == n_iter:
+            break
+        local = (ab[:, :1] * u + ab[:, 1:] * v) / np.sum(ab * ab, axis=1, keepdims=True)
+        c = local @ d.unscaled_modes
+    return c, np.hstack([ab, t])
+
+
+def shapes_of_numpy(d, c, pose):
+    inst = (d.mean_flat + c @ d.scaled_modes).reshape(len(c), -1, 2)
+    a, b, tx, ty = (pose[:, i, None] for i in range(4))
+    return np.stack([a * inst[..., 0] - b * inst[..., 1] + tx, b * inst[..., 0] + a * inst[..., 1] + ty], axis=2)
+
+
+# -- fixtures ----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def level_data():
+    train = aam.load_dataset(SYNTHETIC / "train")
+    model = aam.AAM.train(train.images[:20], train.shapes[:20], scales=(1.0,), frame_pixels=1500,
+                          detector=False)
+    return LevelData(model.levels[0], model.shape_model, n_shape=5, n_appearance=5)
+
+
+def random_shapes(d, k, rng, spread=3.0):
+    return d.warp.reference_shape[None] * rng.uniform(0.8, 1.2, (k, 1, 1)) + rng.normal(0, spread, (k, d.warp.n_points, 2)) + 40
+
+
+# -- tests ---------------------------------------------------------------------------
+
+def test_warp_maps_match_the_barycentric_matrix(level_data, rng):
+    warp = level_data.warp
+    shapes = random_shapes(level_data, 3, rng)
+    n = warp.n_pixels
+    out = np.empty((3 * n + 7, 2), np.float32)
+    compiled.warp_maps(warp._pixel_vertices, warp._pixel_weights, shapes, out)
+    np.testing.assert_allclose(out[:3 * n].reshape(3, n, 2), warp_positions_numpy(warp, shapes), atol=1e-4)
+    assert np.all(out[3 * n:] == -10)                                   # padding lands outside any image
+    # and sample() reads the image there: a linear ramp gives back the x coordinate
+    ramp = np.tile(np.arange(300, dtype=np.float32), (300, 1))
+    np.testing.assert_allclose(warp.sample(ramp, shapes), warp_positions_numpy(warp, shapes)[..., 0], atol=0.05)
+
+
+def test_normalise_rows(rng):
+    textures = rng.normal(3, 2, (4, 500)).astype(np.float32)
+    textures[2] = 7.0                                                   # a constant row is only centred
+    out = np.empty_like(textures)
+    compiled.normalise_rows(textures, out)
+    np.testing.assert_allclose(out, normalise_rows_numpy(textures.astype(np.float64)), atol=1e-5)
+    assert np.all(out[2] == 0)
+    np.testing.assert_allclose(out[[0, 1, 3]].mean(axis=1), 0, atol=1e-5)
+    np.testing.assert_allclose(out[[0, 1, 3]].std(axis=1), 1, atol=1e-5)
+
+
+def test_project_shapes_and_shapes_of(level_data, rng):
+    d = level_data
+    shapes = random_shapes(d, 6, rng)
+    c0 = rng.normal(0, 0.5, (6, d.n_shape))
+    c, pose = d.project_shape(shapes, c0)
+    c_ref, pose_ref = project_shapes_numpy(d, shapes, c0)
+    np.testing.assert_allclose(c, c_ref, atol=1e-9)
+    np.testing.assert_allclose(pose, pose_ref, atol=1e-9)
+    np.testing.assert_allclose(d.shape_of(c, pose), shapes_of_numpy(d, c, pose), atol=1e-9)
+    # a model instance is recovered exactly: coordinates and pose round-trip
+    c_true = rng.normal(0, 1, (2, d.n_shape))
+    pose_true = np.array([[1.2, 0.3, 50.0, 60.0], [0.7, -0.2, 80.0, 40.0]])
+    c_back, pose_back = d.project_shape(d.shape_of(c_true, pose_true), np.zeros_like(c_true), n_iter=6)
+    np.testing.assert_allclose(c_back, c_true, atol=1e-6)
+    np.testing.assert_allclose(pose_back, pose_true, atol=1e-6)
