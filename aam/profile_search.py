@@ -14,10 +14,9 @@ pair of complex ``(a, t)``.
 import numpy as np
 from numba import njit
 
+from .compiled import FASTMATH as _FAST
+
 _TINY = 1e-9
-#: Fast-math flags of the loops: reassociation (so sums vectorise) but not the
-#: "no NaN / no inf" assumptions, which would let a diverging fit go unnoticed.
-_FAST = {"reassoc", "contract", "nsz", "arcp"}
 
 
 @njit(cache=True, nogil=True)
