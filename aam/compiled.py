@@ -11,7 +11,7 @@ import, and the first call of each kernel compiles it (cached on disk).
 import numpy as np
 from numba import njit
 
-__all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of"]
+__all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -151,3 +151,44 @@ def shapes_of(c, pose, mean_flat, scaled_modes, out):
                 y += c[k, j] * scaled_modes[j, 2 * i + 1]
             out[k, i, 0] = a * x - b * y + tx
             out[k, i, 1] = b * x + a * y + ty
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def compose_warps(shapes, delta, basis, affine_ptr, affine_rows, affine_values, out):
+    """Matthews & Baker's composition ``W(shape) o W(delta)^-1`` for K shapes.
+
+    Every vertex ``v`` moves by ``-A_v (delta basis)_v``, where ``A_v`` is its
+    average of the affine maps of its triangles. ``A_v`` is linear in the
+    shape: column ``4 v + 2 i + j`` of a sparse ``(2N, 4N)`` matrix, given
+    column-compressed (`affine_ptr`, `affine_rows`, `affine_values`), holds
+    its entry ``(i, j)``.
+
+    Parameters
+    ----------
+    shapes : (K, N, 2) float64
+    delta : (K, n_p) float64
+    basis : (n_p, 2N) float64
+    affine_ptr, affine_rows, affine_values
+        The matrix in CSC form.
+    out : (K, N, 2) float64, output
+    """
+    n_shapes, n_points = shapes.shape[0], shapes.shape[1]
+    step = np.empty(2 * n_points)
+    entry = np.empty(4)
+    for k in range(n_shapes):
+        for i in range(2 * n_points):
+            step[i] = 0.0
+        for p in range(delta.shape[1]):
+            dp = delta[k, p]
+            for i in range(2 * n_points):
+                step[i] += dp * basis[p, i]
+        for v in range(n_points):
+            for q in range(4):
+                acc = 0.0
+                for idx in range(affine_ptr[4 * v + q], affine_ptr[4 * v + q + 1]):
+                    row = affine_rows[idx]
+                    acc += affine_values[idx] * shapes[k, row // 2, row % 2]
+                entry[q] = acc
+            sx, sy = step[2 * v], step[2 * v + 1]
+            out[k, v, 0] = shapes[k, v, 0] - (entry[0] * sx + entry[1] * sy)
+            out[k, v, 1] = shapes[k, v, 1] - (entry[2] * sx + entry[3] * sy)

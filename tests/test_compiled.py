@@ -44,6 +44,13 @@ def shapes_of_numpy(d, c, pose):
     return np.stack([a * inst[..., 0] - b * inst[..., 1] + tx, b * inst[..., 0] + a * inst[..., 1] + ty], axis=2)
 
 
+def compose_numpy(d, shapes, delta):
+    k, n = len(shapes), d.warp.n_points
+    vertex_affine = (shapes.reshape(k, -1) @ d.vertex_affine_map).reshape(k, n, 2, 2)
+    step = (delta @ d.basis).reshape(k, n, 2)
+    return shapes - np.einsum("knij,knj->kni", vertex_affine, step)
+
+
 # -- fixtures ----------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -99,3 +106,12 @@ def test_project_shapes_and_shapes_of(level_data, rng):
     c_back, pose_back = d.project_shape(d.shape_of(c_true, pose_true), np.zeros_like(c_true), n_iter=6)
     np.testing.assert_allclose(c_back, c_true, atol=1e-6)
     np.testing.assert_allclose(pose_back, pose_true, atol=1e-6)
+
+
+def test_compose_matches_the_dense_vertex_affine_map(level_data, rng):
+    d = level_data
+    shapes = random_shapes(d, 5, rng)
+    delta = rng.normal(0, 0.3, (5, d.n_params))
+    np.testing.assert_allclose(d.compose(shapes, delta), compose_numpy(d, shapes, delta), atol=1e-9)
+    # composing with the zero step changes nothing
+    np.testing.assert_allclose(d.compose(shapes, np.zeros_like(delta)), shapes, atol=1e-12)

@@ -32,6 +32,7 @@ iteration rather than one per start.
 """
 
 import numpy as np
+import scipy.sparse
 
 from ..shape_model import similarity_basis
 
@@ -79,6 +80,9 @@ class LevelData:
         # Matthews-Baker composition: every vertex's average of its triangles'
         # affine maps is linear in the shape, so it is one precomputed matrix
         self.vertex_affine_map = _vertex_affine_map(s0, warp.triangles)                # (2N, 4N)
+        csc = scipy.sparse.csc_matrix(self.vertex_affine_map)                           # ~5% non-zero
+        self._vertex_affine_csc = (csc.indptr.astype(np.int64), csc.indices.astype(np.int64),
+                                   csc.data.astype(np.float64))
         self.prior = np.zeros(self.n_params)
         self.prior[4:] = 1.0
         # shape projection (model frame)
@@ -99,10 +103,13 @@ class LevelData:
         """Shapes of ``W(shape) o W(delta)^-1`` (Matthews & Baker's vertex rule):
         the reference vertices moved by ``-basis delta``, mapped through each
         current warp with every vertex's average of its triangles' affines."""
-        k, n = len(shapes), self.warp.n_points
-        vertex_affine = (shapes.reshape(k, -1) @ self.vertex_affine_map).reshape(k, n, 2, 2)
-        step = (delta @ self.basis).reshape(k, n, 2)
-        return shapes - np.einsum("knij,knj->kni", vertex_affine, step)
+        from .. import compiled
+
+        shapes = np.ascontiguousarray(shapes, dtype=np.float64)
+        out = np.empty_like(shapes)
+        compiled.compose_warps(shapes, np.ascontiguousarray(delta, dtype=np.float64), self.basis,
+                               *self._vertex_affine_csc, out)
+        return out
 
     def project_shape(self, shapes, c, n_iter=2):
         """Model coordinates ``(c, pose)`` nearest to each of `shapes`, warm-started at `c`.
