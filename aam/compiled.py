@@ -11,7 +11,7 @@ import, and the first call of each kernel compiles it (cached on disk).
 import numpy as np
 from numba import njit
 
-__all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps"]
+__all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -192,3 +192,14 @@ def compose_warps(shapes, delta, basis, affine_ptr, affine_rows, affine_values, 
             sx, sy = step[2 * v], step[2 * v + 1]
             out[k, v, 0] = shapes[k, v, 0] - (entry[0] * sx + entry[1] * sy)
             out[k, v, 1] = shapes[k, v, 1] - (entry[2] * sx + entry[3] * sy)
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def mean_distances(a, b, out):
+    """``out[k]`` = mean over points of ``|a[k, i] - b[k, i]|`` for (K, N, 2) point sets."""
+    for k in range(a.shape[0]):
+        total = 0.0
+        for i in range(a.shape[1]):
+            dx, dy = a[k, i, 0] - b[k, i, 0], a[k, i, 1] - b[k, i, 1]
+            total += np.sqrt(dx * dx + dy * dy)
+        out[k] = total / a.shape[1]

@@ -115,3 +115,10 @@ def test_compose_matches_the_dense_vertex_affine_map(level_data, rng):
     np.testing.assert_allclose(d.compose(shapes, delta), compose_numpy(d, shapes, delta), atol=1e-9)
     # composing with the zero step changes nothing
     np.testing.assert_allclose(d.compose(shapes, np.zeros_like(delta)), shapes, atol=1e-12)
+
+
+def test_mean_distances(rng):
+    a, b = rng.normal(size=(4, 9, 2)), rng.normal(size=(4, 9, 2))
+    out = np.empty(4)
+    compiled.mean_distances(a, b, out)
+    np.testing.assert_allclose(out, np.linalg.norm(a - b, axis=2).mean(axis=1), rtol=1e-12)

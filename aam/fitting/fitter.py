@@ -109,6 +109,8 @@ class _Hypotheses:
 
     def step(self, eps, to_image):
         """One iteration of every active hypothesis; `eps` in this level's frame pixels."""
+        from .. import compiled
+
         algo, d = self.algo, self.algo.d
         idx = np.flatnonzero(self.active)
         state = algo.select(self.state, idx)
@@ -151,7 +153,9 @@ class _Hypotheses:
             gi = idx
         c_new = np.clip(c_new, -4, 4)
         shapes_new = d.shape_of(c_new, pose_new)
-        moved = np.mean(np.sqrt(np.sum((shapes_new - self.shapes[gi]) ** 2, axis=2)), axis=1) * d.ref_scale / scale
+        moved = np.empty(len(gi))
+        compiled.mean_distances(shapes_new, np.ascontiguousarray(self.shapes[gi]), moved)
+        moved *= d.ref_scale / scale
         self.shapes[gi], self.c[gi], self.pose[gi] = shapes_new, c_new, pose_new
         self.n_iter[idx] += 1
         if len(idx) == 1:
