@@ -5,7 +5,7 @@
     mean error, drift (last 50 face frames minus the first 50), re-acquisition
     delay after the jump and the gap, lost frames.
 (b) ../shared/data/video/franck.mp4 (4,800 frames, 360x288) with a model
-    trained on the LFPW training set and thresholds calibrated on the LFPW
+    (an AAM, or for the "asm" row an ASM) trained on the LFPW training set and thresholds calibrated on the LFPW
     test set: frames per second end to end (decoding, tracking, CSV) and in
     the tracker only, fraction of frames lost, and jitter -- the mean
     frame-to-frame landmark motion left after removing the best similarity
@@ -45,7 +45,15 @@ CONFIGS = {
     "poic + one_euro": dict(method="poic", smoothing="one_euro"),
     "aic": dict(method="aic"),
     "poic, 2 levels": dict(method="poic", levels=(1, 2)),
+    "asm": dict(model="asm"),              # an Active Shape Model trained on the same images
 }
+
+
+def _tracker(models, options, **extra):
+    """A Tracker for one config: `models` maps "aam" / "asm" to the trained models."""
+    options = dict(options)
+    model = models[options.pop("model", "aam")]
+    return model, Tracker(model, **extra, **options)
 
 
 def jitter(points_list):
@@ -65,13 +73,14 @@ def synthetic(seed=0):
     video = make_video(300, seed=seed, image_size=size)
     images, shapes = make_dataset(60, seed=1, image_size=size)
     t0 = time.perf_counter()
-    model = aam.AAM.train(images, shapes, detector=True)
+    models = {"aam": aam.AAM.train(images, shapes, detector=True)}
     train_s = time.perf_counter() - t0
+    models["asm"] = aam.ASM.train(images, shapes)
     held_out = make_dataset(40, seed=7, image_size=size)
     rows = {}
     (jump,), ((a, b),) = video.jump_at, video.no_face
     for name, options in CONFIGS.items():
-        tracker = Tracker(model, **options)
+        model, tracker = _tracker(models, options)
         if tracker.thresholds["source"] != "calibrated":
             calibrate_tracking(model, *held_out, tracker=tracker)
         tracker.reset()
@@ -121,7 +130,7 @@ def lfpw_model(path):
     return model, seconds
 
 
-def franck(model, out, n_frames=None, configs=None):
+def franck(models, out, n_frames=None, configs=None):
     video = SHARED / "video" / "franck.mp4"
     if not video.exists():
         print(f"skipping the real video: {video} not found")
@@ -130,8 +139,7 @@ def franck(model, out, n_frames=None, configs=None):
     rows = {}
     keep = {0, 1000, 2000, 3000, 4000, 4799}
     for name in configs or CONFIGS:
-        options = CONFIGS[name]
-        tracker = Tracker(model, fps=24.0, **options)
+        model, tracker = _tracker(models, CONFIGS[name], fps=24.0)
         if tracker.thresholds["source"] != "calibrated":
             calibrate_tracking(model, test.images, test.shapes, tracker=tracker)
         tracker.reset()
@@ -201,7 +209,9 @@ def main(argv=None):
                   f"{r['lost_on_no_face_frames']}/{r['no_face_frames']} | {r['fps_tracking_steady']:.0f} | "
                   f"{r['jitter_px']:.3f} ({r['true_jitter_px']:.3f}) |")
     model, train_s = lfpw_model(args.model)
-    rows = franck(model, args.out, args.frames, args.configs)
+    lfpw = aam.load_dataset(SHARED / "lfpw" / "trainset")
+    models = {"aam": model, "asm": aam.ASM.train(lfpw.images, lfpw.shapes, contours=lfpw.contours)}
+    rows = franck(models, args.out, args.frames, args.configs)
     if rows is not None:
         report["franck"] = {"train_seconds": train_s, "rows": rows}
         print(f"\n(b) franck.mp4, LFPW model (trained in {train_s:.0f} s)\n")
