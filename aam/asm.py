@@ -60,7 +60,7 @@ from .evaluation import face_size as face_size_of
 from .fitting.fitter import parse_criteria
 from .fitting.result import FitResult
 from .landmarks import default_contours, validate_contours
-from .model import box_relation, shape_in_box
+from .model import _per_level, box_relation, shape_in_box
 from .model_file import read_model_file, write_model_file
 from .procrustes import _fit_similarity
 from .shape_model import ShapeModel
@@ -627,20 +627,9 @@ class ASM:
         )
 
     def _mode_caps(self, n_shape):
-        K, n_levels = self.shape_model.n_modes, self.n_levels
         if n_shape is None:
             n_shape = self.meta.get("n_shape")
-        if n_shape is None:
-            caps = [K] * n_levels
-        elif np.ndim(n_shape) == 0:
-            caps = [int(n_shape)] * n_levels
-        else:
-            caps = [int(v) for v in n_shape]
-            if len(caps) != n_levels:
-                raise ValueError(f"n_shape: expected one value per level ({n_levels}), got {len(caps)}")
-        if any(v < 0 for v in caps):
-            raise ValueError(f"n_shape: counts must be >= 0, got {n_shape!r}")
-        return [min(K, v) for v in caps]
+        return _per_level(n_shape, self.n_levels, self.shape_model.n_modes, "n_shape")
 
     # -- files ------------------------------------------------------------
     def save(self, path):
