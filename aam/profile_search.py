@@ -2,10 +2,12 @@
 
 An ASM iteration does little arithmetic (a few hundred short profiles and a
 shape projection) but, written with numpy, needs some seventy array calls,
-whose overheads made up most of its time. Here it is two compiled functions
-over plain arrays; :mod:`aam.asm` holds the model, the math in numpy form
-(:func:`aam.asm.normalised_profiles`) and the coarse-to-fine loop. Tests check
-that both forms agree.
+whose overheads made up most of its time. Here it is compiled over plain
+arrays: :func:`search` (where each landmark wants to go), :func:`fit_shape`
+(the plausible shape explaining that) and :func:`search_level` (their
+iterations on one pyramid level). :mod:`aam.asm` holds the model, the math
+in numpy form (:func:`aam.asm.normalised_profiles`), the hypotheses and the
+coarse-to-fine loop. Tests check that both forms agree.
 
 Points are complex numbers ``x + iy``; a similarity ``z -> a z + t`` is the
 pair of complex ``(a, t)``.
