@@ -550,8 +550,6 @@ class ASM:
         rows = self._rows
         point, prev, nxt, n_iso = rows["point"], rows["prev"], rows["next"], len(rows["isolated"])
         sig = self._sigmas
-        status_names = {profile_search.MAX_ITER: "max_iter", profile_search.CONVERGED: "converged",
-                        profile_search.DIVERGED: "diverged"}
         path, level_costs = np.empty((max_iter, n), dtype=np.complex128), np.empty(max_iter)
 
         def run_level(h, lv):
@@ -566,7 +564,7 @@ class ASM:
                 pyramid[lv], h["z"], c, h["a"], h["t"], point, prev, nxt, n_iso, k,
                 self.profile_means[lv], self.profile_icovs[lv], self._mean_c, self._modes[:cap], sig[:cap],
                 shrink, self.shape_bound, max_iter, eps, scale_range, path, level_costs)
-            h.update(c=c, a=a, t=t, z=z, status=status_names[status])
+            h.update(c=c, a=a, t=t, z=z, status=profile_search.STATUS_NAMES[status])
             h["n_iter"].append(it_done)
             h["costs"].extend(level_costs[:it_done].tolist())
             if keep_history:

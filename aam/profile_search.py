@@ -263,8 +263,9 @@ def fit_shape(target, w, c, mean, modes, sigmas, shrink, bound, n_alt):
     return c, a, t, model
 
 
-#: Status codes of :func:`search_level`.
+#: Status codes of :func:`search_level`, and the names FitResult uses for them.
 MAX_ITER, CONVERGED, DIVERGED = 0, 1, 2
+STATUS_NAMES = ("max_iter", "converged", "diverged")
 
 
 @njit(cache=True, nogil=True)

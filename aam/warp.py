@@ -170,9 +170,6 @@ class PiecewiseAffineWarp:
         # the same, for the compiled sampler: each pixel's three corners and weights
         self._pixel_vertices = np.ascontiguousarray(tris[self.pixel_triangle], dtype=np.int64)
         self._pixel_weights = np.ascontiguousarray(self.barycentric, dtype=np.float64)
-        # Padded layout for cv2.remap: rows of _REMAP_WIDTH samples.
-        self._remap_rows = -(-n // _REMAP_WIDTH)
-        self._remap_pad = self._remap_rows * _REMAP_WIDTH - n
 
     def _precompute_gradient_stencil(self):
         """Neighbour indices for the gradient: central differences inside the
