@@ -11,7 +11,8 @@ import, and the first call of each kernel compiles it (cached on disk).
 import numpy as np
 from numba import njit
 
-__all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances"]
+__all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances", "channel_products",
+           "row_rms"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -203,3 +204,31 @@ def mean_distances(a, b, out):
             dx, dy = a[k, i, 0] - b[k, i, 0], a[k, i, 1] - b[k, i, 1]
             total += np.sqrt(dx * dx + dy * dy)
         out[k] = total / a.shape[1]
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def channel_products(gradients, residuals, out):
+    """``out[k, p, d]`` = sum over channels ``c`` of ``gradients[k, p, c, d] residuals[k, p, c]``.
+
+    The gradient of an appearance instance weighted by the residual, per
+    pixel and image direction: ``(K, P, C, 2)`` and ``(K, P, C)`` to ``(K, P, 2)``.
+    """
+    n_ch = residuals.shape[2]
+    for k in range(gradients.shape[0]):
+        for p in range(gradients.shape[1]):
+            gx, gy = np.float32(0.0), np.float32(0.0)
+            for c in range(n_ch):
+                r = residuals[k, p, c]
+                gx += gradients[k, p, c, 0] * r
+                gy += gradients[k, p, c, 1] * r
+            out[k, p, 0], out[k, p, 1] = gx, gy
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def row_rms(a, out):
+    """``out[k]`` = root mean square of row ``a[k]`` of a (K, D) array (float64 sums)."""
+    for k in range(a.shape[0]):
+        total = 0.0
+        for i in range(a.shape[1]):
+            total += np.float64(a[k, i]) * a[k, i]
+        out[k] = np.sqrt(total / a.shape[1])

@@ -122,3 +122,21 @@ def test_mean_distances(rng):
     out = np.empty(4)
     compiled.mean_distances(a, b, out)
     np.testing.assert_allclose(out, np.linalg.norm(a - b, axis=2).mean(axis=1), rtol=1e-12)
+
+
+def test_channel_products(rng):
+    grad = rng.normal(size=(3, 50, 2, 2)).astype(np.float32)
+    r = rng.normal(size=(3, 50, 2)).astype(np.float32)
+    out = np.empty((3, 50, 2), np.float32)
+    compiled.channel_products(grad, r, out)
+    np.testing.assert_allclose(out, np.einsum("kpcd,kpc->kpd", grad, r), rtol=1e-5, atol=1e-6)
+    one = np.empty((3, 50, 2), np.float32)                      # one channel (intensity features)
+    compiled.channel_products(grad[:, :, :1], r[:, :, :1], one)
+    np.testing.assert_allclose(one, grad[:, :, 0] * r[:, :, :1], rtol=1e-6)
+
+
+def test_row_rms(rng):
+    a = rng.normal(2, 3, (4, 700)).astype(np.float32)
+    out = np.empty(4)
+    compiled.row_rms(a, out)
+    np.testing.assert_allclose(out, np.sqrt(np.mean(a.astype(np.float64) ** 2, axis=1)), rtol=1e-6)

@@ -178,7 +178,12 @@ def _fit_length(c, n):
 
 
 def _rms(r):
-    return np.sqrt(np.mean(r * r, axis=1, dtype=np.float64))
+    """Root mean square of each row of `r` (K, D)."""
+    from .. import compiled
+
+    out = np.empty(len(r))
+    compiled.row_rms(np.ascontiguousarray(r), out)
+    return out
 
 
 class ProjectOut:
@@ -207,7 +212,7 @@ class ProjectOut:
         out = e @ self.update_and_appearance.T
         delta = out[:, :n_p] + c @ self.pull.T
         ae = out[:, n_p:]
-        cost = np.sqrt(np.maximum(np.mean(e * e, axis=1) - np.sum(ae * ae, axis=1) / e.shape[1], 0))
+        cost = np.sqrt(np.maximum(_rms(e) ** 2 - np.sum(ae * ae, axis=1, dtype=np.float64) / e.shape[1], 0))
         return delta.astype(np.float64), cost, state
 
     def appearance(self, textures, state):
@@ -239,6 +244,8 @@ class _AppearanceAware:
 
     def _systems(self, b, r):
         """``SD^T SD`` (K, n_p, n_p), ``A SD`` (K, m, n_p) and ``SD^T r`` (K, n_p) at appearances `b`."""
+        from .. import compiled
+
         d = self.d
         k, m, n_p = len(b), d.n_appearance, d.n_params
         beta = np.hstack([np.ones((k, 1)), b])                                        # (K, m+1)
@@ -246,8 +253,8 @@ class _AppearanceAware:
         sdtsd = (outer @ self.gram).reshape(k, n_p, n_p).astype(np.float64)
         asd = (beta @ self.cross).reshape(k, m, n_p)
         grad = (self.grad_template + b.astype(np.float32) @ self.grad_modes).reshape(k, -1, d.channels, 2)
-        # summed over channels in the product (a sum over a short middle axis is slow in numpy)
-        weighted = np.einsum("kpcd,kpc->kpd", grad, r.reshape(k, -1, d.channels))
+        weighted = np.empty((k, grad.shape[1], 2), np.float32)
+        compiled.channel_products(grad, r.reshape(k, -1, d.channels), weighted)
         sdtr = (weighted.reshape(k, -1) @ self.jacobian).astype(np.float64)
         return sdtsd, asd, sdtr
 

@@ -8,7 +8,7 @@ import numpy as np
 from ..features import compute_features
 from ..procrustes import _fit_similarity
 from ..validation import as_gray, as_points
-from .algorithms import ALGORITHMS
+from .algorithms import ALGORITHMS, _rms
 from .result import FitResult
 
 __all__ = ["fit", "parse_criteria", "DEFAULT_CRITERIA"]
@@ -198,7 +198,7 @@ class _Hypotheses:
         tex = _normalise_rows(d.warp.sample(self.feat, self.shapes))
         b = self.algo.appearance(tex, self.state)
         r = tex - d.template - b.astype(np.float32) @ d.A
-        return np.sqrt(np.mean(r * r, axis=1, dtype=np.float64)), b
+        return _rms(r), b
 
     def keep(self, which):
         """Drop every hypothesis but `which` (indices)."""
