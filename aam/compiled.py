@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances", "channel_products",
-           "row_rms"]
+           "row_rms", "advance_hypotheses"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -232,3 +232,89 @@ def row_rms(a, out):
         for i in range(a.shape[1]):
             total += np.float64(a[k, i]) * a[k, i]
         out[k] = np.sqrt(total / a.shape[1])
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def advance_hypotheses(idx, cost, delta, new_state, limits, point, best, base, track, geometry):
+    """The bookkeeping of one fitting iteration of the active hypotheses `idx`.
+
+    A hypothesis whose `cost` rose by more than the tolerance goes back to
+    its base point with half the step; otherwise its point becomes the base
+    (and the best, if lowest) with the new step `delta` and a doubled step
+    length (at most 1). Then the step, times its length, is composed with
+    the warp (:func:`compose_warps`), projected on the model
+    (:func:`project_shapes`, two alternations), the coordinates clipped to
+    +-`clip`, and the hypothesis stops: diverged (a non-finite shape, a
+    scale outside 0.2-5 times the frame's, a coordinate beyond `max_coord`),
+    converged (landmarks moved less than `eps` frame pixels), or converged
+    at its best point (a step length below 1/16).
+
+    Parameters
+    ----------
+    idx : (J,) int64
+        The active hypotheses, among K.
+    cost, delta, new_state : (J,), (J, n_p), (J, S) float64
+        What the update rule returned for them (S = 0 for a stateless rule).
+    limits : tuple
+        ``(tolerance, eps, ref_scale, max_coord, clip)``.
+    point, best, base : tuple of (K, N, 2), (K, n), (K, 4), (K, S) float64
+        The current, lowest-cost and last accepted ``(shapes, c, pose, state)``.
+    track : tuple
+        ``(best_cost (K,), last_delta (K, n_p), step_length (K,), status (K,)
+        int64 [0 running/max_iter, 1 converged, 2 diverged], active (K,) bool,
+        n_iter (K,) int64, costs (K, max_iter), updated (K,) bool)``.
+    geometry : tuple
+        ``(basis, affine_ptr, affine_rows, affine_values, mean_flat,
+        scaled_modes, unscaled_modes)`` as in the kernels above.
+    """
+    tolerance, eps, ref_scale, max_coord, clip = limits
+    shapes, c, pose, state = point
+    best_shapes, best_c, best_pose, best_state = best
+    base_shapes, base_c, base_pose, base_state = base
+    best_cost, last_delta, step_length, status, active, n_iter, costs, updated = track
+    basis, affine_ptr, affine_rows, affine_values, mean_flat, scaled_modes, unscaled_modes = geometry
+    n_points, n_shape = shapes.shape[1], c.shape[1]
+    step = np.empty((1, delta.shape[1]))
+    new = np.empty((1, n_points, 2))
+    c_new = np.empty((1, n_shape))
+    pose_new = np.empty((1, 4))
+    moved = np.empty(1)
+    for j in range(idx.shape[0]):
+        i = idx[j]
+        if cost[j] > best_cost[i] * (1.0 + tolerance):       # worse: back to the base, half the step
+            step_length[i] *= 0.5
+            shapes[i], c[i], pose[i], state[i] = base_shapes[i], base_c[i], base_pose[i], base_state[i]
+        else:
+            if cost[j] < best_cost[i]:
+                best_cost[i] = cost[j]
+                best_shapes[i], best_c[i], best_pose[i], best_state[i] = shapes[i], c[i], pose[i], new_state[j]
+            base_shapes[i], base_c[i], base_pose[i], base_state[i] = shapes[i], c[i], pose[i], new_state[j]
+            state[i] = new_state[j]
+            last_delta[i] = delta[j]
+            step_length[i] = min(1.0, 2.0 * step_length[i])
+        n_iter[i] += 1
+        costs[i, n_iter[i] - 1] = cost[j]
+        step[0] = last_delta[i] * step_length[i]
+        compose_warps(shapes[i:i + 1], step, basis, affine_ptr, affine_rows, affine_values, new)
+        bad = not np.all(np.isfinite(new))
+        if not bad:
+            project_shapes(new, c[i:i + 1], mean_flat, scaled_modes, unscaled_modes, 2, c_new, pose_new)
+            scale = np.hypot(pose_new[0, 0], pose_new[0, 1])
+            bad = (not np.all(np.isfinite(c_new)) or not scale >= 0.2 * ref_scale or not scale <= 5.0 * ref_scale
+                   or (n_shape > 0 and np.max(np.abs(c_new)) > max_coord))
+        updated[i] = not bad
+        if bad:
+            status[i] = 2
+            active[i] = False
+        else:
+            c_new[0] = np.minimum(np.maximum(c_new[0], -clip), clip)
+            shapes_of(c_new, pose_new, mean_flat, scaled_modes, new)
+            mean_distances(new, shapes[i:i + 1], moved)
+            shapes[i], c[i], pose[i] = new[0], c_new[0], pose_new[0]
+            if moved[0] * ref_scale / scale < eps:
+                status[i] = 1
+                active[i] = False
+        if step_length[i] < 1.0 / 16:       # a step that keeps failing: the best point is a minimum
+            shapes[i], c[i], pose[i] = best_shapes[i], best_c[i], best_pose[i]
+            status[i] = 1
+            active[i] = False

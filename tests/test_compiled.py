@@ -140,3 +140,50 @@ def test_row_rms(rng):
     out = np.empty(4)
     compiled.row_rms(a, out)
     np.testing.assert_allclose(out, np.sqrt(np.mean(a.astype(np.float64) ** 2, axis=1)), rtol=1e-6)
+
+
+def test_advance_hypotheses_backtracks_converges_and_diverges(level_data, rng):
+    """The step rule on four hypotheses: an accepted step, a rejected one, a
+    zero step (converged) and a step that throws the shape away (diverged)."""
+    d = level_data
+    k = 4
+    c0 = rng.normal(0, 0.3, (k, d.n_shape))
+    pose0 = np.tile([d.ref_scale, 0.0, 60.0, 60.0], (k, 1))               # the frame's own scale
+    c, pose = d.project_shape(d.shape_of(c0, pose0), c0)
+    shapes = d.shape_of(c, pose)
+    state = np.zeros((k, 0))
+    point = (shapes, c, pose, state)
+    best = tuple(a.copy() for a in point)
+    base = tuple(a.copy() for a in point)
+    base[0][1] += 1.5                                            # hypothesis 1's last accepted point differs
+    best_cost = np.array([1.0, 1.0, 1.0, 1.0])
+    step_length = np.array([0.5, 1.0, 1.0, 1.0])
+    last_delta = np.zeros((k, d.n_params))
+    last_delta[1, 4] = 0.4                                       # the step that led hypothesis 1 astray
+    track = (best_cost, last_delta, step_length, np.zeros(k, np.int64), np.ones(k, bool),
+             np.zeros(k, np.int64), np.zeros((k, 5)), np.zeros(k, bool))
+    delta = np.zeros((k, d.n_params))
+    delta[0, 4] = 0.2                                            # a small shape step
+    delta[1, 4] = 0.2
+    delta[3, 0] = 1e3                                            # a huge similarity step
+    cost = np.array([0.5, 2.0, 0.9, 0.8])                        # hypothesis 1 got worse
+    before = shapes.copy()
+    geometry = (d.basis, *d._vertex_affine_csc, d.mean_flat, d.scaled_modes, d.unscaled_modes)
+    compiled.advance_hypotheses(np.arange(k), cost, delta, state, (0.01, 1e-3, d.ref_scale, 10.0, 4.0),
+                                point, best, base, track, geometry)
+    best_cost, last_delta, step_length, status, active, n_iter, costs, updated = track
+    # accepted: the best and the base are the evaluated point, the step length doubles, the step is composed
+    np.testing.assert_allclose(best[0][0], before[0])
+    assert best_cost[0] == 0.5 and step_length[0] == 1.0 and status[0] == 0 and active[0]
+    np.testing.assert_allclose(shapes[0], d.compose(before[:1], delta[:1])[0], atol=0.05)
+    # rejected: back to the base, half the step, the best cost kept
+    assert best_cost[1] == 1.0 and step_length[1] == 0.5 and active[1]
+    np.testing.assert_allclose(shapes[1], d.compose(base[0][1:2], 0.5 * last_delta[1:2])[0], atol=0.05)
+    # a zero step: converged where it stands
+    assert status[2] == 1 and not active[2]
+    np.testing.assert_allclose(shapes[2], before[2], atol=1e-9)
+    # thrown away: diverged, the shape left at its last point
+    assert status[3] == 2 and not active[3] and not updated[3]
+    assert np.isfinite(shapes).all()
+    np.testing.assert_array_equal(n_iter, 1)
+    np.testing.assert_array_equal(costs[:, 0], cost)

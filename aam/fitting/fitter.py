@@ -77,35 +77,53 @@ def _normalise_rows(textures):
     return out
 
 
+#: Hypothesis states, as the compiled step writes them.
+STATUS_NAMES = ("max_iter", "converged", "diverged")
+CONVERGED, DIVERGED = 1, 2
+
+
 class _Hypotheses:
     """K fits running together on one level: shapes, coordinates, states.
 
     Each step is a Gauss-Newton step of the update rule; a step after which
     the cost went up is taken back and retried at half the length (a simple
     backtracking line search), so a fit never walks away from a better point.
+    The bookkeeping of a step is one compiled call
+    (:func:`aam.compiled.advance_hypotheses`) on the arrays kept here.
     """
 
-    def __init__(self, algo, feat, shapes, c):
+    def __init__(self, algo, feat, shapes, c, max_iter=0):
         d = algo.d
         self.algo, self.feat = algo, feat
         self.c, self.pose = d.project_shape(shapes, c)
         self.shapes = d.shape_of(self.c, self.pose)
         self.textures = _normalise_rows(d.warp.sample(feat, self.shapes))
-        self.state = algo.start(self.textures)
+        start = algo.start(self.textures)
+        self.stateful = start is not None
         k = len(shapes)
+        # a stateless rule gets an empty state, so the compiled step has one form
+        self.state = np.ascontiguousarray(start, dtype=np.float64) if self.stateful else np.zeros((k, 0))
         self.active = np.ones(k, bool)
-        self.status = np.array(["max_iter"] * k, dtype=object)
-        self.n_iter = np.zeros(k, int)
-        self.costs = [[] for _ in range(k)]
+        self.status = np.zeros(k, np.int64)
+        self.n_iter = np.zeros(k, np.int64)
+        self.cost_table = np.zeros((k, max(max_iter, 1)))
+        self.updated = np.zeros(k, bool)
         self.history = [[] for _ in range(k)]
-        # the last accepted point, and the step taken from it
+        # the lowest-cost point, and the last accepted point with the step taken from it
         self.best_cost = np.full(k, np.inf)
-        self.base = (self.shapes.copy(), self.c.copy(), self.pose.copy())
-        self.best = (self.shapes.copy(), self.c.copy(), self.pose.copy())
-        self.base_state = None if self.state is None else self.state.copy()
-        self.best_state = None if self.state is None else self.state.copy()
+        self.best = (self.shapes.copy(), self.c.copy(), self.pose.copy(), self.state.copy())
+        self.base = (self.shapes.copy(), self.c.copy(), self.pose.copy(), self.state.copy())
         self.last_delta = np.zeros((k, d.n_params))
         self.step_length = np.ones(k)
+        self.geometry = (d.basis, *d._vertex_affine_csc, d.mean_flat, d.scaled_modes, d.unscaled_modes)
+
+    @property
+    def costs(self):
+        """Each hypothesis' cost per iteration so far."""
+        return [list(row[:n]) for row, n in zip(self.cost_table, self.n_iter)]
+
+    def is_diverged(self):
+        return self.status == DIVERGED
 
     def step(self, eps, to_image):
         """One iteration of every active hypothesis; `eps` in this level's frame pixels."""
@@ -113,73 +131,26 @@ class _Hypotheses:
 
         algo, d = self.algo, self.algo.d
         idx = np.flatnonzero(self.active)
-        state = algo.select(self.state, idx)
-        delta, cost, state = algo.step(self.textures[idx], self.c[idx], state)
-        worse = cost > self.best_cost[idx] * (1 + BACKTRACK_TOLERANCE)
-        # accepted: this point becomes the base, the new step starts here
-        acc, rej = idx[~worse], idx[worse]
-        better = acc[cost[~worse] < self.best_cost[acc]]
-        if len(better):                          # the lowest cost seen, and where: the fallback
-            self.best_cost[better] = cost[np.searchsorted(idx, better)]
-            self.best[0][better], self.best[1][better], self.best[2][better] = (
-                self.shapes[better], self.c[better], self.pose[better])
-            if self.state is not None:
-                self.best_state[better] = state[np.searchsorted(idx, better)]
-        self.base[0][acc], self.base[1][acc], self.base[2][acc] = self.shapes[acc], self.c[acc], self.pose[acc]
-        self.last_delta[acc] = delta[~worse]
-        self.step_length[acc] = np.minimum(1.0, 2 * self.step_length[acc])
-        if self.state is not None:
-            self.state[acc] = state[~worse]
-            self.base_state[acc] = state[~worse]
-        # rejected: back to the base, half the step
-        self.step_length[rej] *= 0.5
-        if len(rej):
-            self.shapes[rej], self.c[rej], self.pose[rej] = self.base[0][rej], self.base[1][rej], self.base[2][rej]
-            if self.state is not None:
-                self.state[rej] = self.base_state[rej]
-        delta = self.last_delta[idx] * self.step_length[idx, None]
-        new = d.compose(self.shapes[idx], delta)
-        finite = np.isfinite(new).all(axis=(1, 2))
-        if not finite.all():
-            new[~finite] = self.shapes[idx][~finite]
-        c_new, pose_new = d.project_shape(new, self.c[idx])
-        scale = np.hypot(pose_new[:, 0], pose_new[:, 1])
-        bad = (~finite | ~np.isfinite(c_new).all(axis=1) | (scale < 0.2 * d.ref_scale)
-               | (scale > 5 * d.ref_scale) | (np.abs(c_new).max(axis=1, initial=0) > 10))
-        if bad.any():
-            good = ~bad
-            gi, c_new, pose_new, scale = idx[good], c_new[good], pose_new[good], scale[good]
-        else:
-            gi = idx
-        c_new = np.clip(c_new, -4, 4)
-        shapes_new = d.shape_of(c_new, pose_new)
-        moved = np.empty(len(gi))
-        compiled.mean_distances(shapes_new, np.ascontiguousarray(self.shapes[gi]), moved)
-        moved *= d.ref_scale / scale
-        self.shapes[gi], self.c[gi], self.pose[gi] = shapes_new, c_new, pose_new
-        self.n_iter[idx] += 1
-        if len(idx) == 1:
-            self.costs[idx[0]].append(float(cost[0]))
-        else:
-            for j, i in enumerate(idx):
-                self.costs[i].append(float(cost[j]))
+        every = len(idx) == len(self.active)
+        textures = self.textures if every else self.textures[idx]
+        c = self.c if every else self.c[idx]
+        state = (self.state if every else self.state[idx]) if self.stateful else None
+        delta, cost, state = algo.step(textures, c, state)
+        new_state = np.ascontiguousarray(state, dtype=np.float64) if self.stateful else self.state[:len(idx)]
+        track = (self.best_cost, self.last_delta, self.step_length, self.status, self.active, self.n_iter,
+                 self.cost_table, self.updated)
+        limits = (BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), 10.0, 4.0)
+        compiled.advance_hypotheses(idx, np.ascontiguousarray(cost, dtype=np.float64),
+                                    np.ascontiguousarray(delta, dtype=np.float64), new_state, limits,
+                                    (self.shapes, self.c, self.pose, self.state), self.best, self.base, track,
+                                    self.geometry)
         if to_image is not None:
-            for i in gi:
+            for i in idx[self.updated[idx]]:
                 self.history[i].append(to_image(self.shapes[i]))
-        self.status[idx[bad]] = "diverged"
-        self.active[idx[bad]] = False
-        done = gi[moved < eps]
-        self.status[done] = "converged"
-        self.active[done] = False
-        # a step that keeps failing at 1/16 of its length: the best point is a minimum
-        stuck = idx[self.step_length[idx] < 1 / 16]
-        if len(stuck):
-            self.shapes[stuck], self.c[stuck], self.pose[stuck] = (self.best[0][stuck], self.best[1][stuck],
-                                                                   self.best[2][stuck])
-            self.status[stuck] = "converged"
-            self.active[stuck] = False
         still = np.flatnonzero(self.active)
-        if len(still):
+        if len(still) == len(self.active):
+            self.textures = _normalise_rows(d.warp.sample(self.feat, self.shapes))
+        elif len(still):
             self.textures[still] = _normalise_rows(d.warp.sample(self.feat, self.shapes[still]))
 
     def settle(self):
@@ -187,31 +158,26 @@ class _Hypotheses:
         cost, _ = self.residuals()
         back = np.flatnonzero(cost > self.best_cost)
         if len(back):
-            self.shapes[back], self.c[back], self.pose[back] = self.best[0][back], self.best[1][back], self.best[2][back]
-            if self.state is not None:
-                self.state[back] = self.best_state[back]
+            for now, best in zip((self.shapes, self.c, self.pose, self.state), self.best):
+                now[back] = best[back]
         return np.minimum(cost, self.best_cost)
 
     def residuals(self):
         """RMS residual of each hypothesis after the appearance model's best fit."""
         d = self.algo.d
         tex = _normalise_rows(d.warp.sample(self.feat, self.shapes))
-        b = self.algo.appearance(tex, self.state)
+        b = self.algo.appearance(tex, self.state if self.stateful else None)
         r = tex - d.template - b.astype(np.float32) @ d.A
         return _rms(r), b
 
     def keep(self, which):
         """Drop every hypothesis but `which` (indices)."""
-        for name in ("c", "pose", "shapes", "textures", "active", "status", "n_iter", "best_cost",
-                     "last_delta", "step_length"):
-            setattr(self, name, getattr(self, name)[which])
-        self.base = tuple(b[which] for b in self.base)
-        self.best = tuple(b[which] for b in self.best)
-        if self.state is not None:
-            self.state = self.state[which]
-            self.base_state = self.base_state[which]
-            self.best_state = self.best_state[which]
-        self.costs = [self.costs[i] for i in which]
+        which = np.asarray(which)
+        for name in ("c", "pose", "shapes", "textures", "state", "active", "status", "n_iter", "cost_table",
+                     "updated", "best_cost", "last_delta", "step_length"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[which]))
+        self.base = tuple(np.ascontiguousarray(b[which]) for b in self.base)
+        self.best = tuple(np.ascontiguousarray(b[which]) for b in self.best)
         self.history = [self.history[i] for i in which]
 
 
@@ -233,7 +199,7 @@ def start_offsets(n_starts):
 def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
     """Fit K hypotheses on one level; with several, keep the best third by
     texture residual every few iterations until one is left."""
-    hyp = _Hypotheses(algo, feat, shapes, c)
+    hyp = _Hypotheses(algo, feat, shapes, c, max_iter)
     it = 0
     round_len = max(2, max_iter // 6)
     while it < max_iter and hyp.active.any():
@@ -241,13 +207,13 @@ def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
         it += 1
         if len(hyp.c) > 1 and (it % round_len == 0 or not hyp.active.any()):
             res, _ = hyp.residuals()
-            res[hyp.status == "diverged"] = np.inf
+            res[hyp.is_diverged()] = np.inf
             order = np.argsort(res, kind="stable")
             n = 1 if not hyp.active.any() else max(1, len(order) // 3)
             hyp.keep(order[:n])
     res = hyp.settle()
     if len(hyp.c) > 1:
-        res[hyp.status == "diverged"] = np.inf
+        res[hyp.is_diverged()] = np.inf
         hyp.keep([int(np.argmin(res))])
     return hyp
 
@@ -300,7 +266,7 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
         history += hyp.history[0]
         n_iter.append(int(hyp.n_iter[0]))
         shape = (hyp.shapes[0] + 0.5) / f - 0.5 + offset
-        status = hyp.status[0]
+        status = STATUS_NAMES[hyp.status[0]]
         if status == "diverged":
             break
 
