@@ -165,6 +165,13 @@ class ShapeModel:
         points = as_points(points, n_points=self.n_points, name="points")
         if np.ptp(points, axis=0).max() <= 1e-12:
             raise ShapeError("points: degenerate shape (all points coincide)")
+        arrays = self._projection_arrays() if weights is None else None
+        if arrays is not None:                  # the compiled alternation (same steps, no early stop)
+            from . import compiled
+
+            c, pose = np.zeros((1, self.n_modes)), np.empty((1, 4))
+            compiled.project_shapes(points[None], np.zeros((1, self.n_modes)), *arrays, max(1, n_iter), c, pose)
+            return c[0], pose[0]
         if weights is not None:
             weights = np.asarray(weights, dtype=np.float64)
         c = np.zeros(self.n_modes)
@@ -178,6 +185,22 @@ class ShapeModel:
             c = c_new
         pose = _fit_similarity(self.instance(c), points, weights)
         return c, pose
+
+    def _projection_arrays(self):
+        """``(mean_flat, scaled_modes, unscaled_modes)`` for :func:`aam.compiled.project_shapes`,
+        or None for a model (say, from someone else's file) whose mean is not
+        centred or whose modes are not orthogonal to the mean and the
+        translations, which that kernel assumes."""
+        if "_projection" not in self.__dict__:
+            mean = self.pca.mean
+            comps, sigmas = self.pca.components, self.sigmas
+            sim = similarity_basis(self.mean)[[0, 2, 3]]               # the mean's direction, translations
+            ok = (np.abs(self.mean.mean(axis=0)).max() <= 1e-9 * max(np.abs(mean).max(), 1e-300)
+                  and (self.n_modes == 0 or np.abs(comps @ sim.T).max() <= 1e-8) and np.all(sigmas > 0))
+            self._projection = (np.ascontiguousarray(mean, dtype=np.float64),
+                                np.ascontiguousarray(comps * sigmas[:, None]),
+                                np.ascontiguousarray((comps / sigmas[:, None]).T)) if ok else None
+        return self._projection
 
     def mahalanobis(self, points):
         """Mahalanobis distance ``sqrt(sum c_k**2)`` of `points` in the model."""

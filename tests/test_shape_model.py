@@ -1,3 +1,5 @@
+import copy
+
 import numpy as np
 import pytest
 
@@ -34,6 +36,25 @@ def test_project_instance_round_trip():
         c_back, pose_back = model.project(model.instance(c, pose))
         np.testing.assert_allclose(c_back, c, atol=1e-8)
         np.testing.assert_allclose(pose_back, pose, atol=1e-8)
+
+
+def test_compiled_projection_matches_the_alternation():
+    """project() runs a compiled loop where the model allows it; the Python
+    alternation it replaced gives the same answer, and a model whose mean is
+    off-centre (a stranger's file) takes the Python path."""
+    model = ShapeModel.train(toy_shapes(), n_modes=3)
+    assert model._projection_arrays() is not None
+    rng = np.random.default_rng(2)
+    points = model.instance(rng.normal(0, 1, model.n_modes), [50, 10, 90, 70]) + rng.normal(0, 0.5, (16, 2))
+    c, pose = model.project(points)
+    model.__dict__["_projection"] = None                        # force the Python alternation
+    c_ref, pose_ref = model.project(points)
+    np.testing.assert_allclose(c, c_ref, atol=1e-9)
+    np.testing.assert_allclose(pose, pose_ref, atol=1e-9)
+    shifted = ShapeModel(copy.deepcopy(model.pca))
+    shifted.pca.mean = shifted.pca.mean + 0.01
+    assert shifted._projection_arrays() is None
+    assert np.isfinite(shifted.project(points)[0]).all()
 
 
 def test_modes_orthonormal_and_free_of_similarity():
