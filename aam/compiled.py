@@ -177,6 +177,7 @@ def compose_warps(shapes, delta, basis, affine_ptr, affine_rows, affine_values, 
     step = np.empty(2 * n_points)
     entry = np.empty(4)
     for k in range(n_shapes):
+        flat = shapes[k].reshape(2 * n_points)          # row r of the map is coordinate r of the shape
         for i in range(2 * n_points):
             step[i] = 0.0
         for p in range(delta.shape[1]):
@@ -187,8 +188,7 @@ def compose_warps(shapes, delta, basis, affine_ptr, affine_rows, affine_values, 
             for q in range(4):
                 acc = 0.0
                 for idx in range(affine_ptr[4 * v + q], affine_ptr[4 * v + q + 1]):
-                    row = affine_rows[idx]
-                    acc += affine_values[idx] * shapes[k, row // 2, row % 2]
+                    acc += affine_values[idx] * flat[affine_rows[idx]]
                 entry[q] = acc
             sx, sy = step[2 * v], step[2 * v + 1]
             out[k, v, 0] = shapes[k, v, 0] - (entry[0] * sx + entry[1] * sy)

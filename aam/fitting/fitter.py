@@ -98,6 +98,7 @@ class _Hypotheses:
         self.c, self.pose = d.project_shape(shapes, c)
         self.shapes = d.shape_of(self.c, self.pose)
         self.textures = _normalise_rows(d.warp.sample(feat, self.shapes))
+        self.fresh = np.ones(len(shapes), bool)          # textures[k] is what shapes[k] samples
         start = algo.start(self.textures)
         self.stateful = start is not None
         k = len(shapes)
@@ -147,11 +148,17 @@ class _Hypotheses:
         if to_image is not None:
             for i in idx[self.updated[idx]]:
                 self.history[i].append(to_image(self.shapes[i]))
-        still = np.flatnonzero(self.active)
-        if len(still) == len(self.active):
+        self.fresh[idx] = False
+        self._resample(np.flatnonzero(self.active))
+
+    def _resample(self, which):
+        """Sample the textures of hypotheses `which` (indices) at their shapes."""
+        d = self.algo.d
+        if len(which) == len(self.shapes):
             self.textures = _normalise_rows(d.warp.sample(self.feat, self.shapes))
-        elif len(still):
-            self.textures[still] = _normalise_rows(d.warp.sample(self.feat, self.shapes[still]))
+        elif len(which):
+            self.textures[which] = _normalise_rows(d.warp.sample(self.feat, self.shapes[which]))
+        self.fresh[which] = True
 
     def settle(self):
         """End the level on each hypothesis' lowest-cost point (the last step is not yet evaluated)."""
@@ -160,12 +167,14 @@ class _Hypotheses:
         if len(back):
             for now, best in zip((self.shapes, self.c, self.pose, self.state), self.best):
                 now[back] = best[back]
+            self.fresh[back] = False
         return np.minimum(cost, self.best_cost)
 
     def residuals(self):
         """RMS residual of each hypothesis after the appearance model's best fit."""
         d = self.algo.d
-        tex = _normalise_rows(d.warp.sample(self.feat, self.shapes))
+        self._resample(np.flatnonzero(~self.fresh))
+        tex = self.textures
         b = self.algo.appearance(tex, self.state if self.stateful else None)
         r = tex - d.template - b.astype(np.float32) @ d.A
         return _rms(r), b
@@ -173,8 +182,8 @@ class _Hypotheses:
     def keep(self, which):
         """Drop every hypothesis but `which` (indices)."""
         which = np.asarray(which)
-        for name in ("c", "pose", "shapes", "textures", "state", "active", "status", "n_iter", "cost_table",
-                     "updated", "best_cost", "last_delta", "step_length"):
+        for name in ("c", "pose", "shapes", "textures", "fresh", "state", "active", "status", "n_iter",
+                     "cost_table", "updated", "best_cost", "last_delta", "step_length"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[which]))
         self.base = tuple(np.ascontiguousarray(b[which]) for b in self.base)
         self.best = tuple(np.ascontiguousarray(b[which]) for b in self.best)
