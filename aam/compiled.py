@@ -208,20 +208,29 @@ def mean_distances(a, b, out):
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
 def channel_products(gradients, residuals, out):
-    """``out[k, p, d]`` = sum over channels ``c`` of ``gradients[k, p, c, d] residuals[k, p, c]``.
+    """The gradient of an appearance instance weighted by the residual.
 
-    The gradient of an appearance instance weighted by the residual, per
-    pixel and image direction: ``(K, P, C, 2)`` and ``(K, P, C)`` to ``(K, P, 2)``.
+    ``out[k, 2 p + d]`` = sum over channels ``c`` of
+    ``gradients[k, (p C + c) 2 + d] residuals[k, p C + c]``: rows of
+    ``(P, C, 2)`` gradients and ``(P, C)`` residuals, flattened, to ``(P, 2)``.
+
+    Parameters
+    ----------
+    gradients : (K, 2 P C) float32
+    residuals : (K, P C) float32
+    out : (K, 2 P) float32, output
     """
-    n_ch = residuals.shape[2]
+    n_pix = out.shape[1] // 2
+    n_ch = residuals.shape[1] // n_pix
     for k in range(gradients.shape[0]):
-        for p in range(gradients.shape[1]):
+        g, r, o = gradients[k], residuals[k], out[k]
+        for p in range(n_pix):
             gx, gy = np.float32(0.0), np.float32(0.0)
             for c in range(n_ch):
-                r = residuals[k, p, c]
-                gx += gradients[k, p, c, 0] * r
-                gy += gradients[k, p, c, 1] * r
-            out[k, p, 0], out[k, p, 1] = gx, gy
+                i = p * n_ch + c
+                gx += g[2 * i] * r[i]
+                gy += g[2 * i + 1] * r[i]
+            o[2 * p], o[2 * p + 1] = gx, gy
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)

@@ -125,14 +125,12 @@ def test_mean_distances(rng):
 
 
 def test_channel_products(rng):
-    grad = rng.normal(size=(3, 50, 2, 2)).astype(np.float32)
-    r = rng.normal(size=(3, 50, 2)).astype(np.float32)
-    out = np.empty((3, 50, 2), np.float32)
-    compiled.channel_products(grad, r, out)
-    np.testing.assert_allclose(out, np.einsum("kpcd,kpc->kpd", grad, r), rtol=1e-5, atol=1e-6)
-    one = np.empty((3, 50, 2), np.float32)                      # one channel (intensity features)
-    compiled.channel_products(grad[:, :, :1], r[:, :, :1], one)
-    np.testing.assert_allclose(one, grad[:, :, 0] * r[:, :, :1], rtol=1e-6)
+    for n_ch in (2, 1):                                                 # igo, intensity
+        grad = rng.normal(size=(3, 50, n_ch, 2)).astype(np.float32)
+        r = rng.normal(size=(3, 50, n_ch)).astype(np.float32)
+        out = np.empty((3, 100), np.float32)
+        compiled.channel_products(grad.reshape(3, -1), r.reshape(3, -1), out)
+        np.testing.assert_allclose(out.reshape(3, 50, 2), np.einsum("kpcd,kpc->kpd", grad, r), rtol=1e-5, atol=1e-6)
 
 
 def test_row_rms(rng):
@@ -175,10 +173,12 @@ def test_advance_hypotheses_backtracks_converges_and_diverges(level_data, rng):
     # accepted: the best and the base are the evaluated point, the step length doubles, the step is composed
     np.testing.assert_allclose(best[0][0], before[0])
     assert best_cost[0] == 0.5 and step_length[0] == 1.0 and status[0] == 0 and active[0]
-    np.testing.assert_allclose(shapes[0], d.compose(before[:1], delta[:1])[0], atol=0.05)
+    c_ref, pose_ref = d.project_shape(d.compose(before[:1], delta[:1]), best[1][:1])
+    np.testing.assert_allclose(shapes[0], d.shape_of(np.clip(c_ref, -4, 4), pose_ref)[0], atol=1e-9)
     # rejected: back to the base, half the step, the best cost kept
     assert best_cost[1] == 1.0 and step_length[1] == 0.5 and active[1]
-    np.testing.assert_allclose(shapes[1], d.compose(base[0][1:2], 0.5 * last_delta[1:2])[0], atol=0.05)
+    c_ref, pose_ref = d.project_shape(d.compose(base[0][1:2], 0.5 * last_delta[1:2]), base[1][1:2])
+    np.testing.assert_allclose(shapes[1], d.shape_of(np.clip(c_ref, -4, 4), pose_ref)[0], atol=1e-9)
     # a zero step: converged where it stands
     assert status[2] == 1 and not active[2]
     np.testing.assert_allclose(shapes[2], before[2], atol=1e-9)

@@ -249,13 +249,14 @@ class _AppearanceAware:
         d = self.d
         k, m, n_p = len(b), d.n_appearance, d.n_params
         beta = np.hstack([np.ones((k, 1)), b])                                        # (K, m+1)
-        outer = (beta[:, :, None] * beta[:, None, :]).reshape(k, -1).astype(np.float32)  # (K, (m+1)^2)
+        beta32 = beta.astype(np.float32)
+        outer = (beta32[:, :, None] * beta32[:, None, :]).reshape(k, -1)              # (K, (m+1)^2)
         sdtsd = (outer @ self.gram).reshape(k, n_p, n_p).astype(np.float64)
         asd = (beta @ self.cross).reshape(k, m, n_p)
-        grad = (self.grad_template + b.astype(np.float32) @ self.grad_modes).reshape(k, -1, d.channels, 2)
-        weighted = np.empty((k, grad.shape[1], 2), np.float32)
-        compiled.channel_products(grad, r.reshape(k, -1, d.channels), weighted)
-        sdtr = (weighted.reshape(k, -1) @ self.jacobian).astype(np.float64)
+        grad = self.grad_template + beta32[:, 1:] @ self.grad_modes                    # (K, P*C*2)
+        weighted = np.empty((k, 2 * d.warp.n_pixels), np.float32)                     # (K, P*2)
+        compiled.channel_products(grad, np.ascontiguousarray(r, dtype=np.float32), weighted)
+        sdtr = (weighted @ self.jacobian).astype(np.float64)
         return sdtsd, asd, sdtr
 
     def appearance(self, textures, state):
