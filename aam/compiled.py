@@ -12,7 +12,8 @@ import numpy as np
 from numba import njit
 
 __all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances", "channel_products",
-           "row_rms", "advance_hypotheses"]
+           "row_rms", "advance_hypotheses",
+           "gradient_orientations"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -327,3 +328,40 @@ def advance_hypotheses(idx, cost, delta, new_state, limits, point, best, base, t
             shapes[i], c[i], pose[i] = best_shapes[i], best_c[i], best_pose[i]
             status[i] = 1
             active[i] = False
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def gradient_orientations(gray, out):
+    """Image gradient orientations: ``(cos, sin)`` of the 3x3 Sobel gradient.
+
+    The gradient of ``cv2.Sobel(gray, cv2.CV_32F, 1, 0)`` / ``(0, 1)``
+    (``ksize=3``, border reflected as ``BORDER_REFLECT_101``), divided by its
+    magnitude; ``(0, 0)`` where the magnitude is below 1e-3.
+
+    Parameters
+    ----------
+    gray : (H, W) float32, H, W >= 2
+    out : (H, W, 2) float32, output
+    """
+    height, width = gray.shape
+    tiny = np.float32(1e-3)
+    two = np.float32(2.0)
+    for y in range(height):
+        ya = y - 1 if y > 0 else 1
+        yb = y + 1 if y < height - 1 else height - 2
+        up, mid, down = gray[ya], gray[y], gray[yb]
+        row = out[y]
+        for x in range(1, width - 1):                  # the interior, without branches (vectorised)
+            gx = (up[x + 1] - up[x - 1]) + two * (mid[x + 1] - mid[x - 1]) + (down[x + 1] - down[x - 1])
+            gy = (down[x - 1] + two * down[x] + down[x + 1]) - (up[x - 1] + two * up[x] + up[x + 1])
+            magnitude = np.sqrt(gx * gx + gy * gy)
+            inv = np.float32(1.0) / max(magnitude, tiny) if magnitude >= tiny else np.float32(0.0)
+            row[x, 0], row[x, 1] = gx * inv, gy * inv
+        for x in (0, width - 1):                       # the first and last column, reflected
+            xa = x - 1 if x > 0 else 1
+            xb = x + 1 if x < width - 1 else width - 2
+            gx = (up[xb] - up[xa]) + two * (mid[xb] - mid[xa]) + (down[xb] - down[xa])
+            gy = (down[xa] + two * down[x] + down[xb]) - (up[xa] + two * up[x] + up[xb])
+            magnitude = np.sqrt(gx * gx + gy * gy)
+            inv = np.float32(1.0) / magnitude if magnitude >= tiny else np.float32(0.0)
+            row[x, 0], row[x, 1] = gx * inv, gy * inv

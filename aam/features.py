@@ -2,13 +2,13 @@
 
 - ``"intensity"``: the gray levels themselves (one channel).
 - ``"igo"``: image gradient orientations (Tzimiropoulos et al.), the cosine
-  and sine of the gradient direction at every pixel (two channels). They
+  and sine of the 3x3 Sobel gradient's direction at every pixel (two
+  channels; computed by :func:`aam.compiled.gradient_orientations`). They
   ignore gradient strength, so they are unchanged by lighting gain and
   bias and much less sensitive to identity and background than intensities:
   the classical choice that makes AAMs work on faces in the wild.
 """
 
-import cv2
 import numpy as np
 
 __all__ = ["FEATURES", "compute_features", "n_channels"]
@@ -32,13 +32,12 @@ def compute_features(gray, kind="intensity"):
     gray = np.asarray(gray, dtype=np.float32)
     if kind == "intensity":
         return gray
-    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
-    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
-    magnitude = np.sqrt(gx * gx + gy * gy)
-    flat = magnitude < 1e-3                     # no gradient: no orientation
-    magnitude[flat] = 1.0
-    out = np.stack([gx / magnitude, gy / magnitude], axis=2)
-    out[flat] = 0.0
+    if gray.ndim != 2 or min(gray.shape) < 2:
+        raise ValueError(f"features: igo needs a 2-D image of at least 2 x 2 pixels, got {gray.shape}")
+    from . import compiled
+
+    out = np.empty(gray.shape + (2,), np.float32)
+    compiled.gradient_orientations(np.ascontiguousarray(gray), out)   # 3x3 Sobel, 0 where flat
     return out
 
 

@@ -1,5 +1,6 @@
 """The compiled loops of aam.compiled against their numpy definitions."""
 
+import cv2
 import numpy as np
 import pytest
 
@@ -187,3 +188,26 @@ def test_advance_hypotheses_backtracks_converges_and_diverges(level_data, rng):
     assert np.isfinite(shapes).all()
     np.testing.assert_array_equal(n_iter, 1)
     np.testing.assert_array_equal(costs[:, 0], cost)
+
+
+def igo_numpy(gray):
+    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
+    magnitude = np.sqrt(gx * gx + gy * gy)
+    flat = magnitude < 1e-3
+    magnitude[flat] = 1.0
+    out = np.stack([gx / magnitude, gy / magnitude], axis=2)
+    out[flat] = 0.0
+    return out
+
+
+@pytest.mark.parametrize("size", [(61, 47), (2, 2), (2, 9), (5, 3)])
+def test_gradient_orientations_match_sobel(rng, size):
+    gray = cv2.GaussianBlur(rng.uniform(0, 255, size).astype(np.float32), (0, 0), 1.0)
+    gray[: size[0] // 2, : size[1] // 2] = 40.0                          # a flat patch: no orientation
+    out = aam.features.compute_features(gray, "igo")
+    ref = igo_numpy(gray)
+    np.testing.assert_allclose(out, ref, atol=1e-4)
+    np.testing.assert_array_equal(np.all(out == 0, axis=2), np.all(ref == 0, axis=2))
+    unit = np.linalg.norm(out, axis=2)
+    assert np.allclose(unit[unit > 0], 1, atol=1e-5)
