@@ -171,7 +171,7 @@ def test_igo_model_textures_are_orientations(data, tmp_path):
     images, shapes = data
     model = aam.AAM.train(images, shapes, scales=(1.0,), frame_pixels=2000, features="igo", detector=False)
     assert model.levels[0].texture.texture_shape == (model.levels[0].warp.n_pixels, 2)
-    feat = aam.features.compute_features(images[0][..., 0].astype(np.float32), "igo")
+    feat = aam.features.compute_features(aam.validation.as_gray(images[0]), "igo")
     norms = np.linalg.norm(feat, axis=2)
     assert np.all((np.abs(norms - 1) < 1e-5) | (norms == 0))            # unit vectors (or no gradient)
     tex = model.sample(images[0], shapes[0])                            # interpolated: at most unit length
