@@ -275,6 +275,8 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
         history += hyp.history[0]
         n_iter.append(int(hyp.n_iter[0]))
         shape = (hyp.shapes[0] + 0.5) / f - 0.5 + offset
+        if keep_history and hyp.history[0]:
+            history[-1] = shape.copy()          # a level ends on its lowest-cost point (settle)
         status = STATUS_NAMES[hyp.status[0]]
         if status == "diverged":
             break

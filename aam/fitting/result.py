@@ -20,7 +20,9 @@ class FitResult:
     initial_points : (N, 2) ndarray
         Where the fit started.
     history : list of (N, 2) ndarray
-        The landmarks after every iteration (first entry: the start).
+        The landmarks after every iteration (first entry: the start). A
+        level's last entry is where it ended: its lowest-cost point, which
+        a last step that raised the cost gives back.
     costs : ndarray
         RMS residual of the normalised texture at each iteration.
     params : dict
