@@ -309,14 +309,20 @@ def _is_aam(model):
     return hasattr(model, "levels") and hasattr(model, "fitting_algorithms")
 
 
+TRACKING_FRAME_PIXELS = 4000
+
+
 def _normalise_levels(model, levels):
     if not _is_aam(model):
         return None
     n = len(model.levels)
     if levels is None:
-        # the second finest level: on both synthetic faces and LFPW it is as
-        # accurate frame to frame as the finest and twice as fast
-        levels = (n - 2,) if n >= 2 else (n - 1,)
+        # the finest level of at most 4,000 frame pixels (the finest of the
+        # default models, the middle one of 10,000-pixel three-level models):
+        # on synthetic faces and LFPW it tracks as accurately as a
+        # 10,000-pixel frame at a quarter of the work
+        small = [i for i, lv in enumerate(model.levels) if lv.warp.n_pixels <= TRACKING_FRAME_PIXELS]
+        levels = (small[-1] if small else 0,)
     if isinstance(levels, (int, np.integer)):
         levels = (levels,)
     out = []
@@ -403,7 +409,8 @@ class Tracker:
         Termination of the frame-to-frame fit (per level).
     levels : int or sequence of int, optional
         Which of the AAM's levels the frame-to-frame fit uses (default: the
-        second finest only). Re-acquisition always uses them all.
+        finest of at most 4,000 frame pixels, alone). Re-acquisition always
+        uses them all.
     n_shape, n_appearance : int
         Modes used in the frame-to-frame fit.
     thresholds : dict, optional
