@@ -44,7 +44,7 @@ CONFIGS = {
     "poic (default)": dict(method="poic"),
     "poic + one_euro": dict(method="poic", smoothing="one_euro"),
     "aic": dict(method="aic"),
-    "poic, 2 levels": dict(method="poic", levels=(1, 2)),
+    "poic, both levels": dict(method="poic", levels=(0, 1)),
     "asm": dict(model="asm"),              # an Active Shape Model trained on the same images
 }
 
