@@ -13,7 +13,7 @@ from numba import njit
 
 __all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances", "channel_products",
            "row_rms", "advance_hypotheses",
-           "gradient_orientations"]
+           "gradient_orientations", "schur_steps"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -365,3 +365,67 @@ def gradient_orientations(gray, out):
             magnitude = np.sqrt(gx * gx + gy * gy)
             inv = np.float32(1.0) / magnitude if magnitude >= tiny else np.float32(0.0)
             row[x, 0], row[x, 1] = gx * inv, gy * inv
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")   # 1 / 0 is inf, not an exception
+def schur_steps(sdtsd, asd, weights, vector, shape_weight, c, sdtr, delta):
+    """Gauss-Newton steps with the appearance block eliminated, for K hypotheses.
+
+    Solves ``H delta = g`` with ``H = SD^T SD + diag(shape_weight) -
+    (A SD)^T diag(weights) (A SD)`` and ``g = SD^T r - (A SD)^T (weights
+    vector) + shape_weight c`` (the last on the shape coordinates, after the
+    4 similarity ones), by Gaussian elimination with partial pivoting. A
+    singular ``H`` gives a non-finite step (the fit then stops as diverged).
+
+    Parameters
+    ----------
+    sdtsd : (K, n_p, n_p) float64
+    asd : (K, m, n_p) float64
+    weights : (m,) float64
+    vector : (K, m) float64
+    shape_weight : (n_p,) float64
+    c : (K, n_p - 4) float64
+    sdtr : (K, n_p) float64
+    delta : (K, n_p) float64, output
+    """
+    n_hyp, m, n_p = asd.shape
+    h = np.empty((n_p, n_p))
+    g = np.empty(n_p)
+    for k in range(n_hyp):
+        for i in range(n_p):
+            for j in range(n_p):
+                h[i, j] = sdtsd[k, i, j]
+            h[i, i] += shape_weight[i]
+            g[i] = sdtr[k, i]
+        for q in range(m):
+            wq = weights[q]
+            vq = wq * vector[k, q]
+            for i in range(n_p):
+                a = asd[k, q, i]
+                g[i] -= a * vq
+                wa = wq * a
+                for j in range(n_p):
+                    h[i, j] -= wa * asd[k, q, j]
+        for i in range(4, n_p):
+            g[i] += shape_weight[i] * c[k, i - 4]
+        for col in range(n_p):                       # elimination with partial pivoting
+            piv = col
+            for i in range(col + 1, n_p):
+                if abs(h[i, col]) > abs(h[piv, col]):
+                    piv = i
+            if piv != col:
+                for j in range(n_p):
+                    h[col, j], h[piv, j] = h[piv, j], h[col, j]
+                g[col], g[piv] = g[piv], g[col]
+            inv = 1.0 / h[col, col]
+            for i in range(col + 1, n_p):
+                f = h[i, col] * inv
+                if f != 0.0:
+                    for j in range(col + 1, n_p):
+                        h[i, j] -= f * h[col, j]
+                    g[i] -= f * g[col]
+        for i in range(n_p - 1, -1, -1):
+            acc = g[i]
+            for j in range(i + 1, n_p):
+                acc -= h[i, j] * delta[k, j]
+            delta[k, i] = acc / h[i, i]

@@ -211,3 +211,26 @@ def test_gradient_orientations_match_sobel(rng, size):
     np.testing.assert_array_equal(np.all(out == 0, axis=2), np.all(ref == 0, axis=2))
     unit = np.linalg.norm(out, axis=2)
     assert np.allclose(unit[unit > 0], 1, atol=1e-5)
+
+
+def test_schur_steps_match_numpy_solve(rng):
+    k, m, n_p = 4, 6, 9
+    sd = rng.normal(size=(k, 200, n_p))
+    a = np.linalg.qr(rng.normal(size=(200, m)))[0].T                    # orthonormal appearance rows
+    sdtsd = np.einsum("kdi,kdj->kij", sd, sd)
+    asd = np.einsum("md,kdi->kmi", a, sd)
+    weights = rng.uniform(0.3, 1.0, m)
+    vector = rng.normal(size=(k, m))
+    shape_weight = np.r_[np.zeros(4), rng.uniform(0.1, 1.0, n_p - 4)]
+    c = rng.normal(size=(k, n_p - 4))
+    sdtr = rng.normal(size=(k, n_p))
+    delta = np.empty((k, n_p))
+    compiled.schur_steps(sdtsd, asd, weights, vector, shape_weight, c, sdtr, delta)
+    asd_t = asd.transpose(0, 2, 1)
+    hessian = sdtsd + np.diag(shape_weight) - asd_t @ (asd * weights[:, None])
+    rhs = sdtr - (asd_t @ (weights * vector)[..., None])[..., 0]
+    rhs[:, 4:] += shape_weight[4:] * c
+    np.testing.assert_allclose(delta, np.linalg.solve(hessian, rhs[..., None])[..., 0], rtol=1e-9, atol=1e-12)
+    # a singular system gives a non-finite step, not an exception
+    compiled.schur_steps(np.zeros_like(sdtsd), np.zeros_like(asd), weights, vector, np.zeros(n_p), c, sdtr, delta)
+    assert not np.isfinite(delta).all()

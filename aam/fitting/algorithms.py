@@ -241,6 +241,7 @@ class _AppearanceAware:
         self.shape_weight = data.noise_var * data.prior if prior else np.zeros(n_p)
         self.app_weight = data.noise_var / data.tau ** 2 if prior else np.zeros(m)   # on raw b
         self.app_scale = 1.0 / (1.0 + self.app_weight)
+        self._unit = np.ones(m)
 
     def _systems(self, b, r):
         """``SD^T SD`` (K, n_p, n_p), ``A SD`` (K, m, n_p) and ``SD^T r`` (K, n_p) at appearances `b`."""
@@ -258,6 +259,15 @@ class _AppearanceAware:
         compiled.channel_products(grad, np.ascontiguousarray(r, dtype=np.float32), weighted)
         sdtr = (weighted @ self.jacobian).astype(np.float64)
         return sdtsd, asd, sdtr
+
+    def _solve(self, sdtsd, asd, weights, vector, c, sdtr):
+        """The shape step of the Schur-complement system (see :func:`aam.compiled.schur_steps`)."""
+        from .. import compiled
+
+        delta = np.empty_like(sdtr)
+        compiled.schur_steps(sdtsd, np.ascontiguousarray(asd), weights, np.ascontiguousarray(vector),
+                             self.shape_weight, np.ascontiguousarray(c, dtype=np.float64), sdtr, delta)
+        return delta
 
     def appearance(self, textures, state):
         return self.app_scale * ((textures - self.d.template) @ self.d.A.T).astype(np.float64)
@@ -282,11 +292,7 @@ class Alternating(_AppearanceAware):
         r = e - b.astype(np.float32) @ d.A
         sdtsd, asd, sdtr = self._systems(b, r)
         ar = ae - b                                                # A r, as A A^T = I
-        asd_t = asd.transpose(0, 2, 1)
-        hessian = sdtsd - asd_t @ asd + np.diag(self.shape_weight)
-        rhs = sdtr - (asd_t @ ar[..., None])[..., 0]
-        rhs[:, 4:] += self.shape_weight[4:] * c
-        delta = np.linalg.solve(hessian, rhs[..., None])[..., 0]
+        delta = self._solve(sdtsd, asd, self._unit, ar, c, sdtr)
         return delta, _rms(r), b
 
 
@@ -306,11 +312,7 @@ class Simultaneous(_AppearanceAware):
         ar = ae - b
         sdtsd, asd, sdtr = self._systems(b, r)
         g = ar - self.app_weight * b                               # appearance gradient (raw units)
-        asd_t = asd.transpose(0, 2, 1)
-        hessian = sdtsd + np.diag(self.shape_weight) - asd_t @ (asd * self.app_scale[:, None])
-        rhs = sdtr - (asd_t @ (self.app_scale * g)[..., None])[..., 0]
-        rhs[:, 4:] += self.shape_weight[4:] * c
-        delta = np.linalg.solve(hessian, rhs[..., None])[..., 0]
+        delta = self._solve(sdtsd, asd, self.app_scale, g, c, sdtr)
         b = b + self.app_scale * (g - (asd @ delta[..., None])[..., 0])
         return delta, _rms(r), b
 
