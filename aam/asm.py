@@ -518,9 +518,7 @@ class ASM:
         max_iter, eps = parse_criteria(DEFAULT_ASM_CRITERIA if criteria is None else criteria)
         check_image(image)
         if initial_shape is not None:
-            start = as_points(initial_shape, n_points=self.n_points, name="initial_shape")
-            if np.ptp(start, axis=0).max() <= 1e-9:
-                raise ShapeError("initial_shape: degenerate (all points coincide)")
+            start = as_points(initial_shape, n_points=self.n_points, name="initial_shape", spread=True)
             starts = [start]
         elif box is not None:
             starts = self.start_shapes(box, n_starts)

@@ -71,7 +71,7 @@ def normalise_rows(textures, out):
             out[k, i] = (textures[k, i] - mu) * inv
 
 
-@njit(cache=True, nogil=True, fastmath=FASTMATH)
+@njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")   # a collapsed shape gives NaN
 def project_shapes(shapes, c0, mean_flat, scaled_modes, unscaled_modes, n_iter, c_out, pose_out):
     """Shape coordinates and similarity nearest to each of K shapes.
 

@@ -8,7 +8,6 @@ similarity directions at the mean, so pose and shape never compete.
 
 import numpy as np
 
-from .errors import ShapeError
 from .pca import PCA
 from .procrustes import (
     _fit_similarity,
@@ -162,9 +161,7 @@ class ShapeModel:
         pose : (4,) ndarray
             Similarity ``(a, b, tx, ty)`` from the model frame to `points`.
         """
-        points = as_points(points, n_points=self.n_points, name="points")
-        if np.ptp(points, axis=0).max() <= 1e-12:
-            raise ShapeError("points: degenerate shape (all points coincide)")
+        points = as_points(points, n_points=self.n_points, name="points", spread=True)
         arrays = self._projection_arrays() if weights is None else None
         if arrays is not None:                  # the compiled alternation (same steps, no early stop)
             from . import compiled

@@ -10,7 +10,7 @@ from .errors import ImageError, ShapeError
 __all__ = ["as_points", "as_gray", "read_image", "check_training_set"]
 
 
-def as_points(points, n_points=None, name="points"):
+def as_points(points, n_points=None, name="points", spread=False):
     """Return `points` as a finite float64 ``(N, 2)`` array or raise `ShapeError`.
 
     Parameters
@@ -21,6 +21,9 @@ def as_points(points, n_points=None, name="points"):
         The required number of points.
     name : str
         Name of the argument, used in error messages.
+    spread : bool
+        Also require the points not to coincide (a shape a similarity can
+        be fitted to).
     """
     try:
         arr = np.asarray(points, dtype=np.float64)
@@ -33,6 +36,8 @@ def as_points(points, n_points=None, name="points"):
     if not np.all(np.isfinite(arr)):
         bad = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
         raise ShapeError(f"{name}: point {bad} is not finite ({arr[bad].tolist()})")
+    if spread and (len(arr) == 0 or np.ptp(arr, axis=0).max() <= 1e-9):
+        raise ShapeError(f"{name}: degenerate shape (all points coincide)")
     return arr
 
 

@@ -308,6 +308,8 @@ def test_bad_inputs(asm, synthetic):
     image, truth = test[0]
     with pytest.raises(aam.ShapeError, match="initial_shape.*68"):
         asm.fit(image, initial_shape=truth[:60])
+    with pytest.raises(aam.ShapeError, match="initial_shape: degenerate"):
+        asm.fit(image, initial_shape=np.full_like(truth, 40.0))
     bad = truth.copy()
     bad[3, 1] = np.nan
     with pytest.raises(aam.ShapeError, match="initial_shape.*point 3"):

@@ -144,6 +144,19 @@ def test_bad_fit_input(model, test_set):
         model.fit(np.zeros((0, 0)), box=bounding_box(truth))
     with pytest.raises(aam.ImageError, match="NaN"):
         model.fit(np.full((64, 64), np.nan, np.float32), box=(0, 0, 30, 30))
+    for method in ("aic", "sic", "poic"):                # not a ZeroDivisionError from a compiled loop
+        with pytest.raises(aam.ShapeError, match="initial_shape: degenerate"):
+            model.fit(image, initial_shape=np.full_like(truth, 50.0), method=method)
+
+
+def test_collapsed_and_collinear_starts_stop_finite(model, test_set):
+    image, truth = test_set[1]
+    line = np.stack([np.linspace(10, 200, len(truth)), np.full(len(truth), 100.0)], axis=1)
+    for start in (line, truth * 1e-6 + 100, truth * 1e6):
+        for method in ("aic", "sic", "poic"):
+            result = model.fit(image, initial_shape=start, method=method)
+            assert np.isfinite(result.points).all() and np.isfinite(result.residual)
+            assert result.status in ("diverged", "max_iter", "converged")
 
 
 def test_facemark_adapter(model, test_set):

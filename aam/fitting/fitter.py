@@ -239,7 +239,7 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
     max_iter, eps = parse_criteria(criteria)
     gray = as_gray(image)
     if initial_shape is not None:
-        start = as_points(initial_shape, n_points=model.n_points, name="initial_shape")
+        start = as_points(initial_shape, n_points=model.n_points, name="initial_shape", spread=True)
     elif box is not None:
         start = model.shape_from_box(box)
     else:
