@@ -185,6 +185,11 @@ def _chi2_bound(quantile, k):
     return float(np.sqrt(2.0 * gammaincinv(0.5 * k, quantile))) if k > 0 else 0.0
 
 
+#: A start far smaller than the model's face is enlarged at most this much
+#: (its fit is then poor, but bounded in memory and time).
+MAX_ENLARGEMENT = 4.0
+
+
 def _crop_pyramid(image, shape, f, pad, n_levels, name="image"):
     """Crop `image` around `shape` (+ `pad` pixels), scale it by about `f`, build the pyramid.
 
@@ -199,8 +204,10 @@ def _crop_pyramid(image, shape, f, pad, n_levels, name="image"):
     lo, hi = shape.min(axis=0) - pad, shape.max(axis=0) + pad
     x0, y0 = int(max(0, np.floor(lo[0]))), int(max(0, np.floor(lo[1])))
     x1, y1 = int(min(w, np.ceil(hi[0]) + 1)), int(min(h, np.ceil(hi[1]) + 1))
-    if x1 - x0 < 4 or y1 - y0 < 4:      # shape (almost) off the image: keep all of it
+    if x1 - x0 < 4 or y1 - y0 < 4:      # shape (almost) off the image, or a dot: keep all of it, unenlarged
         x0, y0, x1, y1 = 0, 0, w, h
+        f = min(f, 1.0)
+    f = min(f, MAX_ENLARGEMENT)
     crop = as_gray(image[y0:y1, x0:x1], name)
     scale, shift = 1.0, -np.array([x0, y0], dtype=np.float64)
     while f < 0.75 and min(crop.shape) >= 8:

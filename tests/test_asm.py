@@ -303,6 +303,19 @@ def test_bad_model_files(asm, tmp_path):
 
 # -- (d) input checks -----------------------------------------------------------
 
+def test_dot_sized_starts_end_finite_without_huge_images(asm, synthetic):
+    """A start far smaller than the model's face (a dot, a 3-pixel box) is not
+    enlarged into a gigantic image (OpenCV failed to allocate terabytes)."""
+    _, test = synthetic
+    image, truth = test[0]
+    hd = np.zeros((1080, 1920), np.uint8)
+    for img, kw in [(image, dict(initial_shape=truth * 1e-6 + 100)), (image, dict(box=(10, 10, 3, 3))),
+                    (hd, dict(initial_shape=truth * 1e-6 + 500))]:
+        result = asm.fit(img, **kw)
+        assert np.isfinite(result.points).all()
+
+
+
 def test_bad_inputs(asm, synthetic):
     train, test = synthetic
     image, truth = test[0]
