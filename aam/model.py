@@ -238,7 +238,9 @@ class AAM:
         n_levels = len(self.levels)
         shape_default = [DEFAULT_FIT_SHAPE_MODES[0]] + [DEFAULT_FIT_SHAPE_MODES[1]] * (n_levels - 1)
         shape_counts = _per_level(n_shape, n_levels, self.shape_model.n_modes, "n_shape", shape_default)
-        app_default = [DEFAULT_FIT_APPEARANCE_MODES[0]] * (n_levels - 1) + [DEFAULT_FIT_APPEARANCE_MODES[1]]
+        # a one-level model's only level is also its finest: all its appearance modes
+        app_default = ([DEFAULT_FIT_APPEARANCE_MODES[0]] + [DEFAULT_FIT_APPEARANCE_MODES[1]] * (n_levels - 1)
+                       if n_levels > 1 else [DEFAULT_FIT_APPEARANCE_MODES[1]])
         app_counts = _per_level(n_appearance, n_levels, None, "n_appearance", app_default)
         cache = self.__dict__.setdefault("_fitting_cache", {})
         key = (method, bool(prior), tuple(shape_counts), tuple(app_counts))
@@ -276,8 +278,8 @@ class AAM:
         n_shape, n_appearance : int or sequence of int, optional
             At most this many shape / appearance modes are used, for every
             level or per level (coarse to fine). By default the coarsest
-            level fits pose and 3 shape modes with 30 appearance modes, the
-            others 15 shape modes, all with 30 appearance modes.
+            level (the multi-start search) fits pose, 3 shape modes and 5
+            appearance modes, the others 15 shape and 30 appearance modes.
         n_starts : int
             Starts tried together at the coarsest level (the given one and
             its neighbours in shift, scale and the first shape mode, see
@@ -421,7 +423,12 @@ class AAM:
 
 
 DEFAULT_FIT_SHAPE_MODES = (3, 15)          # coarsest level, the others
-DEFAULT_FIT_APPEARANCE_MODES = (30, 30)    # all but the finest, the finest
+# coarsest level, the others. Few appearance modes on the multi-start level: an
+# appearance model that cannot explain a misplaced face away ranks the starts
+# better (cross-validation inside the training sets, aic, two draws of boxes:
+# IMM 0.0404 / 0.0347 with 30 modes, 0.0384 / 0.0333 with 5; LFPW 0.0409 /
+# 0.0411 with 30, 0.0371 / 0.0371 with 5), and the search costs 20% less.
+DEFAULT_FIT_APPEARANCE_MODES = (5, 30)
 
 
 def _per_level(value, n_levels, cap, name, default=None):
