@@ -238,9 +238,9 @@ class AAM:
         n_levels = len(self.levels)
         shape_default = [DEFAULT_FIT_SHAPE_MODES[0]] + [DEFAULT_FIT_SHAPE_MODES[1]] * (n_levels - 1)
         shape_counts = _per_level(n_shape, n_levels, self.shape_model.n_modes, "n_shape", shape_default)
+        coarse, finer = DEFAULT_FIT_APPEARANCE_MODES[method]
         # a one-level model's only level is also its finest: all its appearance modes
-        app_default = ([DEFAULT_FIT_APPEARANCE_MODES[0]] + [DEFAULT_FIT_APPEARANCE_MODES[1]] * (n_levels - 1)
-                       if n_levels > 1 else [DEFAULT_FIT_APPEARANCE_MODES[1]])
+        app_default = [coarse] + [finer] * (n_levels - 1) if n_levels > 1 else [finer]
         app_counts = _per_level(n_appearance, n_levels, None, "n_appearance", app_default)
         cache = self.__dict__.setdefault("_fitting_cache", {})
         key = (method, bool(prior), tuple(shape_counts), tuple(app_counts))
@@ -278,8 +278,9 @@ class AAM:
         n_shape, n_appearance : int or sequence of int, optional
             At most this many shape / appearance modes are used, for every
             level or per level (coarse to fine). By default the coarsest
-            level (the multi-start search) fits pose, 3 shape modes and 5
-            appearance modes, the others 15 shape and 30 appearance modes.
+            level (the multi-start search) fits pose and 3 shape modes with 5
+            appearance modes (aic, sic) or 30 (poic), the others 15 shape
+            and 30 appearance modes.
         n_starts : int
             Starts tried together at the coarsest level (the given one and
             its neighbours in shift, scale and the first shape mode, see
@@ -423,12 +424,14 @@ class AAM:
 
 
 DEFAULT_FIT_SHAPE_MODES = (3, 15)          # coarsest level, the others
-# coarsest level, the others. Few appearance modes on the multi-start level: an
-# appearance model that cannot explain a misplaced face away ranks the starts
-# better (cross-validation inside the training sets, aic, two draws of boxes:
-# IMM 0.0404 / 0.0347 with 30 modes, 0.0384 / 0.0333 with 5; LFPW 0.0409 /
-# 0.0411 with 30, 0.0371 / 0.0371 with 5), and the search costs 20% less.
-DEFAULT_FIT_APPEARANCE_MODES = (5, 30)
+# (coarsest level, the others) per method. For the appearance-aware rules, few
+# modes on the multi-start level: an appearance model that cannot explain a
+# misplaced face away ranks the starts better (cross-validation inside the
+# training sets, two draws of boxes: aic IMM 0.0404 / 0.0347 with 30 modes,
+# 0.0384 / 0.0333 with 5; LFPW 0.0409 / 0.0411 and 0.0371 / 0.0371; sic LFPW
+# 0.0432 -> 0.0384), and the search costs 20-25% less. Project-out gained
+# neither time nor failures there (LFPW fail 0.225 -> 0.255), so it keeps 30.
+DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)}
 
 
 def _per_level(value, n_levels, cap, name, default=None):
