@@ -167,9 +167,8 @@ def test_advance_hypotheses_backtracks_converges_and_diverges(level_data, rng):
     delta[3, 0] = 1e3                                            # a huge similarity step
     cost = np.array([0.5, 2.0, 0.9, 0.8])                        # hypothesis 1 got worse
     before = shapes.copy()
-    geometry = (d.basis, *d._vertex_affine_csc, d.mean_flat, d.scaled_modes, d.unscaled_modes)
     compiled.advance_hypotheses(np.arange(k), cost, delta, state, (0.01, 1e-3, d.ref_scale, 10.0, 4.0),
-                                point, best, base, track, geometry)
+                                point, best, base, track, d.geometry)
     best_cost, last_delta, step_length, status, active, n_iter, costs, updated = track
     # accepted: the best and the base are the evaluated point, the step length doubles, the step is composed
     np.testing.assert_allclose(best[0][0], before[0])

@@ -92,6 +92,9 @@ class LevelData:
         self.sigmas = shape_model.sigmas[: self.n_shape]
         self.scaled_modes = np.ascontiguousarray(self.modes * self.sigmas[:, None])     # c -> offsets
         self.unscaled_modes = np.ascontiguousarray((self.modes / self.sigmas[:, None]).T)   # offsets -> c
+        # what the compiled step rule needs to compose and project (aam.compiled.advance_hypotheses)
+        self.geometry = (self.basis, *self._vertex_affine_csc, self.mean_flat, self.scaled_modes,
+                         self.unscaled_modes)
 
     def steepest_descent(self, gradient):
         """``(D, n_p)`` steepest-descent images of a ``(P, C, 2)`` gradient."""
@@ -218,9 +221,6 @@ class ProjectOut:
     def appearance(self, textures, state):
         return ((textures - self.d.template) @ self.d.A.T).astype(np.float64)
 
-    def select(self, state, keep):
-        return state
-
 
 class _AppearanceAware:
     """Shared precomputation of the simultaneous and alternating rules."""
@@ -241,7 +241,7 @@ class _AppearanceAware:
         self.shape_weight = data.noise_var * data.prior if prior else np.zeros(n_p)
         self.app_weight = data.noise_var / data.tau ** 2 if prior else np.zeros(m)   # on raw b
         self.app_scale = 1.0 / (1.0 + self.app_weight)
-        self._unit = np.ones(m)
+        self._unit_weights = np.ones(m)
 
     def _systems(self, b, r):
         """``SD^T SD`` (K, n_p, n_p), ``A SD`` (K, m, n_p) and ``SD^T r`` (K, n_p) at appearances `b`."""
@@ -272,9 +272,6 @@ class _AppearanceAware:
     def appearance(self, textures, state):
         return self.app_scale * ((textures - self.d.template) @ self.d.A.T).astype(np.float64)
 
-    def select(self, state, keep):
-        return None if state is None else state[keep]
-
 
 class Alternating(_AppearanceAware):
     """Alternating inverse compositional: appearance in closed form, then shape."""
@@ -292,7 +289,7 @@ class Alternating(_AppearanceAware):
         r = e - b.astype(np.float32) @ d.A
         sdtsd, asd, sdtr = self._systems(b, r)
         ar = ae - b                                                # A r, as A A^T = I
-        delta = self._solve(sdtsd, asd, self._unit, ar, c, sdtr)
+        delta = self._solve(sdtsd, asd, self._unit_weights, ar, c, sdtr)
         return delta, _rms(r), b
 
 

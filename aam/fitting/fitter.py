@@ -77,9 +77,11 @@ def _normalise_rows(textures):
     return out
 
 
-#: Hypothesis states, as the compiled step writes them.
+#: Hypothesis states, as the compiled step writes them (codes 0, 1, 2).
 STATUS_NAMES = ("max_iter", "converged", "diverged")
-CONVERGED, DIVERGED = 1, 2
+DIVERGED = 2
+MAX_COORDINATE = 10.0    # a step taking a shape coordinate beyond this many sigmas diverged
+CLIP_COORDINATE = 4.0    # coordinates are clipped to +-this many sigmas
 
 
 class _Hypotheses:
@@ -116,7 +118,6 @@ class _Hypotheses:
         self.base = (self.shapes.copy(), self.c.copy(), self.pose.copy(), self.state.copy())
         self.last_delta = np.zeros((k, d.n_params))
         self.step_length = np.ones(k)
-        self.geometry = (d.basis, *d._vertex_affine_csc, d.mean_flat, d.scaled_modes, d.unscaled_modes)
 
     @property
     def costs(self):
@@ -140,11 +141,11 @@ class _Hypotheses:
         new_state = np.ascontiguousarray(state, dtype=np.float64) if self.stateful else self.state[:len(idx)]
         track = (self.best_cost, self.last_delta, self.step_length, self.status, self.active, self.n_iter,
                  self.cost_table, self.updated)
-        limits = (BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), 10.0, 4.0)
+        limits = (BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), MAX_COORDINATE, CLIP_COORDINATE)
         compiled.advance_hypotheses(idx, np.ascontiguousarray(cost, dtype=np.float64),
                                     np.ascontiguousarray(delta, dtype=np.float64), new_state, limits,
                                     (self.shapes, self.c, self.pose, self.state), self.best, self.base, track,
-                                    self.geometry)
+                                    d.geometry)
         if to_image is not None:
             for i in idx[self.updated[idx]]:
                 self.history[i].append(to_image(self.shapes[i]))
