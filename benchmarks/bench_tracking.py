@@ -78,7 +78,7 @@ def synthetic(seed=0):
     models["asm"] = aam.ASM.train(images, shapes)
     held_out = make_dataset(40, seed=7, image_size=size)
     rows = {}
-    (jump,), ((a, b),) = video.jump_at, video.no_face
+    (jump,), ((_, gap_end),) = video.jump_at, video.no_face
     for name, options in CONFIGS.items():
         model, tracker = _tracker(models, options)
         if tracker.thresholds["source"] != "calibrated":
@@ -106,7 +106,7 @@ def synthetic(seed=0):
             "max_error": float(np.nanmax(errors)),
             "drift": float(np.nanmean(errors[face[-50:]]) - np.nanmean(errors[face[:50]])),
             "reacquire_delay_jump": delay(jump),
-            "reacquire_delay_gap": delay(b),
+            "reacquire_delay_gap": delay(gap_end),
             "lost_on_face_frames": int(np.sum(video.face_present & ~tracked)),
             "lost_on_no_face_frames": int(np.sum(~video.face_present & ~tracked)),
             "no_face_frames": int(np.sum(~video.face_present)),
