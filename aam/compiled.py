@@ -11,9 +11,8 @@ import, and the first call of each kernel compiles it (cached on disk).
 import numpy as np
 from numba import njit
 
-__all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances", "channel_products",
-           "row_rms", "advance_hypotheses",
-           "gradient_orientations", "schur_steps"]
+__all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances",
+           "channel_products", "row_rms", "schur_steps", "advance_hypotheses", "gradient_orientations"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
