@@ -9,9 +9,10 @@
   the classical choice that makes AAMs work on faces in the wild.
 """
 
+import cv2
 import numpy as np
 
-__all__ = ["FEATURES", "compute_features", "n_channels"]
+__all__ = ["FEATURES", "compute_features", "n_channels", "downscale"]
 
 FEATURES = ("intensity", "igo")
 _CHANNELS = {"intensity": 1, "igo": 2}
@@ -44,3 +45,31 @@ def compute_features(gray, kind="intensity"):
 def _check(kind):
     if kind not in FEATURES:
         raise ValueError(f"features: unknown kind {kind!r}; choose one of {', '.join(FEATURES)}")
+
+
+def downscale(image, factor):
+    """Downscale `image` by `factor` (<= 1) with area averaging, so a frame sampled from it does not alias.
+
+    An integer part of the reduction is OpenCV's exact block average (its fast
+    path), the rest (less than 2x) a general area resize of the smaller image:
+    2-3x faster than one general ``INTER_AREA`` resize of the whole image, with
+    nearly the same pixels. The integer step drops the last (at most ``k-1``)
+    rows and columns.
+
+    Returns
+    -------
+    image : ndarray
+    f : (2,) ndarray
+        Per-axis factors actually applied: a point ``p`` maps to ``(p + 0.5) * f - 0.5``.
+    """
+    if factor >= 0.999:
+        return image, np.array([1.0, 1.0])
+    h, w = image.shape[:2]
+    k = int(np.floor(1.0 / factor + 1e-9))
+    if k >= 2 and h >= 2 * k and w >= 2 * k:
+        h, w = h // k * k, w // k * k
+        image = cv2.resize(image[:h, :w], (w // k, h // k), interpolation=cv2.INTER_AREA)
+    nw, nh = max(2, int(round(w * factor))), max(2, int(round(h * factor)))
+    if (nw, nh) != (image.shape[1], image.shape[0]):
+        image = cv2.resize(image, (nw, nh), interpolation=cv2.INTER_AREA)
+    return image, np.array([nw / w, nh / h])

@@ -6,13 +6,12 @@ import os
 import time
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from .appearance import AppearanceModel
 from .errors import AAMError, ModelFileError, ShapeError
 from .evaluation import bounding_box
-from .features import compute_features, n_channels
+from .features import compute_features, downscale, n_channels
 from .model_file import read_model_file, write_model_file
 from .procrustes import _fit_similarity
 from .progress import progress as progress_bar
@@ -54,20 +53,6 @@ class AAMLevel:
 def _shape_scale(model_mean, points):
     a, b, _, _ = _fit_similarity(model_mean, points)
     return float(np.hypot(a, b))
-
-
-def _resize_for(image, factor):
-    """Downscale `image` by `factor` (<= 1) with area averaging.
-
-    Returns the image and the per-axis factors actually applied; a point
-    ``p`` maps to ``(p + 0.5) * f - 0.5``.
-    """
-    if factor >= 0.999:
-        return image, np.array([1.0, 1.0])
-    h, w = image.shape[:2]
-    nw, nh = max(1, int(round(w * factor))), max(1, int(round(h * factor)))
-    out = cv2.resize(image, (nw, nh), interpolation=cv2.INTER_AREA)
-    return out, np.array([nw / w, nh / h])
 
 
 def _map_points(points, f):
@@ -491,7 +476,7 @@ def shape_in_box(mean, box, relation):
 def _sample_texture(warp, gray, points, factor, features):
     """Texture of `gray` at `points` on `warp`'s frame, the image first
     downscaled by `factor` (when < 1) so the frame does not alias."""
-    small, f = _resize_for(gray, min(1.0, factor))
+    small, f = downscale(gray, min(1.0, factor))
     return warp.sample(compute_features(small, features), _map_points(points, f))
 
 

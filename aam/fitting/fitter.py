@@ -5,7 +5,7 @@ import time
 import cv2
 import numpy as np
 
-from ..features import compute_features
+from ..features import compute_features, downscale
 from ..procrustes import _fit_similarity
 from ..validation import as_gray, as_points
 from .algorithms import ALGORITHMS, _rms
@@ -57,13 +57,7 @@ def _level_view(gray, shape, ref_scale, model_mean, features):
     x1, y1 = int(min(w, np.ceil(hi[0] + pad) + 1)), int(min(h, np.ceil(hi[1] + pad) + 1))
     if x1 - x0 < 2 or y1 - y0 < 2:          # shape (almost) entirely off the image
         x0, y0, x1, y1 = 0, 0, w, h
-    crop = gray[y0:y1, x0:x1]
-    if f < 0.999:
-        nw, nh = max(2, int(round((x1 - x0) * f))), max(2, int(round((y1 - y0) * f)))
-        crop = cv2.resize(crop, (nw, nh), interpolation=cv2.INTER_AREA)
-        fx = np.array([nw / (x1 - x0), nh / (y1 - y0)])
-    else:
-        fx = np.array([1.0, 1.0])
+    crop, fx = downscale(gray[y0:y1, x0:x1], f)
     return compute_features(crop, features), np.array([x0, y0], float), fx
 
 
