@@ -9,10 +9,11 @@ import, and the first call of each kernel compiles it (cached on disk).
 """
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 __all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances",
-           "channel_products", "row_rms", "schur_steps", "advance_hypotheses", "gradient_orientations"]
+           "channel_products", "row_rms", "schur_steps", "advance_hypotheses", "gradient_orientations",
+           "sample_texture", "project_out_level"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -428,3 +429,130 @@ def schur_steps(sdtsd, asd, weights, vector, shape_weight, c, sdtr, delta):
             for j in range(i + 1, n_p):
                 acc -= h[i, j] * delta[k, j]
             delta[k, i] = acc / h[i, i]
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def sample_texture(view, vertices, weights, shape, out):
+    """The texture of one shape, bilinear with border 0: :func:`warp_maps` and ``cv2.remap`` in one pass.
+
+    Interpolation is exact at the warped positions (OpenCV's remap rounds
+    them to 1/32 pixel for some channel counts, so the two differ by up to
+    that). Indices are unsigned where they cannot be negative, which spares
+    numba's wrap-around test on every read (2x faster).
+
+    Parameters
+    ----------
+    view : (H, W, C) float32, C-contiguous
+    vertices, weights : (P, 3) int64, float64
+    shape : (N, 2) float64
+    out : (P C,) float32, output
+    """
+    height, width, n_ch = view.shape
+    flat = view.reshape(-1)
+    row, step = uint64(width * n_ch), uint64(n_ch)
+    n_pix = vertices.shape[0]
+    xs, ys = np.empty(n_pix), np.empty(n_pix)
+    for p in range(n_pix):
+        a, b, c = vertices[p, 0], vertices[p, 1], vertices[p, 2]
+        wa, wb, wc = weights[p, 0], weights[p, 1], weights[p, 2]
+        xs[p] = wa * shape[a, 0] + wb * shape[b, 0] + wc * shape[c, 0]
+        ys[p] = wa * shape[a, 1] + wb * shape[b, 1] + wc * shape[c, 1]
+    one = np.float32(1.0)
+    for p in range(n_pix):
+        x, y = xs[p], ys[p]
+        o = uint64(p) * step
+        if 0.0 <= x < width - 1 and 0.0 <= y < height - 1:          # the 2 x 2 neighbours inside
+            sx, sy = uint64(x), uint64(y)
+            fx, fy = np.float32(x - sx), np.float32(y - sy)
+            i = sy * row + sx * step
+            j = i + row
+            for ch in range(n_ch):
+                u = uint64(ch)
+                out[o + u] = ((one - fy) * (flat[i + u] * (one - fx) + flat[i + step + u] * fx)
+                              + fy * (flat[j + u] * (one - fx) + flat[j + step + u] * fx))
+        elif -1.0 < x < width and -1.0 < y < height:                # on the edge: outside counts as 0
+            fx0, fy0 = np.floor(x), np.floor(y)
+            sx, sy = int(fx0), int(fy0)
+            fx, fy = np.float32(x - fx0), np.float32(y - fy0)
+            for ch in range(n_ch):
+                v = np.float32(0.0)
+                for dy in range(2):
+                    for dx in range(2):
+                        xx, yy = sx + dx, sy + dy
+                        if 0 <= xx < width and 0 <= yy < height:
+                            v += view[yy, xx, ch] * (fx if dx else one - fx) * (fy if dy else one - fy)
+                out[o + uint64(ch)] = v
+        else:                                                       # outside, or NaN
+            for ch in range(n_ch):
+                out[o + uint64(ch)] = 0.0
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def project_out_level(view, vertices, weights, rule, limits, point, best, base, track, geometry, texture, trail):
+    """Every iteration of a project-out fit of one hypothesis on one level.
+
+    Each iteration is :meth:`aam.fitting.algorithms.ProjectOut.step` (the
+    update and the project-out cost in one product), then
+    :func:`advance_hypotheses`, then the texture at the new shape
+    (:func:`sample_texture`, :func:`normalise_rows`), until the hypothesis
+    stops or the iterations run out (the length of ``track``'s cost table).
+
+    Parameters
+    ----------
+    view : (H, W, C) float32
+        The level's feature image.
+    vertices, weights : (P, 3)
+        The frame's pixels, as for :func:`warp_maps`.
+    rule : tuple
+        ``(template (D,) float32, update_and_appearance (n_p + m, D) float32,
+        pull (n_p, n) float64)``.
+    limits, point, best, base, track, geometry
+        As for :func:`advance_hypotheses`, with K = 1 and no state.
+    texture : (1, D) float32, output
+        The normalised texture at the current shape: sampled again first,
+        and at the final shape on return.
+    trail : (max_iter, N, 2) float64, output
+        The shape after every step that moved it.
+
+    Returns
+    -------
+    int
+        Rows of `trail` written.
+    """
+    template, update, pull = rule
+    shapes, c = point[0], point[1]
+    active, updated, costs = track[4], track[7], track[6]
+    n_p, dim = pull.shape[0], template.shape[0]
+    idx = np.zeros(1, np.int64)
+    cost = np.empty(1)
+    delta = np.empty((1, n_p))
+    no_state = np.empty((1, 0))
+    raw = np.empty((1, dim), np.float32)
+    e = np.empty(dim, np.float32)
+    n_trail = 0
+    sample_texture(view, vertices, weights, shapes[0], raw[0])      # every texture from this sampler
+    normalise_rows(raw, texture)
+    for _ in range(costs.shape[1]):
+        if not active[0]:
+            break
+        sq = 0.0
+        for i in range(dim):
+            e[i] = texture[0, i] - template[i]
+            sq += np.float64(e[i]) * e[i]
+        out = np.dot(update, e)
+        ae = 0.0
+        for i in range(n_p, out.shape[0]):
+            ae += np.float64(out[i]) * out[i]
+        for k in range(n_p):
+            total = np.float64(out[k])
+            for j in range(pull.shape[1]):
+                total += pull[k, j] * c[0, j]
+            delta[0, k] = total
+        cost[0] = np.sqrt(max(sq / dim - ae / dim, 0.0))
+        advance_hypotheses(idx, cost, delta, no_state, limits, point, best, base, track, geometry)
+        if updated[0]:
+            trail[n_trail] = shapes[0]
+            n_trail += 1
+        sample_texture(view, vertices, weights, shapes[0], raw[0])     # also after the last step: the
+        normalise_rows(raw, texture)                                     # level ends by comparing its cost
+    return n_trail

@@ -233,3 +233,75 @@ def test_schur_steps_match_numpy_solve(rng):
     # a singular system gives a non-finite step, not an exception
     compiled.schur_steps(np.zeros_like(sdtsd), np.zeros_like(asd), weights, vector, np.zeros(n_p), c, sdtr, delta)
     assert not np.isfinite(delta).all()
+
+
+def bilinear_numpy(image, points):
+    """Exact bilinear samples of (H, W, C) `image` at (P, 2) `points`, neighbours outside counting 0."""
+    h, w = image.shape[:2]
+    padded = np.zeros((h + 4, w + 4, image.shape[2]), image.dtype)
+    padded[2:-2, 2:-2] = image
+    x, y = points[:, 0] + 2, points[:, 1] + 2
+    keep = (x > 0) & (x < w + 3) & (y > 0) & (y < h + 3)
+    x, y = np.where(keep, x, 0), np.where(keep, y, 0)
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    out = (padded[y0, x0] * (1 - fx) * (1 - fy) + padded[y0, x0 + 1] * fx * (1 - fy)
+           + padded[y0 + 1, x0] * (1 - fx) * fy + padded[y0 + 1, x0 + 1] * fx * fy)
+    return np.where(keep[:, None], out, 0).ravel()
+
+
+@pytest.mark.parametrize("channels", [1, 2])
+def test_sample_texture_is_bilinear_like_remap(level_data, rng, channels):
+    """Inside, across the image's edges and wholly outside: exact bilinear samples, and within
+    OpenCV's 1/32-pixel rounding of what warp.sample (cv2.remap) gives."""
+    warp = level_data.warp
+    image = cv2.GaussianBlur(rng.uniform(0, 1, (90, 110, channels)).astype(np.float32), (0, 0), 1.0)
+    image = image.reshape(90, 110, channels)
+    view = image if channels > 1 else image[:, :, 0]
+    for shift in (40.0, -25.0, 70.0, 500.0):             # inside, off the top-left, off the bottom-right, off
+        shape = warp.reference_shape * rng.uniform(0.8, 1.1) + rng.normal(0, 1.5, warp.reference_shape.shape) + shift
+        out = np.empty(warp.n_pixels * channels, np.float32)
+        compiled.sample_texture(image, warp._pixel_vertices, warp._pixel_weights, shape, out)
+        np.testing.assert_allclose(out, bilinear_numpy(image, warp_positions_numpy(warp, shape[None])[0]), atol=1e-5)
+        np.testing.assert_allclose(out, warp.sample(view, shape).ravel(), atol=0.01)
+
+
+def test_project_out_level_matches_the_python_loop(monkeypatch):
+    """One compiled level of project-out takes the path of the rule's step and the compiled
+    bookkeeping, given the same samples (the Python loop here samples with the compiled sampler)."""
+    import aam.fitting.fitter as fitter
+
+    train = aam.load_dataset(SYNTHETIC / "train")
+    test = list(aam.load_dataset(SYNTHETIC / "test"))[:6]
+    model = aam.AAM.train(train.images, train.shapes, detector=False)
+
+    def fit_all():
+        box_rng = np.random.default_rng(5)
+        return [model.fit(image, box=aam.evaluation.perturbed_box(truth, box_rng), method="poic", n_starts=1)
+                for image, truth in test]
+
+    fast = fit_all()
+    monkeypatch.setattr(fitter, "COMPILED_PROJECT_OUT", False)
+    with_remap = fit_all()                                  # the Python loop, cv2.remap sampling
+
+    def exact_sample(warp, image, shape, interpolation=None):
+        view = image if image.ndim == 3 else image[:, :, None]
+        shapes = np.asarray(shape, dtype=np.float64).reshape(-1, warp.n_points, 2)
+        out = np.empty((len(shapes), warp.n_pixels * view.shape[2]), np.float32)
+        for k, s in enumerate(shapes):
+            compiled.sample_texture(np.ascontiguousarray(view, dtype=np.float32), warp._pixel_vertices,
+                                    warp._pixel_weights, s, out[k])
+        out = out.reshape((len(shapes), warp.n_pixels) + image.shape[2:])
+        return out[0] if np.ndim(shape) == 2 else out
+
+    monkeypatch.setattr(aam.PiecewiseAffineWarp, "sample", exact_sample)
+    slow = fit_all()
+    for a, b in zip(fast, slow):
+        assert a.n_iter == b.n_iter and a.status == b.status
+        np.testing.assert_allclose(a.points, b.points, atol=0.01)        # float32 sums in another order
+        np.testing.assert_allclose(a.costs, b.costs, rtol=1e-4)
+        assert len(a.history) == len(b.history) == 1 + sum(a.n_iter)
+        np.testing.assert_allclose(a.history[-1], a.points)
+    # and the samplers' 1/32-pixel difference leaves the accuracy where it was
+    errors = [np.mean([r.error(t) for r, (_, t) in zip(runs, test)]) for runs in (fast, with_remap)]
+    assert abs(errors[0] - errors[1]) < 0.003, errors

@@ -8,7 +8,7 @@ import numpy as np
 from ..features import compute_features, downscale
 from ..procrustes import _fit_similarity
 from ..validation import as_gray, as_points
-from .algorithms import ALGORITHMS, _rms
+from .algorithms import ALGORITHMS, ProjectOut, _rms
 from .result import FitResult
 
 __all__ = ["fit", "parse_criteria", "DEFAULT_CRITERIA"]
@@ -146,6 +146,25 @@ class _Hypotheses:
         self.fresh[idx] = False
         self._resample(np.flatnonzero(self.active))
 
+    def run_project_out(self, max_iter, eps, to_image):
+        """All the steps of a single project-out hypothesis, as one compiled loop."""
+        from .. import compiled
+
+        algo, d = self.algo, self.algo.d
+        view = self.feat if self.feat.ndim == 3 else self.feat[:, :, None]
+        trail = np.empty((max(max_iter, 1),) + self.shapes.shape[1:])
+        track = (self.best_cost, self.last_delta, self.step_length, self.status, self.active, self.n_iter,
+                 self.cost_table[:, :max_iter], self.updated)
+        limits = (BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), MAX_COORDINATE, CLIP_COORDINATE)
+        n_trail = compiled.project_out_level(
+            np.ascontiguousarray(view, dtype=np.float32), d.warp._pixel_vertices, d.warp._pixel_weights,
+            (d.template, algo.update_and_appearance, algo.pull), limits,
+            (self.shapes, self.c, self.pose, self.state), self.best, self.base, track, d.geometry,
+            self.textures, trail)
+        self.fresh[0] = True
+        if to_image is not None:
+            self.history[0] += [to_image(s) for s in trail[:n_trail]]
+
     def _resample(self, which):
         """Sample the textures of hypotheses `which` (indices) at their shapes."""
         d = self.algo.d
@@ -200,10 +219,19 @@ def start_offsets(n_starts):
     return offsets[:max(1, n_starts)]
 
 
+#: Run a single project-out hypothesis' level as one compiled loop
+#: (:func:`aam.compiled.project_out_level`); the tests switch it off to compare.
+COMPILED_PROJECT_OUT = True
+
+
 def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
     """Fit K hypotheses on one level; with several, keep the best third by
     texture residual every few iterations until one is left."""
     hyp = _Hypotheses(algo, feat, shapes, c, max_iter)
+    if len(shapes) == 1 and isinstance(algo, ProjectOut) and COMPILED_PROJECT_OUT:
+        hyp.run_project_out(max_iter, eps, to_image)
+        hyp.settle()
+        return hyp
     it = 0
     round_len = max(2, max_iter // 6)
     while it < max_iter and hyp.active.any():
