@@ -65,6 +65,10 @@ def summary(model):
         t = lv.texture
         lines.append(f"  scale {lv.scale:g}: frame {w}x{h} ({lv.warp.n_pixels} pixels), texture {t.n_modes} modes "
                      f"({100 * t.explained_variance_ratio.sum():.1f}%), combined {lv.appearance.n_modes} modes")
+    if hasattr(model, "start_regressor"):
+        reg = model.start_regressor
+        lines.append("  start regression: " + (f"{reg.n_stages} stages on the coarsest level, {reg.n_shape} shape modes"
+                                              if reg is not None else "none (the 45-start search is used)"))
     for key, value in model.meta.items():
         if key == "box_init":
             value = ", ".join(f"{k} box" for k, v in value.items() if v is not None) or "none"

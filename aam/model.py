@@ -10,12 +10,13 @@ import numpy as np
 
 from .appearance import AppearanceModel
 from .errors import AAMError, ModelFileError, ShapeError
-from .evaluation import bounding_box
+from .evaluation import bounding_box, perturbed_box
 from .features import compute_features, downscale, n_channels
 from .model_file import read_model_file, write_model_file
 from .procrustes import _fit_similarity
 from .progress import progress as progress_bar
 from .shape_model import ShapeModel
+from .start_regression import StartRegressor
 from .texture_model import TextureModel
 from .validation import as_gray, as_points, check_training_set
 from .warp import PiecewiseAffineWarp, triangulate
@@ -73,22 +74,26 @@ class AAM:
         The dense image feature the textures are built on.
     meta : dict
         Training summary (number of images, time, ...).
+    start_regressor : StartRegressor or None
+        The learnt start (:mod:`aam.start_regression`); None for a model
+        trained without it or written before it existed.
     """
 
     kind = "AAM"
 
-    def __init__(self, shape_model, levels, features="intensity", meta=None):
+    def __init__(self, shape_model, levels, features="intensity", meta=None, start_regressor=None):
         self.shape_model = shape_model
         self.levels = list(levels)
         self.features = features
         self.meta = dict(meta or {})
+        self.start_regressor = start_regressor
 
     # -- training ---------------------------------------------------------
     @classmethod
     def train(cls, images, shapes, scales=(0.5, 1.0), frame_pixels=2500, n_shape_modes=None,
               shape_variance=0.98, n_texture_modes=None, texture_variance=0.98, max_texture_modes=150,
               appearance_variance=0.98, triangles=None, contours=None, features="igo",
-              detector=True, progress=False):
+              detector=True, start_regression=True, progress=False):
         """Train an AAM from images and their landmarks.
 
         Parameters
@@ -101,9 +106,9 @@ class AAM:
             Resolutions of the levels relative to the finest.
         frame_pixels : int
             Number of pixels in the reference frame of the finest level. The
-            defaults give a coarse level of ~600 pixels, where the multi-start
-            search runs and which sets the capture range, and a finest level
-            of ~2,500. A third level of 10,000 pixels (``scales=(0.25, 0.5,
+            defaults give a coarse level of ~600 pixels, where the start
+            regression and the search over starts run, and a finest level of
+            ~2,500. A third level of 10,000 pixels (``scales=(0.25, 0.5,
             1)``, ``frame_pixels=10000``) took 40% of a fit's time and
             changed its error by 1% (cross-validation inside the IMM and
             LFPW training sets: aic 0.0403 vs 0.0404, 0.0405 vs 0.0409).
@@ -123,6 +128,12 @@ class AAM:
         detector : bool
             Run the Haar face detector on the training images and learn how
             its boxes relate to the landmarks (for ``box_kind="detector"``).
+        start_regression : bool or dict
+            Learn the start regression (:mod:`aam.start_regression`) that
+            takes a box start to the fit's capture range; a dict overrides
+            entries of :data:`START_REGRESSION` (``n_stages``, ``n_samples``
+            displaced starts per image, ``ridge``, ``perturbation`` in units
+            of the evaluation protocol's box noise, ``n_shape``).
         progress : bool
             Show a progress bar.
 
@@ -136,6 +147,7 @@ class AAM:
         if not scales or scales[0] <= 0 or scales[-1] > 1:
             raise ValueError(f"scales: each must be in (0, 1], got {scales}")
         n_channels(features)
+        options = _start_options(start_regression)
         shape_model = ShapeModel.train(shapes, n_modes=n_shape_modes, variance=shape_variance,
                                        contours=contours)
         mean = shape_model.mean
@@ -150,7 +162,9 @@ class AAM:
         sizes = [_shape_scale(mean, s) for s in shapes]
 
         levels = []
-        bar = progress_bar(total=len(scales) * len(images), desc="training AAM", enabled=progress)
+        n_work = len(scales) * len(images) + (options["n_samples"] * (options["n_stages"] + 1) * len(images)
+                                              if options else 0)
+        bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
         for scale in scales:
             warp = PiecewiseAffineWarp.from_shape(mean, n_pixels=frame_pixels * scale ** 2, triangles=tris)
             ref_pose = _fit_similarity(mean, warp.reference_shape)
@@ -165,15 +179,20 @@ class AAM:
             appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
                                                variance=appearance_variance)
             levels.append(AAMLevel(scale, warp, texture, appearance, ref_pose))
+        landmark_relation = box_relation(mean, shapes, [bounding_box(s) for s in shapes])
+        regressor = None
+        if options:
+            regressor = _train_start_regressor(levels[0], shape_model, features, grays, shapes,
+                                               landmark_relation, options, bar.update)
         bar.close()
         meta = {
             "n_training_images": len(images),
             "training_seconds": round(time.perf_counter() - start, 3),
             "mean_training_scale": float(np.median(sizes)),
-            "box_init": {"landmarks": box_relation(mean, shapes, [bounding_box(s) for s in shapes]),
+            "box_init": {"landmarks": landmark_relation,
                          "detector": _detector_relation(mean, grays, shapes) if detector else None},
         }
-        return cls(shape_model, levels, features, meta)
+        return cls(shape_model, levels, features, meta, regressor)
 
     # -- properties -------------------------------------------------------
     @property
@@ -240,8 +259,19 @@ class AAM:
             cache[key] = algos
         return cache[key]
 
+    def start_level_data(self):
+        """The coarsest level's fitting data with the start regression's shape modes (cached)."""
+        from .fitting.algorithms import LevelData
+
+        n_shape = min(self.start_regressor.n_shape, self.shape_model.n_modes)
+        cache = self.__dict__.setdefault("_fitting_cache", {})
+        key = ("data", id(self.levels[0]), n_shape, 0)
+        if key not in cache:
+            cache[key] = LevelData(self.levels[0], self.shape_model, n_shape, 0)
+        return cache[key]
+
     def fit(self, image, box=None, initial_shape=None, method="aic", criteria=None, prior=True,
-            n_shape=None, n_appearance=None, n_starts=45, keep_history=True):
+            n_shape=None, n_appearance=None, n_starts=None, regress=None, keep_history=True):
         """Fit the model to an image, coarse to fine.
 
         Parameters
@@ -263,15 +293,21 @@ class AAM:
         n_shape, n_appearance : int or sequence of int, optional
             At most this many shape / appearance modes are used, for every
             level or per level (coarse to fine). By default the coarsest
-            level (the multi-start search) fits pose and 3 shape modes with 5
-            appearance modes (aic, sic) or 30 (poic), the others 15 shape
-            and 30 appearance modes.
-        n_starts : int
+            level (start regression and search) fits pose and 3 shape modes
+            with 5 appearance modes (aic, sic) or 30 (poic), the others 15
+            shape and 30 appearance modes.
+        n_starts : int, optional
             Starts tried together at the coarsest level (the given one and
             its neighbours in shift, scale and the first shape mode, see
             :func:`aam.fitting.fitter.start_offsets`); the best third by
-            texture residual is kept every few iterations and the best goes on to the
-            finer levels. 1 fits from the given start only.
+            texture residual is kept every few iterations and the best goes
+            on to the finer levels. By default, after the start regression,
+            5 for aic and sic and 1 for poic; 45 without it (see
+            :data:`aam.fitting.fitter.REGRESSED_STARTS`).
+        regress : bool, optional
+            Move the start with the model's start regression
+            (:mod:`aam.start_regression`) before fitting. By default, when
+            the model has one (models trained before it existed do not).
         keep_history : bool
             Record the landmarks after every iteration.
 
@@ -283,7 +319,7 @@ class AAM:
 
         return fit(self, image, box=box, initial_shape=initial_shape, method=method, criteria=criteria,
                    prior=prior, n_shape=n_shape, n_appearance=n_appearance, n_starts=n_starts,
-                   keep_history=keep_history)
+                   regress=regress, keep_history=keep_history)
 
     # -- analysis / synthesis ---------------------------------------------
     def default_pose(self, image_size=None):
@@ -376,6 +412,10 @@ class AAM:
             "contours": [[list(idx), closed] for idx, closed in self.contours],
             "training": self.meta,
         }
+        if self.start_regressor is not None:
+            arrays.update(self.start_regressor.to_arrays("start_"))
+            meta["start_regression"] = {"n_stages": self.start_regressor.n_stages,
+                                        "n_shape": self.start_regressor.n_shape}
         write_model_file(path, self.kind, meta, arrays)
 
     @classmethod
@@ -399,13 +439,22 @@ class AAM:
                 appearance = AppearanceModel.from_arrays(arrays, f"{p}appearance_")
                 levels.append(AAMLevel(float(lm["scale"]), warp, texture, appearance,
                                        np.asarray(arrays[f"{p}reference_pose"], dtype=np.float64)))
+            regressor = None
+            start = meta.get("start_regression")            # absent in files written before it existed
+            if start is not None and levels:
+                n_shape = int(start["n_shape"])
+                if not 0 <= n_shape <= shape_model.n_modes:
+                    raise ModelFileError(f"{path}: start regression uses {n_shape} shape modes; "
+                                         f"the model has {shape_model.n_modes}")
+                regressor = StartRegressor.from_arrays(arrays, "start_", int(start["n_stages"]), n_shape,
+                                                       levels[0].texture.pca.mean.size, n_points, path)
         except ModelFileError:
             raise
         except (KeyError, TypeError, ValueError, AAMError, IndexError) as exc:
             raise ModelFileError(f"{path}: inconsistent or incomplete AAM model file ({type(exc).__name__}: {exc})") from None
         if not levels:
             raise ModelFileError(f"{path}: the model has no levels")
-        return cls(shape_model, levels, meta["features"], meta.get("training", {}))
+        return cls(shape_model, levels, meta["features"], meta.get("training", {}), regressor)
 
 
 DEFAULT_FIT_SHAPE_MODES = (3, 15)          # coarsest level, the others
@@ -416,7 +465,64 @@ DEFAULT_FIT_SHAPE_MODES = (3, 15)          # coarsest level, the others
 # 0.0384 / 0.0333 with 5; LFPW 0.0409 / 0.0411 and 0.0371 / 0.0371; sic LFPW
 # 0.0432 -> 0.0384), and the search costs 20-25% less. Project-out gained
 # neither time nor failures there (LFPW fail 0.225 -> 0.255), so it keeps 30.
+# After the start regression, with its 5 starts, 5 modes still win (aic IMM
+# 0.0275 vs 0.0274 with 30, LFPW 0.0350 vs 0.0365).
 DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)}
+
+
+#: Defaults of the start regression (``AAM.train(start_regression=...)``).
+#: Starts are displaced like the evaluation protocol's boxes (log-normal scale,
+#: sigma 0.1; normal shift, sigma 0.05 of the box), times `perturbation`, and
+#: turned by a normal angle of `rotation` degrees.
+START_REGRESSION = {"n_stages": 3, "n_samples": 20, "ridge": 3.0, "perturbation": 1.5, "rotation": 5.0,
+                    "n_shape": 3, "seed": 0}
+
+
+def _start_options(value):
+    """The start regression's options from ``True`` / ``False`` / a dict of overrides; None if off."""
+    if value is False or value is None:
+        return None
+    options = dict(START_REGRESSION)
+    if value is not True:
+        if not isinstance(value, dict):
+            raise ValueError(f"start_regression: expected True, False or a dict, got {value!r}")
+        unknown = set(value) - set(options)
+        if unknown:
+            raise ValueError(f"start_regression: unknown option(s) {', '.join(sorted(unknown))}; "
+                             f"known: {', '.join(options)}")
+        options.update(value)
+    for key in ("n_stages", "n_samples"):
+        if int(options[key]) < 1:
+            raise ValueError(f"start_regression: {key} must be >= 1, got {options[key]!r}")
+    for key in ("ridge", "perturbation", "rotation"):
+        if not float(options[key]) >= 0:
+            raise ValueError(f"start_regression: {key} must be >= 0, got {options[key]!r}")
+    return options
+
+
+def _train_start_regressor(level, shape_model, features, grays, shapes, relation, options, update):
+    """Displace starts on every training image and learn the start regression on them."""
+    from .fitting.algorithms import LevelData
+    from .fitting.fitter import _level_view
+
+    data = LevelData(level, shape_model, min(int(options["n_shape"]), shape_model.n_modes), 0)
+    rng = np.random.default_rng(options["seed"])
+    k, turn = float(options["perturbation"]), np.deg2rad(float(options["rotation"]))
+    views, starts, truths = [], [], []
+    for gray, truth in zip(grays, shapes):
+        for _ in range(int(options["n_samples"])):
+            start = shape_in_box(shape_model.mean, perturbed_box(truth, rng, 0.1 * k, 0.05 * k), relation)
+            if turn > 0:
+                a = rng.normal(0.0, turn)
+                centre = start.mean(axis=0)
+                start = (start - centre) @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + centre
+            view, offset, f = _level_view(gray, start, level.reference_scale, data.mean, features)
+            views.append(view)
+            starts.append((start - offset + 0.5) * f - 0.5)
+            truths.append((truth - offset + 0.5) * f - 0.5)
+            update(1)
+    return StartRegressor.train(data, views, starts, truths, int(options["n_stages"]), float(options["ridge"]),
+                                update)
 
 
 def _per_level(value, n_levels, cap, name, default=None):

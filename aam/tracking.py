@@ -559,8 +559,8 @@ class Tracker:
     def _fit_track(self, gray, start):
         if self.is_aam:
             return self.view.fit(gray, initial_shape=start, method=self.method, criteria=self.criteria,
-                                 n_starts=1, n_shape=self.n_shape, n_appearance=self.n_appearance,
-                                 keep_history=False)
+                                 n_starts=1, regress=False, n_shape=self.n_shape,
+                                 n_appearance=self.n_appearance, keep_history=False)
         return self.model.fit(gray, initial_shape=start, criteria=self.criteria, keep_history=False)
 
     def _fit_full(self, gray, start, n_starts):

@@ -37,8 +37,13 @@ def main():
         for prior in (True, False):
             rows[f"{method}{'' if prior else ' (no prior)'}"] = evaluate(model, test, boxes, method=method,
                                                                         prior=prior)
+    for method in ("aic", "sic"):
+        rows[f"{method}, regressed start only"] = evaluate(model, test, boxes, method=method, n_starts=1)
     for method in ("aic", "sic", "poic"):
-        rows[f"{method}, 1 start"] = evaluate(model, test, boxes, method=method, n_starts=1)
+        rows[f"{method}, 45-start search without the start regression"] = evaluate(
+            model, test, boxes, method=method, regress=False)
+        rows[f"{method}, the box's start only"] = evaluate(model, test, boxes, method=method, regress=False,
+                                                         n_starts=1)
     asm = aam.ASM.train(train.images, train.shapes, contours=train.contours)
     rows["asm (Active Shape Model)"] = evaluate(asm, test, boxes)
     print(table(rows, "IMM, starts from ../shared/data/boxes/imm_test_perturbed.json"))

@@ -30,6 +30,9 @@ def main():
         for method in args.methods.split(","):
             row = evaluate(model, test, boxes, method=method)
             rows[f"{method}, {features}"] = row
+            if features == "igo":
+                rows[f"{method}, {features}, 45-start search without the start regression"] = evaluate(
+                    model, test, boxes, method=method, regress=False)
     asm = aam.ASM.train(train.images, train.shapes, contours=train.contours)
     rows["asm (Active Shape Model)"] = evaluate(asm, test, boxes)
     print(table(rows, "300-W LFPW testset, starts from ../shared/data/boxes/lfpw_test_perturbed.json"))

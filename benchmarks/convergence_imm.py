@@ -30,8 +30,12 @@ def main():
     model = aam.AAM.train(train.images, train.shapes, contours=train.contours, detector=False)
     magnitudes = np.round(np.arange(0.0, 0.31, 0.05), 2)
     asm = aam.ASM.train(train.images, train.shapes, contours=train.contours)
-    methods = {"poic": {"method": "poic", "n_starts": 1}, "sic": {"method": "sic", "n_starts": 1},
-               "aic": {"method": "aic", "n_starts": 1}, "aic, 45 starts (default)": {"method": "aic"},
+    # the update rules alone (one start, no start regression), then the default fit
+    methods = {"poic": {"method": "poic", "n_starts": 1, "regress": False},
+               "sic": {"method": "sic", "n_starts": 1, "regress": False},
+               "aic": {"method": "aic", "n_starts": 1, "regress": False},
+               "aic, 45 starts": {"method": "aic", "regress": False},
+               "aic, default (start regression, 5 starts)": {"method": "aic"},
                "asm": (asm, {})}
     seen = train.subset(list(range(0, len(train), 3)))          # 60 images of training persons
     report = {}

@@ -58,7 +58,7 @@ def main():
             models.append(aam.AAM.train([grays[i] for i in idx], [train.shapes[i] for i in idx],
                                         contours=train.contours, detector=False, **keywords(train_text)))
         for fit_text in args.fit or [""]:
-            options = dict(method=args.method, keep_history=False, **keywords(fit_text))
+            options = {"method": args.method, "keep_history": False, **keywords(fit_text)}
             errors, times = [], []
             for fold, model in enumerate(models):
                 held = np.flatnonzero(folds == fold)

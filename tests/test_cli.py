@@ -18,6 +18,7 @@ def test_train_and_info(model_path, capsys):
     assert main(["info", str(model_path)]) == 0
     out = capsys.readouterr().out
     assert "68 points" in out and "shape model" in out and "scale 1" in out
+    assert "start regression: 3 stages" in out
 
 
 def test_fit_writes_pts_and_overlay(model_path, tmp_path, capsys):

@@ -273,7 +273,7 @@ def test_project_out_level_matches_the_python_loop(monkeypatch):
 
     train = aam.load_dataset(SYNTHETIC / "train")
     test = list(aam.load_dataset(SYNTHETIC / "test"))[:6]
-    model = aam.AAM.train(train.images, train.shapes, detector=False)
+    model = aam.AAM.train(train.images, train.shapes, detector=False, start_regression=False)
 
     def fit_all():
         box_rng = np.random.default_rng(5)

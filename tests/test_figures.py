@@ -108,7 +108,7 @@ def test_error_history_starts_at_initial_error(model, data):
     box = aam.evaluation.perturbed_box(gt, np.random.default_rng(3))
     result = model.fit(image, box=box, n_starts=1)
     err = figures.error_history(result, gt)
-    assert len(err) == len(result.history) == 1 + sum(result.n_iter)
+    assert len(err) == len(result.history) == 1 + int(result.regressed) + sum(result.n_iter)
     assert err[0] == pytest.approx(result.initial_error(gt))
     assert err[-1] == pytest.approx(result.error(gt))
 

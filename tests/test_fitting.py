@@ -73,11 +73,19 @@ def test_recovers_a_model_instance_exactly(intensity_model):
                                        pose * [1.06, 0, 1, 1] + [0, 0.03 * pose[0], 4, -3])
     start_err = np.sqrt(np.mean(np.sum((start - truth) ** 2, axis=1)))
     assert start_err > 5
-    for method in ("aic", "sic", "poic"):
-        result = model.fit(image, initial_shape=start, method=method, prior=False,
-                           criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 0.01))
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 0.01)
+    for method in ("aic", "sic", "poic"):        # the update rules alone, from the given start
+        result = model.fit(image, initial_shape=start, method=method, prior=False, criteria=criteria,
+                           regress=False)
         err = np.sqrt(np.mean(np.sum((result.points - truth) ** 2, axis=1)))
         assert err < 1.0, (method, err)      # RMS pixels, from a start 6 px off
+    # the start regression takes that start to 1.7 px; aic and sic go on to the truth. (Project-out
+    # stops at 1.1 px there: its fixed Jacobian ignores the appearance, and at that point none of its
+    # steps lowers the cost.)
+    for method in ("aic", "sic"):
+        result = model.fit(image, initial_shape=start, method=method, prior=False, criteria=criteria)
+        err = np.sqrt(np.mean(np.sum((result.points - truth) ** 2, axis=1)))
+        assert result.regressed and err < 1.0, (method, err)
 
 
 def test_result_records_the_fit(model, test_set):
@@ -86,7 +94,8 @@ def test_result_records_the_fit(model, test_set):
     n = model.n_points
     assert result.points.shape == (n, 2) and result.initial_points.shape == (n, 2)
     assert len(result.n_iter) == len(model.levels)
-    assert len(result.history) == sum(result.n_iter) + 1
+    assert result.regressed      # the model has a start regression: it moved the start
+    assert len(result.history) == 1 + 1 + sum(result.n_iter)
     assert len(result.costs) == sum(result.n_iter)
     np.testing.assert_array_equal(result.history[0], result.initial_points)
     np.testing.assert_allclose(result.history[-1], result.points)

@@ -5,6 +5,7 @@ import time
 import cv2
 import numpy as np
 
+from ..errors import AAMError
 from ..features import compute_features, downscale
 from ..procrustes import _fit_similarity
 from ..validation import as_gray, as_points
@@ -70,6 +71,17 @@ def _normalise_rows(textures):
     compiled.normalise_rows(flat, out)
     return out
 
+
+#: Starts at the coarsest level by default: after the start regression, the
+#: regressed start and its 4 diagonal neighbours for the appearance-aware
+#: rules, the regressed start alone for project-out (the fast rule); 45
+#: (:func:`start_offsets`) without it. Cross-validation inside the training
+#: sets (``benchmarks/cv_defaults.py``), mean error with 1 / 5 starts: aic IMM
+#: 0.0280 / 0.0275, LFPW 0.0390 / 0.0350; sic 0.0280 / 0.0274, 0.0395 / 0.0357;
+#: poic 0.0292 / 0.0291, 0.0472 / 0.0430. The 45-start search without the
+#: regression: aic 0.0375 and 0.0381, poic 0.0438 and 0.0501.
+REGRESSED_STARTS = {"aic": 5, "sic": 5, "poic": 1}
+SEARCH_STARTS = 45
 
 #: Hypothesis states, as the compiled step writes them (codes 0, 1, 2).
 STATUS_NAMES = ("max_iter", "converged", "diverged")
@@ -251,7 +263,7 @@ def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
 
 
 def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None, prior=True,
-        n_shape=None, n_appearance=None, n_starts=45, keep_history=True):
+        n_shape=None, n_appearance=None, n_starts=None, regress=None, keep_history=True):
     """Fit `model` to `image` by inverse-compositional alignment, coarse to fine.
 
     See :meth:`aam.AAM.fit` for the parameters.
@@ -268,6 +280,14 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
     else:
         raise ValueError("fit: give a box=(x, y, w, h) or an initial_shape")
     algos = model.fitting_algorithms(method, prior=prior, n_shape=n_shape, n_appearance=n_appearance)
+    regressor = getattr(model, "start_regressor", None)
+    if regress is None:
+        regress = regressor is not None
+    elif regress and regressor is None:
+        raise AAMError("regress: the model has no start regression (trained without it, or by an older "
+                       "version); retrain it, or fit with regress=False")
+    if n_starts is None:
+        n_starts = REGRESSED_STARTS[method] if regress else SEARCH_STARTS
 
     shape = start.copy()
     history = [start.copy()] if keep_history else []
@@ -280,6 +300,10 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
         feat, offset, f = _level_view(gray, shape, lv.reference_scale, d.mean, model.features)
         to_image = (lambda p, f=f, offset=offset: (p + 0.5) / f - 0.5 + offset) if keep_history else None
         s0 = (shape - offset + 0.5) * f - 0.5
+        if i == 0 and regress:
+            s0 = regressor.refine(model.start_level_data(), feat, s0)
+            if keep_history:
+                history.append(to_image(s0))
         if i == 0 and n_starts > 1:
             size = float(np.mean(s0.max(axis=0) - s0.min(axis=0)))
             centre = s0.mean(axis=0)
@@ -324,4 +348,5 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
         mahalanobis=float(np.sqrt(np.sum(c_full ** 2))),
         residual=float(residual[0]),
         method=method,
+        regressed=bool(regress),
     )

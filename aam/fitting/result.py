@@ -20,9 +20,10 @@ class FitResult:
     initial_points : (N, 2) ndarray
         Where the fit started.
     history : list of (N, 2) ndarray
-        The landmarks after every iteration (first entry: the start). A
-        level's last entry is where it ended: its lowest-cost point, which
-        a last step that raised the cost gives back.
+        The start, then the start after the start regression (when
+        `regressed`), then the landmarks after every iteration. A level's
+        last entry is where it ended: its lowest-cost point, which a last
+        step that raised the cost gives back.
     costs : ndarray
         RMS residual of the normalised texture at each iteration.
     params : dict
@@ -42,6 +43,8 @@ class FitResult:
         final shape (finest level): large when the image there is unlike
         the model.
     method : str
+    regressed : bool
+        The start regression moved the start before the first iteration.
     """
 
     points: np.ndarray
@@ -56,6 +59,7 @@ class FitResult:
     mahalanobis: float
     residual: float
     method: str
+    regressed: bool = False
 
     def error(self, ground_truth):
         """Normalised point error against `ground_truth` (see :mod:`aam.evaluation`)."""

@@ -1,0 +1,141 @@
+"""A learned start: a short cascade of linear regressions from texture to landmarks.
+
+Cootes, Edwards & Taylor (1998) searched with an AAM by a linear map, learnt
+from displaced training examples, from the texture sampled at the current
+shape to the correction of that shape. Applied as a cascade, each stage learnt
+on what the previous stages leave (as in Xiong & De la Torre's supervised
+descent, 2013), a few such maps bring a start from a face box into the
+capture range of the inverse-compositional fit for the cost of a few texture
+samples, where a search over many starts would otherwise be needed.
+
+Each stage works on the model's coarsest level: the texture is sampled at the
+current shape, normalised like the fitter's, less the mean texture; the stage
+predicts the displacement of the landmarks in the shape model's own frame
+(the current shape's pose divided out), so the map does not depend on where,
+how large or how turned the face is. After each stage the shape is projected
+onto the first shape modes.
+"""
+
+import numpy as np
+
+from .errors import ModelFileError
+from .procrustes import apply_similarity, invert_similarity
+
+__all__ = ["StartRegressor"]
+
+
+class StartRegressor:
+    """A cascade of linear maps from coarse-level texture to landmark correction.
+
+    Parameters
+    ----------
+    stages : list of (D + 1, 2N) ndarray
+        One map per stage; the last row is the bias.
+    n_shape : int
+        Shape modes the shape is projected onto after each stage.
+    """
+
+    def __init__(self, stages, n_shape):
+        self.stages = [np.ascontiguousarray(R, dtype=np.float32) for R in stages]
+        self.n_shape = int(n_shape)
+
+    @property
+    def n_stages(self):
+        return len(self.stages)
+
+    @classmethod
+    def train(cls, data, views, starts, truths, n_stages=3, ridge=1.0, progress=None):
+        """Learn the cascade from displaced starts on training images.
+
+        Parameters
+        ----------
+        data : aam.fitting.algorithms.LevelData
+            The coarsest level (frame, mean texture, shape projection).
+        views : sequence of ndarray
+            The feature image each start is fitted on (as the fitter crops it).
+        starts, truths : (S, N, 2) array_like
+            Each start and its ground truth, in the coordinates of its view.
+        n_stages : int
+        ridge : float
+            Ridge penalty, relative to the mean squared feature times the
+            number of samples.
+        progress : callable, optional
+            Called with the number of samples done after each sample's features.
+        """
+        c, pose = data.project_shape(np.asarray(starts, dtype=np.float64), np.zeros((len(starts), data.n_shape)))
+        truths = np.asarray(truths, dtype=np.float64)
+        stages = []
+        for _ in range(n_stages):
+            shapes = data.shape_of(c, pose)
+            X = np.empty((len(shapes), data.template.size + 1), np.float32)
+            for k, (view, s) in enumerate(zip(views, shapes)):
+                X[k, :-1] = _features(data, view, s)
+                if progress is not None:
+                    progress(1)
+            X[:, -1] = 1.0
+            local = _instances(data, c)
+            Y = np.stack([(apply_similarity(t, invert_similarity(p)) - m).ravel() for t, p, m in zip(truths, pose, local)])
+            X64 = X.astype(np.float64)
+            gram = X64.T @ X64
+            penalty = ridge * len(X) * float(np.mean(X64[:, :-1] ** 2))
+            gram[np.arange(len(gram) - 1), np.arange(len(gram) - 1)] += penalty
+            R = np.linalg.solve(gram, X64.T @ Y)
+            stages.append(R)
+            moved = (local.reshape(len(local), -1) + X64 @ R).reshape(local.shape)
+            c, pose = data.project_shape(np.stack([apply_similarity(m, p) for m, p in zip(moved, pose)]), c)
+        return cls(stages, data.n_shape)
+
+    def refine(self, data, view, shape):
+        """The start `shape` (in `view`'s coordinates) after every stage.
+
+        Parameters
+        ----------
+        data : aam.fitting.algorithms.LevelData
+            The coarsest level with :attr:`n_shape` shape modes
+            (:meth:`aam.AAM.start_level_data`).
+        view : ndarray
+            The feature image of that level.
+        shape : (N, 2) ndarray
+        """
+        c, pose = data.project_shape(shape[None], np.zeros((1, data.n_shape)))
+        for R in self.stages:
+            x = _features(data, view, data.shape_of(c, pose)[0])
+            moved = _instances(data, c)[0] + (x @ R[:-1] + R[-1]).astype(np.float64).reshape(-1, 2)
+            c, pose = data.project_shape(apply_similarity(moved, pose[0])[None], c)
+        return data.shape_of(c, pose)[0]
+
+    # -- files ------------------------------------------------------------
+    def to_arrays(self, prefix):
+        return {f"{prefix}stage{k}": R for k, R in enumerate(self.stages)}
+
+    @classmethod
+    def from_arrays(cls, arrays, prefix, n_stages, n_shape, n_features, n_points, path="model"):
+        """Read a cascade written by :meth:`to_arrays`, checking every stage's size."""
+        stages = []
+        for k in range(int(n_stages)):
+            key = f"{prefix}stage{k}"
+            if key not in arrays:
+                raise ModelFileError(f"{path}: start regression stage {k} is missing")
+            R = arrays[key]
+            if R.shape != (n_features + 1, 2 * n_points) or not np.all(np.isfinite(R)):
+                raise ModelFileError(f"{path}: start regression stage {k} has shape {R.shape} or non-finite "
+                                     f"values; expected ({n_features + 1}, {2 * n_points}) finite")
+            stages.append(R)
+        return cls(stages, n_shape)
+
+
+def _features(data, view, shape):
+    """The normalised texture at `shape` less the mean texture (float32, (D,))."""
+    from . import compiled
+
+    view = view if view.ndim == 3 else view[:, :, None]
+    raw = np.empty((1, data.template.size), np.float32)
+    compiled.sample_texture(np.ascontiguousarray(view, dtype=np.float32), data.warp._pixel_vertices,
+                            data.warp._pixel_weights, shape, raw[0])
+    compiled.normalise_rows(raw, raw)
+    return raw[0] - data.template
+
+
+def _instances(data, c):
+    """Model-frame shapes ``(K, N, 2)`` of coordinates `c`."""
+    return (data.mean_flat + c @ data.scaled_modes).reshape(len(c), -1, 2)
