@@ -43,6 +43,10 @@ def parse_criteria(criteria):
     return (max_iter if use_count else 1000), (eps if use_eps else 0.0)
 
 
+#: Margin of a level's view around the shape, in face sizes (plus 8 pixels).
+VIEW_PAD = 0.6
+
+
 def _level_view(gray, shape, ref_scale, model_mean, features):
     """Crop around `shape` and downscale so the face matches the frame's resolution.
 
@@ -53,7 +57,7 @@ def _level_view(gray, shape, ref_scale, model_mean, features):
     f = min(1.0, ref_scale / max(scale, 1e-9))
     h, w = gray.shape
     lo, hi = shape.min(axis=0), shape.max(axis=0)
-    pad = 0.6 * (hi - lo).max() + 8
+    pad = VIEW_PAD * (hi - lo).max() + 8
     x0, y0 = int(max(0, np.floor(lo[0] - pad))), int(max(0, np.floor(lo[1] - pad)))
     x1, y1 = int(min(w, np.ceil(hi[0] + pad) + 1)), int(min(h, np.ceil(hi[1] + pad) + 1))
     if x1 - x0 < 2 or y1 - y0 < 2:          # shape (almost) entirely off the image
@@ -100,13 +104,16 @@ class _Hypotheses:
     (:func:`aam.compiled.advance_hypotheses`) on the arrays kept here.
     """
 
-    def __init__(self, algo, feat, shapes, c, max_iter=0):
+    def __init__(self, algo, feat, shapes, c, max_iter=0, sample=True):
         d = algo.d
         self.algo, self.feat = algo, feat
         self.c, self.pose = d.project_shape(shapes, c)
         self.shapes = d.shape_of(self.c, self.pose)
-        self.textures = _normalise_rows(d.warp.sample(feat, self.shapes))
-        self.fresh = np.ones(len(shapes), bool)          # textures[k] is what shapes[k] samples
+        if sample:
+            self.textures = _normalise_rows(d.warp.sample(feat, self.shapes))
+        else:                                            # the caller samples (the compiled project-out level)
+            self.textures = np.empty((len(shapes), d.template.size), np.float32)
+        self.fresh = np.full(len(shapes), bool(sample))  # textures[k] is what shapes[k] samples
         start = algo.start(self.textures)
         self.stateful = start is not None
         k = len(shapes)
@@ -239,11 +246,12 @@ COMPILED_PROJECT_OUT = True
 def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
     """Fit K hypotheses on one level; with several, keep the best third by
     texture residual every few iterations until one is left."""
-    hyp = _Hypotheses(algo, feat, shapes, c, max_iter)
     if len(shapes) == 1 and isinstance(algo, ProjectOut) and COMPILED_PROJECT_OUT:
+        hyp = _Hypotheses(algo, feat, shapes, c, max_iter, sample=False)
         hyp.run_project_out(max_iter, eps, to_image)
         hyp.settle()
         return hyp
+    hyp = _Hypotheses(algo, feat, shapes, c, max_iter)
     it = 0
     round_len = max(2, max_iter // 6)
     while it < max_iter and hyp.active.any():
