@@ -473,8 +473,17 @@ DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)
 #: Defaults of the start regression (``AAM.train(start_regression=...)``).
 #: Starts are displaced like the evaluation protocol's boxes (log-normal scale,
 #: sigma 0.1; normal shift, sigma 0.05 of the box), times `perturbation`, and
-#: turned by a normal angle of `rotation` degrees.
-START_REGRESSION = {"n_stages": 3, "n_samples": 20, "ridge": 3.0, "perturbation": 1.5, "rotation": 5.0,
+#: turned by a normal angle of `rotation` degrees. Cross-validation inside the
+#: training sets (mean error from protocol boxes; share of fits within 0.04
+#: from starts 0.2 / 0.3 face sizes off), aic with its 5 starts | poic:
+#:   perturbation 1.5: IMM 0.0274, 0.83 / 0.21 | 0.0292, 0.68 / 0.10;
+#:                     LFPW 0.0350, 0.64 / 0.08 | 0.0472, 0.30 / 0.00
+#:   perturbation 2.0: IMM 0.0274, 0.86 / 0.33 | 0.0290, 0.75 / 0.19;
+#:                     LFPW 0.0360, 0.70 / 0.15 | 0.0491, 0.37 / 0.02
+#:   perturbation 2.5: IMM 0.0274, 0.91 / 0.52 | 0.0307, 0.78 / 0.33;
+#:                     LFPW 0.0366, 0.72 / 0.19 | 0.0531, 0.45 / 0.04
+#: 2.0 gives up a little on boxes like the protocol's for much on worse ones.
+START_REGRESSION = {"n_stages": 3, "n_samples": 20, "ridge": 3.0, "perturbation": 2.0, "rotation": 5.0,
                     "n_shape": 3, "seed": 0}
 
 
