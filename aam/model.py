@@ -517,21 +517,41 @@ def _train_start_regressor(level, shape_model, features, grays, shapes, relation
     data = LevelData(level, shape_model, min(int(options["n_shape"]), shape_model.n_modes), 0)
     rng = np.random.default_rng(options["seed"])
     k, turn = float(options["perturbation"]), np.deg2rad(float(options["rotation"]))
-    views, starts, truths = [], [], []
-    for gray, truth in zip(grays, shapes):
+    owners, image_starts, starts, truths = [], [], [], []
+    for i, (gray, truth) in enumerate(zip(grays, shapes)):
         for _ in range(int(options["n_samples"])):
             start = shape_in_box(shape_model.mean, perturbed_box(truth, rng, 0.1 * k, 0.05 * k), relation)
             if turn > 0:
                 a = rng.normal(0.0, turn)
                 centre = start.mean(axis=0)
                 start = (start - centre) @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + centre
-            view, offset, f = _level_view(gray, start, level.reference_scale, data.mean, features)
-            views.append(view)
+            _, offset, f = _level_view(gray, start, level.reference_scale, data.mean, features)
+            owners.append(i)
+            image_starts.append(start)
             starts.append((start - offset + 0.5) * f - 0.5)
             truths.append((truth - offset + 0.5) * f - 0.5)
             update(1)
+    views = _StartViews(grays, owners, image_starts, level.reference_scale, data.mean, features)
     return StartRegressor.train(data, views, starts, truths, int(options["n_stages"]), float(options["ridge"]),
                                 update)
+
+
+class _StartViews:
+    """The level view of each displaced start, made again on every pass rather than
+    held: 20 starts of ~30 KB per image would hold ~0.5 GB for 800 images."""
+
+    def __init__(self, grays, owners, starts, ref_scale, mean, features):
+        self.grays, self.owners, self.starts = grays, owners, starts
+        self.args = (ref_scale, mean, features)
+
+    def __len__(self):
+        return len(self.starts)
+
+    def __iter__(self):
+        from .fitting.fitter import _level_view
+
+        for i, start in zip(self.owners, self.starts):
+            yield _level_view(self.grays[i], start, *self.args)[0]
 
 
 def _per_level(value, n_levels, cap, name, default=None):

@@ -117,9 +117,11 @@ class StartRegressor:
             if key not in arrays:
                 raise ModelFileError(f"{path}: start regression stage {k} is missing")
             R = arrays[key]
-            if R.shape != (n_features + 1, 2 * n_points) or not np.all(np.isfinite(R)):
-                raise ModelFileError(f"{path}: start regression stage {k} has shape {R.shape} or non-finite "
-                                     f"values; expected ({n_features + 1}, {2 * n_points}) finite")
+            if R.shape != (n_features + 1, 2 * n_points):
+                raise ModelFileError(f"{path}: start regression stage {k} has shape {R.shape}; "
+                                     f"expected ({n_features + 1}, {2 * n_points})")
+            if not np.all(np.isfinite(R)):
+                raise ModelFileError(f"{path}: start regression stage {k} has non-finite values")
             stages.append(R)
         return cls(stages, n_shape)
 
