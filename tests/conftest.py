@@ -22,6 +22,22 @@ def shared_path(*parts):
 
 
 @pytest.fixture(scope="session")
+def train():
+    """The bundled synthetic training faces (60)."""
+    import aam
+
+    return aam.load_dataset(SYNTHETIC / "train")
+
+
+@pytest.fixture(scope="session")
+def test_set():
+    """The bundled synthetic test faces (20)."""
+    import aam
+
+    return aam.load_dataset(SYNTHETIC / "test")
+
+
+@pytest.fixture(scope="session")
 def imm_shapes():
     """All 240 IMM shapes in pixels, keyed by image name, sorted."""
     import aam

@@ -7,17 +7,6 @@ import pytest
 
 import aam
 from aam.evaluation import bounding_box, perturbed_box
-from conftest import SYNTHETIC
-
-
-@pytest.fixture(scope="module")
-def train():
-    return aam.load_dataset(SYNTHETIC / "train")
-
-
-@pytest.fixture(scope="module")
-def test_set():
-    return aam.load_dataset(SYNTHETIC / "test")
 
 
 @pytest.fixture(scope="module")

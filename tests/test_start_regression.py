@@ -7,19 +7,8 @@ import pytest
 import aam
 from aam.evaluation import perturbed_box
 from aam.model_file import read_model_file, write_model_file
-from conftest import SYNTHETIC
 
 NO_ITERATIONS = (cv2.TERM_CRITERIA_COUNT, 0, 0.1)
-
-
-@pytest.fixture(scope="module")
-def train():
-    return aam.load_dataset(SYNTHETIC / "train")
-
-
-@pytest.fixture(scope="module")
-def test_set():
-    return aam.load_dataset(SYNTHETIC / "test")
 
 
 @pytest.fixture(scope="module")
