@@ -39,7 +39,7 @@ import cv2
 import numpy as np
 
 from .errors import ImageError
-from .validation import as_gray, as_points
+from .validation import as_gray, as_points, check_image
 
 __all__ = [
     "TrackResult",
@@ -556,18 +556,18 @@ class Tracker:
         return None
 
     # -- fitting ----------------------------------------------------------
-    def _fit_track(self, gray, start):
+    def _fit_track(self, image, start):
         if self.is_aam:
-            return self.view.fit(gray, initial_shape=start, method=self.method, criteria=self.criteria,
+            return self.view.fit(image, initial_shape=start, method=self.method, criteria=self.criteria,
                                  n_starts=1, regress=False, n_shape=self.n_shape,
                                  n_appearance=self.n_appearance, keep_history=False)
-        return self.model.fit(gray, initial_shape=start, criteria=self.criteria, keep_history=False)
+        return self.model.fit(image, initial_shape=start, criteria=self.criteria, keep_history=False)
 
-    def _fit_full(self, gray, start, n_starts):
+    def _fit_full(self, image, start, n_starts):
         if self.is_aam:
-            return self.model.fit(gray, initial_shape=start, method=self.reacquire_method, n_starts=n_starts,
+            return self.model.fit(image, initial_shape=start, method=self.reacquire_method, n_starts=n_starts,
                                   keep_history=False)
-        return self.model.fit(gray, initial_shape=start, keep_history=False)
+        return self.model.fit(image, initial_shape=start, keep_history=False)
 
     def plausible(self, result, image_shape):
         """Whether a fit looks like a face: residual and Mahalanobis within the thresholds,
@@ -597,15 +597,15 @@ class Tracker:
         span = max(thr - typ, 1e-9)
         return float(np.clip(1.0 - 0.5 * (result.residual - typ) / span, 0.0, 1.0))
 
-    def _acquire(self, frame, gray, starts):
+    def _acquire(self, frame, starts):
         """Full fits from the candidate starts, each verified by a tracking fit; the best plausible one."""
         best = None
         for start in starts[: self.max_candidates]:
-            full = self._fit_full(gray, start, self.reacquire_starts)
+            full = self._fit_full(frame, start, self.reacquire_starts)
             if full.status == "diverged":
                 continue
-            check = self._fit_track(gray, full.points)
-            if self.plausible(check, gray.shape) and (best is None or check.residual < best.residual):
+            check = self._fit_track(frame, full.points)
+            if self.plausible(check, frame.shape[:2]) and (best is None or check.residual < best.residual):
                 best = check
         return best
 
@@ -637,7 +637,7 @@ class Tracker:
         if frame is None:
             self._gap += 1
             return TrackResult(index, "missing", time_ms=1e3 * (time.perf_counter() - t0))
-        gray = as_gray(frame, name="frame")
+        check_image(frame, name="frame")    # each fit converts only the part of the frame it reads
         fit_ms = 0.0
         result, state, last = None, "lost", None
         pending, self._pending = self._pending, None
@@ -646,10 +646,10 @@ class Tracker:
             kind, start = pending
             tf = time.perf_counter()
             if kind == "box":
-                result = self._acquire(frame, gray, [start])
+                result = self._acquire(frame, [start])
             else:
-                r = self._fit_track(gray, start)
-                result = r if self.plausible(r, gray.shape) else self._acquire(frame, gray, [start])
+                r = self._fit_track(frame, start)
+                result = r if self.plausible(r, frame.shape[:2]) else self._acquire(frame, [start])
             fit_ms += 1e3 * (time.perf_counter() - tf)
             state = "reacquired" if result is not None else "lost"
         elif self._history and not self._lost:
@@ -659,21 +659,21 @@ class Tracker:
             else:
                 start = prev
             tf = time.perf_counter()
-            r = self._fit_track(gray, start)
+            r = self._fit_track(frame, start)
             fit_ms += 1e3 * (time.perf_counter() - tf)
-            if self.plausible(r, gray.shape):
+            if self.plausible(r, frame.shape[:2]):
                 result, state = r, "tracking"
             else:
                 # lost: try to find the face again on this very frame
                 self._history = []
                 tf = time.perf_counter()
-                result = self._reacquire(frame, gray, force=True)
+                result = self._reacquire(frame, force=True)
                 fit_ms += 1e3 * (time.perf_counter() - tf)
                 state = "reacquired" if result is not None else "lost"
                 last = r
         else:
             tf = time.perf_counter()
-            result = self._reacquire(frame, gray, force=False)
+            result = self._reacquire(frame, force=False)
             fit_ms += 1e3 * (time.perf_counter() - tf)
             state = "reacquired" if result is not None else "lost"
 
@@ -697,7 +697,7 @@ class Tracker:
                            mahalanobis=result.mahalanobis, time_ms=1e3 * (time.perf_counter() - t0),
                            fit_ms=fit_ms, raw_points=raw)
 
-    def _reacquire(self, frame, gray, force):
+    def _reacquire(self, frame, force):
         if not force and self._since_detect is not None and self._since_detect + 1 < self.redetect_every:
             self._since_detect += 1
             return None
@@ -705,7 +705,7 @@ class Tracker:
         starts = self._detect_starts(frame)
         if not starts:
             return None
-        return self._acquire(frame, gray, starts)
+        return self._acquire(frame, starts)
 
 
 # ---------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import numpy as np
 from ..errors import AAMError
 from ..features import compute_features, downscale
 from ..procrustes import _fit_similarity
-from ..validation import as_gray, as_points
+from ..validation import as_gray, as_points, check_image
 from .algorithms import ALGORITHMS, ProjectOut, _rms
 from .result import FitResult
 
@@ -45,25 +45,46 @@ def parse_criteria(criteria):
 
 #: Margin of a level's view around the shape, in face sizes (plus 8 pixels).
 VIEW_PAD = 0.6
+#: How far, in face sizes, a fit may move beyond the start's views: the part
+#: of the image converted to gray (once per fit) is the start's box with
+#: ``VIEW_PAD + FIT_SLACK`` face sizes around it.
+FIT_SLACK = 0.5
 
 
-def _level_view(gray, shape, ref_scale, model_mean, features):
+def _fit_region(image, shape):
+    """The part of `image` a fit from `shape` reads, as float gray, and its origin.
+
+    Only that part is converted and checked (a face in a large video frame is
+    a small part of it); the whole image when the shape lies (almost) off it.
+    """
+    h, w = check_image(image)
+    lo, hi = shape.min(axis=0), shape.max(axis=0)
+    pad = (VIEW_PAD + FIT_SLACK) * (hi - lo).max() + 16
+    x0, y0 = int(max(0, np.floor(lo[0] - pad))), int(max(0, np.floor(lo[1] - pad)))
+    x1, y1 = int(min(w, np.ceil(hi[0] + pad) + 1)), int(min(h, np.ceil(hi[1] + pad) + 1))
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        x0, y0, x1, y1 = 0, 0, w, h
+    return as_gray(image[y0:y1, x0:x1]), np.array([x0, y0], float)
+
+
+def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0)):
     """Crop around `shape` and downscale so the face matches the frame's resolution.
 
+    `gray` is the part of the image whose top-left pixel is at `origin`.
     Returns the feature image and the map ``p_level = (p - offset + 0.5) * f - 0.5``.
     """
     a, b, _, _ = _fit_similarity(model_mean, shape)
     scale = float(np.hypot(a, b))
     f = min(1.0, ref_scale / max(scale, 1e-9))
     h, w = gray.shape
-    lo, hi = shape.min(axis=0), shape.max(axis=0)
+    lo, hi = shape.min(axis=0) - origin, shape.max(axis=0) - origin
     pad = VIEW_PAD * (hi - lo).max() + 8
     x0, y0 = int(max(0, np.floor(lo[0] - pad))), int(max(0, np.floor(lo[1] - pad)))
     x1, y1 = int(min(w, np.ceil(hi[0] + pad) + 1)), int(min(h, np.ceil(hi[1] + pad) + 1))
     if x1 - x0 < 2 or y1 - y0 < 2:          # shape (almost) entirely off the image
         x0, y0, x1, y1 = 0, 0, w, h
     crop, fx = downscale(gray[y0:y1, x0:x1], f)
-    return compute_features(crop, features), np.array([x0, y0], float), fx
+    return compute_features(crop, features), np.array([x0, y0], float) + origin, fx
 
 
 def _normalise_rows(textures):
@@ -280,13 +301,14 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
     if method not in ALGORITHMS:
         raise ValueError(f"method: unknown {method!r}; choose one of {', '.join(ALGORITHMS)}")
     max_iter, eps = parse_criteria(criteria)
-    gray = as_gray(image)
+    check_image(image)
     if initial_shape is not None:
         start = as_points(initial_shape, n_points=model.n_points, name="initial_shape", spread=True)
     elif box is not None:
         start = model.shape_from_box(box)
     else:
         raise ValueError("fit: give a box=(x, y, w, h) or an initial_shape")
+    gray, origin = _fit_region(image, start)
     algos = model.fitting_algorithms(method, prior=prior, n_shape=n_shape, n_appearance=n_appearance)
     regressor = getattr(model, "start_regressor", None)
     if regress is None:
@@ -305,7 +327,7 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
     hyp = None
     for i, (lv, algo) in enumerate(zip(model.levels, algos)):
         d = algo.d
-        feat, offset, f = _level_view(gray, shape, lv.reference_scale, d.mean, model.features)
+        feat, offset, f = _level_view(gray, shape, lv.reference_scale, d.mean, model.features, origin)
         to_image = (lambda p, f=f, offset=offset: (p + 0.5) / f - 0.5 + offset) if keep_history else None
         s0 = (shape - offset + 0.5) * f - 0.5
         if i == 0 and regress:
@@ -339,7 +361,7 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
     # plausibility: texture residual after the best appearance at the finest level
     lv, algo = model.levels[-1], algos[-1]
     if len(n_iter) < len(model.levels):
-        feat, offset, f = _level_view(gray, shape, lv.reference_scale, algo.d.mean, model.features)
+        feat, offset, f = _level_view(gray, shape, lv.reference_scale, algo.d.mean, model.features, origin)
         hyp = _Hypotheses(algo, feat, ((shape - offset + 0.5) * f - 0.5)[None], c)
     residual, b = hyp.residuals()
     c_full, pose_full = model.shape_model.project(shape)
