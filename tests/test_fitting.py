@@ -147,6 +147,23 @@ def test_bad_fit_input(model, test_set):
             model.fit(image, initial_shape=np.full_like(truth, 50.0), method=method)
 
 
+def test_a_fit_reads_only_the_region_around_its_start(model, test_set):
+    """A face in a large frame: the fit converts the part around the start, so a NaN far away is
+    never read, one beside the face is; the face is found where it is in the original image."""
+    image, truth = test_set[0]
+    h, w = image.shape[:2]
+    frame = np.zeros((h + 1200, w + 1600, 3), np.float32)
+    frame[600:600 + h, 800:800 + w] = image
+    frame[-5:, -5:] = np.nan
+    box = bounding_box(truth) + np.array([800, 600, 0, 0])
+    moved = model.fit(frame, box=box, method="poic", keep_history=False)
+    assert np.isfinite(moved.points).all()
+    assert aam.evaluation.normalised_error(moved.points - [800, 600], truth) < 0.03
+    frame[600 + int(truth[0, 1]), 800 + int(truth[0, 0])] = np.nan
+    with pytest.raises(aam.ImageError, match="NaN"):
+        model.fit(frame, box=box, method="poic")
+
+
 def test_collapsed_and_collinear_starts_stop_finite(model, test_set):
     image, truth = test_set[1]
     line = np.stack([np.linspace(10, 200, len(truth)), np.full(len(truth), 100.0)], axis=1)
