@@ -133,7 +133,8 @@ class AAM:
             takes a box start to the fit's capture range; a dict overrides
             entries of :data:`START_REGRESSION` (``n_stages``, ``n_samples``
             displaced starts per image, ``ridge``, ``perturbation`` in units
-            of the evaluation protocol's box noise, ``n_shape``).
+            of the evaluation protocol's box noise, ``rotation`` in degrees,
+            ``n_shape``, ``seed``). False: none, fits use the 45-start search.
         progress : bool
             Show a progress bar.
 
