@@ -288,7 +288,7 @@ class AAM:
             Project-out, simultaneous or alternating inverse compositional.
         criteria : (type, max_iter, eps), optional
             OpenCV-style termination per level; `eps` in reference-frame
-            pixels of mean landmark motion. Default ``(COUNT|EPS, 30, 0.1)``.
+            pixels of mean landmark motion. Default ``(COUNT|EPS, 30, 0.2)``.
         prior : bool
             Use the shape prior (and appearance prior for sic/aic).
         n_shape, n_appearance : int or sequence of int, optional

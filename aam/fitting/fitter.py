@@ -15,7 +15,12 @@ from .result import FitResult
 __all__ = ["fit", "parse_criteria", "DEFAULT_CRITERIA"]
 
 BACKTRACK_TOLERANCE = 0.01   # a step may raise the cost by 1% (appearance re-estimation) before it is taken back
-DEFAULT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.1)
+#: Per level: at most 30 iterations, stop when the landmarks move less than 0.2
+#: frame pixels (~0.3% of the face). Cross-validation inside the training
+#: sets, eps 0.1 / 0.2 / 0.3: aic IMM 0.0274 / 0.0274 / 0.0273, LFPW 0.0360 /
+#: 0.0359 / 0.0363; poic IMM 0.0290 / 0.0289 / 0.0288, LFPW 0.0491 / 0.0492 /
+#: 0.0494; a poic fit takes 0.87x the time at 0.2 and 0.81x at 0.3.
+DEFAULT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.2)
 
 
 def parse_criteria(criteria):
