@@ -56,19 +56,26 @@ VIEW_PAD = 0.6
 FIT_SLACK = 0.5
 
 
+def _crop_box(lo, hi, pad, width, height):
+    """``(x0, y0, x1, y1)``: the box ``lo``-``hi`` grown by `pad` pixels, clipped to the
+    image; the whole image when little of the box is on it."""
+    x0, y0 = int(max(0, np.floor(lo[0] - pad))), int(max(0, np.floor(lo[1] - pad)))
+    x1, y1 = int(min(width, np.ceil(hi[0] + pad) + 1)), int(min(height, np.ceil(hi[1] + pad) + 1))
+    if x1 - x0 < 2 or y1 - y0 < 2:          # shape (almost) entirely off the image
+        return 0, 0, width, height
+    return x0, y0, x1, y1
+
+
 def _fit_region(image, shape):
     """The part of `image` a fit from `shape` reads, as float gray, and its origin.
 
     Only that part is converted and checked (a face in a large video frame is
     a small part of it); the whole image when the shape lies (almost) off it.
+    `image` has passed :func:`~aam.validation.check_image`.
     """
-    h, w = check_image(image)
     lo, hi = shape.min(axis=0), shape.max(axis=0)
     pad = (VIEW_PAD + FIT_SLACK) * (hi - lo).max() + 16
-    x0, y0 = int(max(0, np.floor(lo[0] - pad))), int(max(0, np.floor(lo[1] - pad)))
-    x1, y1 = int(min(w, np.ceil(hi[0] + pad) + 1)), int(min(h, np.ceil(hi[1] + pad) + 1))
-    if x1 - x0 < 2 or y1 - y0 < 2:
-        x0, y0, x1, y1 = 0, 0, w, h
+    x0, y0, x1, y1 = _crop_box(lo, hi, pad, image.shape[1], image.shape[0])
     return as_gray(image[y0:y1, x0:x1]), np.array([x0, y0], float)
 
 
@@ -81,13 +88,8 @@ def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0))
     a, b, _, _ = _fit_similarity(model_mean, shape)
     scale = float(np.hypot(a, b))
     f = min(1.0, ref_scale / max(scale, 1e-9))
-    h, w = gray.shape
     lo, hi = shape.min(axis=0) - origin, shape.max(axis=0) - origin
-    pad = VIEW_PAD * (hi - lo).max() + 8
-    x0, y0 = int(max(0, np.floor(lo[0] - pad))), int(max(0, np.floor(lo[1] - pad)))
-    x1, y1 = int(min(w, np.ceil(hi[0] + pad) + 1)), int(min(h, np.ceil(hi[1] + pad) + 1))
-    if x1 - x0 < 2 or y1 - y0 < 2:          # shape (almost) entirely off the image
-        x0, y0, x1, y1 = 0, 0, w, h
+    x0, y0, x1, y1 = _crop_box(lo, hi, VIEW_PAD * (hi - lo).max() + 8, gray.shape[1], gray.shape[0])
     crop, fx = downscale(gray[y0:y1, x0:x1], f)
     return compute_features(crop, features), np.array([x0, y0], float) + origin, fx
 
