@@ -13,7 +13,7 @@ from numba import njit, uint64
 
 __all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances",
            "channel_products", "row_rms", "schur_steps", "advance_hypotheses", "gradient_orientations",
-           "sample_texture", "project_out_level"]
+           "sample_texture", "project_out_level", "block_average", "area_resize", "similarity_scale"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -336,35 +336,43 @@ def gradient_orientations(gray, out):
 
     The gradient of ``cv2.Sobel(gray, cv2.CV_32F, 1, 0)`` / ``(0, 1)``
     (``ksize=3``, border reflected as ``BORDER_REFLECT_101``), divided by its
-    magnitude; ``(0, 0)`` where the magnitude is below 1e-3.
+    magnitude; ``(0, 0)`` where the magnitude is below 1e-3. Each row is
+    first combined vertically (the smoothing ``[1, 2, 1]`` and the
+    difference ``[-1, 0, 1]`` down the columns), then horizontally, so both
+    passes vectorise.
 
     Parameters
     ----------
-    gray : (H, W) float32, H, W >= 2
-    out : (H, W, 2) float32, output
+    gray : (H, W) float32, C-contiguous, H, W >= 2
+    out : (H, W, 2) float32, C-contiguous, output
     """
     height, width = gray.shape
     tiny = np.float32(1e-3)
     two = np.float32(2.0)
+    smooth = np.empty(width, np.float32)     # up + 2 mid + down, per column
+    diff = np.empty(width, np.float32)       # down - up, per column
     for y in range(height):
         ya = y - 1 if y > 0 else 1
         yb = y + 1 if y < height - 1 else height - 2
         up, mid, down = gray[ya], gray[y], gray[yb]
-        row = out[y]
+        for x in range(width):
+            smooth[x] = up[x] + two * mid[x] + down[x]
+            diff[x] = down[x] - up[x]
+        row = out[y].reshape(-1)
         for x in range(1, width - 1):                  # the interior, without branches (vectorised)
-            gx = (up[x + 1] - up[x - 1]) + two * (mid[x + 1] - mid[x - 1]) + (down[x + 1] - down[x - 1])
-            gy = (down[x - 1] + two * down[x] + down[x + 1]) - (up[x - 1] + two * up[x] + up[x + 1])
-            magnitude = np.sqrt(gx * gx + gy * gy)
-            inv = np.float32(1.0) / max(magnitude, tiny) if magnitude >= tiny else np.float32(0.0)
-            row[x, 0], row[x, 1] = gx * inv, gy * inv
+            gx = smooth[x + 1] - smooth[x - 1]
+            gy = diff[x - 1] + two * diff[x] + diff[x + 1]
+            square = gx * gx + gy * gy
+            inv = np.float32(1.0) / np.sqrt(square) if square >= tiny * tiny else np.float32(0.0)
+            row[2 * x], row[2 * x + 1] = gx * inv, gy * inv
         for x in (0, width - 1):                       # the first and last column, reflected
             xa = x - 1 if x > 0 else 1
             xb = x + 1 if x < width - 1 else width - 2
-            gx = (up[xb] - up[xa]) + two * (mid[xb] - mid[xa]) + (down[xb] - down[xa])
-            gy = (down[xa] + two * down[x] + down[xb]) - (up[xa] + two * up[x] + up[xb])
-            magnitude = np.sqrt(gx * gx + gy * gy)
-            inv = np.float32(1.0) / magnitude if magnitude >= tiny else np.float32(0.0)
-            row[x, 0], row[x, 1] = gx * inv, gy * inv
+            gx = smooth[xb] - smooth[xa]
+            gy = diff[xa] + two * diff[x] + diff[xb]
+            square = gx * gx + gy * gy
+            inv = np.float32(1.0) / np.sqrt(square) if square >= tiny * tiny else np.float32(0.0)
+            row[2 * x], row[2 * x + 1] = gx * inv, gy * inv
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")   # 1 / 0 is inf, not an exception
@@ -556,3 +564,134 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
         sample_texture(view, vertices, weights, shapes[0], raw[0])     # also after the last step: the
         normalise_rows(raw, texture)                                     # level ends by comparing its cost
     return n_trail
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def block_average(rows, x0, k, scale, out):
+    """Means of `k` x `k` pixel blocks, times `scale`: ``cv2.INTER_AREA`` at 1/k, from any dtype.
+
+    Block ``(i, j)`` covers ``rows[i k : (i + 1) k, x0 + j k : x0 + (j + 1) k]``.
+    `rows` is passed whole-width (a C-contiguous slice of rows) and the
+    columns are offset by `x0`, which keeps the reads contiguous and
+    vectorised (a column slice would not be). Each block row is summed down
+    the columns first, then across, unrolled for k = 2, 3, 4 (2-5x faster
+    than a loop over k). NaN and inf propagate.
+
+    Parameters
+    ----------
+    rows : (H, W) array, C-contiguous, any real dtype; H >= k * out rows
+    x0, k : int
+    scale : float
+    out : (h, w) float32, output; ``x0 + k w <= W``
+    """
+    height, width = out.shape
+    kk = uint64(k)
+    n = uint64(width) * kk
+    column = np.empty(n, np.float32)          # one block row summed down the columns
+    norm = np.float32(scale / (k * k))
+    start = uint64(x0)
+    one, two, three = uint64(1), uint64(2), uint64(3)
+    for i in range(height):
+        first = rows[uint64(i) * kk]
+        for x in range(n):
+            column[x] = np.float32(first[start + x])
+        for dy in range(1, k):
+            row = rows[uint64(i) * kk + uint64(dy)]
+            for x in range(n):
+                column[x] += np.float32(row[start + x])
+        o = out[i]
+        if k == 2:
+            for j in range(width):
+                b = uint64(j) * kk
+                o[j] = (column[b] + column[b + one]) * norm
+        elif k == 3:
+            for j in range(width):
+                b = uint64(j) * kk
+                o[j] = (column[b] + column[b + one] + column[b + two]) * norm
+        elif k == 4:
+            for j in range(width):
+                b = uint64(j) * kk
+                o[j] = (column[b] + column[b + one] + column[b + two] + column[b + three]) * norm
+        else:
+            for j in range(width):
+                total = np.float32(0.0)
+                for dx in range(k):
+                    total += column[uint64(j) * kk + uint64(dx)]
+                o[j] = total * norm
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def _area_taps(n_src, n_out):
+    """Per output pixel, the source pixels its box ``[j s, (j + 1) s)`` (``s = n_src / n_out``)
+    overlaps and the overlaps' lengths over ``s``; padded with consecutive indices of weight 0,
+    clipped to the last pixel."""
+    scale = n_src / n_out
+    taps = int(np.ceil(scale)) + 1
+    index = np.zeros((n_out, taps), np.uint64)
+    weight = np.zeros((n_out, taps), np.float32)
+    for j in range(n_out):
+        lo, hi = j * scale, min((j + 1) * scale, float(n_src))
+        i = int(np.floor(lo))
+        for t in range(taps):
+            index[j, t] = uint64(min(i + t, n_src - 1))
+            if i + t < hi:
+                weight[j, t] = (min(hi, i + t + 1.0) - max(lo, float(i + t))) / scale
+    return index, weight
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def area_resize(src, out):
+    """``cv2.resize(src, out.shape[::-1], interpolation=cv2.INTER_AREA)`` for a reduction (out no larger).
+
+    Each output pixel is the mean of `src` over its box, by exact overlaps
+    (the same values as OpenCV's to float rounding); rows are combined
+    first (vectorised), then columns, with three taps unrolled for
+    reductions of less than 2x (3x faster than OpenCV's general path).
+
+    Parameters
+    ----------
+    src : (H, W) float32, C-contiguous
+    out : (h, w) float32, output; h <= H, w <= W
+    """
+    height, width = src.shape
+    h, w = out.shape
+    xi, xw = _area_taps(width, w)
+    yi, yw = _area_taps(height, h)
+    taps = xi.shape[1]
+    line = np.zeros(width + taps, np.float32)          # one output row's mix of source rows, zero-padded
+    for i in range(h):
+        line[:width] = 0.0
+        for t in range(yi.shape[1]):
+            wt = yw[i, t]
+            row = src[yi[i, t]]
+            for x in range(width):
+                line[x] += wt * row[x]
+        o = out[i]
+        if taps == 3:
+            for j in range(w):
+                x = xi[j, 0]
+                o[j] = xw[j, 0] * line[x] + xw[j, 1] * line[x + uint64(1)] + xw[j, 2] * line[x + uint64(2)]
+        else:
+            for j in range(w):
+                total = np.float32(0.0)
+                for t in range(taps):
+                    total += xw[j, t] * line[xi[j, 0] + uint64(t)]
+                o[j] = total
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def similarity_scale(source, target):
+    """The scale of the least-squares similarity taking points `source` onto `target` ((N, 2) each)."""
+    n = source.shape[0]
+    mx = my = tx = ty = 0.0
+    for i in range(n):
+        mx += source[i, 0]
+        my += source[i, 1]
+        tx += target[i, 0]
+        ty += target[i, 1]
+    mx, my, tx, ty = mx / n, my / n, tx / n, ty / n
+    a = b = norm = 0.0
+    for i in range(n):
+        u, v, x, y = source[i, 0] - mx, source[i, 1] - my, target[i, 0] - tx, target[i, 1] - ty
+        a += u * x + v * y
+        b += u * y - v * x
+        norm += u * u + v * v
+    return np.hypot(a, b) / max(norm, 1e-300)

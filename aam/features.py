@@ -9,7 +9,6 @@
   the classical choice that makes AAMs work on faces in the wild.
 """
 
-import cv2
 import numpy as np
 
 __all__ = ["FEATURES", "compute_features", "n_channels", "downscale"]
@@ -48,13 +47,13 @@ def _check(kind):
 
 
 def downscale(image, factor):
-    """Downscale `image` by `factor` (<= 1) with area averaging, so a frame sampled from it does not alias.
+    """Downscale a 2-D float32 `image` by `factor` (<= 1) with area averaging, so a frame sampled from it does not alias.
 
-    An integer part of the reduction is OpenCV's exact block average (its fast
-    path), the rest (less than 2x) a general area resize of the smaller image:
-    2-3x faster than one general ``INTER_AREA`` resize of the whole image, with
-    nearly the same pixels. The integer step drops the last (at most ``k-1``)
-    rows and columns.
+    The integer part of the reduction is an exact block average, the rest
+    (less than 2x) an area resize of the smaller image; both are the
+    values of ``cv2.INTER_AREA`` (:func:`aam.compiled.block_average`,
+    :func:`aam.compiled.area_resize`, each 2-3x faster than OpenCV's). The
+    integer step drops the last (at most ``k-1``) rows and columns.
 
     Returns
     -------
@@ -62,14 +61,23 @@ def downscale(image, factor):
     f : (2,) ndarray
         Per-axis factors actually applied: a point ``p`` maps to ``(p + 0.5) * f - 0.5``.
     """
+    if np.ndim(image) != 2:
+        raise ValueError(f"downscale: expected a 2-D image, got shape {np.shape(image)}")
     if factor >= 0.999:
         return image, np.array([1.0, 1.0])
+    from . import compiled
+
     h, w = image.shape[:2]
     k = int(np.floor(1.0 / factor + 1e-9))
+    image = np.ascontiguousarray(image, dtype=np.float32)
     if k >= 2 and h >= 2 * k and w >= 2 * k:
         h, w = h // k * k, w // k * k
-        image = cv2.resize(image[:h, :w], (w // k, h // k), interpolation=cv2.INTER_AREA)
+        blocks = np.empty((h // k, w // k), np.float32)
+        compiled.block_average(image, 0, k, 1.0, blocks)
+        image = blocks
     nw, nh = max(2, int(round(w * factor))), max(2, int(round(h * factor)))
     if (nw, nh) != (image.shape[1], image.shape[0]):
-        image = cv2.resize(image, (nw, nh), interpolation=cv2.INTER_AREA)
+        out = np.empty((nh, nw), np.float32)
+        compiled.area_resize(image, out)
+        image = out
     return image, np.array([nw / w, nh / h])

@@ -183,7 +183,7 @@ class AAM:
         landmark_relation = box_relation(mean, shapes, [bounding_box(s) for s in shapes])
         regressor = None
         if options:
-            regressor = _train_start_regressor(levels[0], shape_model, features, grays, shapes,
+            regressor = _train_start_regressor(levels, shape_model, features, grays, shapes,
                                                landmark_relation, options, bar.update)
         bar.close()
         meta = {
@@ -510,11 +510,12 @@ def _start_options(value):
     return options
 
 
-def _train_start_regressor(level, shape_model, features, grays, shapes, relation, options, update):
-    """Displace starts on every training image and learn the start regression on them."""
+def _train_start_regressor(levels, shape_model, features, grays, shapes, relation, options, update):
+    """Displace starts on every training image and learn the start regression on them,
+    each on the coarsest level's view that a fit from that start sees."""
     from .fitting.algorithms import LevelData
-    from .fitting.fitter import _level_view
 
+    level = levels[0]
     data = LevelData(level, shape_model, min(int(options["n_shape"]), shape_model.n_modes), 0)
     rng = np.random.default_rng(options["seed"])
     k, turn = float(options["perturbation"]), np.deg2rad(float(options["rotation"]))
@@ -526,13 +527,13 @@ def _train_start_regressor(level, shape_model, features, grays, shapes, relation
                 a = rng.normal(0.0, turn)
                 centre = start.mean(axis=0)
                 start = (start - centre) @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + centre
-            _, offset, f = _level_view(gray, start, level.reference_scale, data.mean, features)
+            _, offset, f = _start_view(gray, start, levels, data.mean, features)
             owners.append(i)
             image_starts.append(start)
             starts.append((start - offset + 0.5) * f - 0.5)
             truths.append((truth - offset + 0.5) * f - 0.5)
             update(1)
-    views = _StartViews(grays, owners, image_starts, level.reference_scale, data.mean, features)
+    views = _StartViews(grays, owners, image_starts, levels, data.mean, features)
     return StartRegressor.train(data, views, starts, truths, int(options["n_stages"]), float(options["ridge"]),
                                 update)
 
@@ -541,18 +542,24 @@ class _StartViews:
     """The level view of each displaced start, made again on every pass rather than
     held: 20 starts of ~30 KB per image would hold ~0.5 GB for 800 images."""
 
-    def __init__(self, grays, owners, starts, ref_scale, mean, features):
+    def __init__(self, grays, owners, starts, levels, mean, features):
         self.grays, self.owners, self.starts = grays, owners, starts
-        self.args = (ref_scale, mean, features)
+        self.args = (levels, mean, features)
 
     def __len__(self):
         return len(self.starts)
 
     def __iter__(self):
-        from .fitting.fitter import _level_view
-
         for i, start in zip(self.owners, self.starts):
-            yield _level_view(self.grays[i], start, *self.args)[0]
+            yield _start_view(self.grays[i], start, *self.args)[0]
+
+
+def _start_view(gray, start, levels, mean, features):
+    """The coarsest level's view ``(view, offset, f)`` a fit from `start` makes (as :func:`aam.fitting.fitter.fit`)."""
+    from .fitting.fitter import _fit_region, _level_view
+
+    region, origin, block = _fit_region(gray, start, levels[-1].reference_scale, mean)
+    return _level_view(region, start, levels[0].reference_scale, mean, features, origin, block)
 
 
 def _per_level(value, n_levels, cap, name, default=None):

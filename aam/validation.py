@@ -7,7 +7,7 @@ import numpy as np
 
 from .errors import ImageError, ShapeError
 
-__all__ = ["as_points", "as_gray", "read_image", "check_training_set"]
+__all__ = ["as_points", "as_gray", "as_gray_region", "read_image", "check_training_set"]
 
 
 def as_points(points, n_points=None, name="points", spread=False):
@@ -63,28 +63,66 @@ def as_gray(image, name="image"):
 
     Accepts what OpenCV returns: ``uint8``/``uint16``/float, ``(H, W)`` gray,
     ``(H, W, 3)`` BGR or ``(H, W, 4)`` BGRA. A caller that needs only part
-    of a large image passes that slice (after :func:`check_image`): only
-    its pixels are converted and checked.
+    of a large image passes that slice (after :func:`check_image`), or uses
+    :func:`as_gray_region`: only its pixels are converted and checked.
     """
     check_image(image, name)
-    img = image
-    if img.ndim == 3:
-        if img.shape[2] == 1:
-            img = img[:, :, 0]
-        elif img.shape[2] in (3, 4):
-            if img.dtype not in (np.uint8, np.uint16, np.float32):
-                img = img.astype(np.float32)
-            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
-        else:
-            raise ImageError(f"{name}: expected 1, 3 or 4 channels, got {img.shape[2]}")
+    img = _gray_channel(image, name)
     if img.dtype == np.uint16:
         out = img.astype(np.float32) / 257.0
     else:
         out = img.astype(np.float32, copy=img.dtype != np.float32)
-    # min and max are NaN or infinite exactly when some pixel is, and need no image-sized mask
-    if np.issubdtype(image.dtype, np.floating) and not (np.isfinite(out.min()) and np.isfinite(out.max())):
-        raise ImageError(f"{name}: contains NaN or inf")
+    _check_finite(image, out, name)
     return out
+
+
+def as_gray_region(image, box, block=1, name="image"):
+    """The part ``box = (x0, y0, x1, y1)`` of `image` as :func:`as_gray` gives it,
+    averaged over `block` x `block` pixel blocks.
+
+    The averaging (``cv2.INTER_AREA`` at ``1 / block``) is done in one pass
+    from the image's own dtype, without a full-size float copy; it drops
+    the last ``(y1 - y0) % block`` rows and ``(x1 - x0) % block`` columns.
+    """
+    from . import compiled
+
+    check_image(image, name)
+    x0, y0, x1, y1 = (int(v) for v in box)
+    block = int(block)
+    if block <= 1:
+        return as_gray(image[y0:y1, x0:x1], name)
+    height, width = (y1 - y0) // block, (x1 - x0) // block
+    if height < 1 or width < 1:
+        raise ValueError(f"{name}: region {box} is smaller than one {block} x {block} block")
+    if image.ndim == 3 and image.shape[2] != 1:
+        rows, x0 = _gray_channel(image[y0:y1, x0:x1], name), 0        # colour: only the crop to gray
+    else:
+        rows = _gray_channel(image, name)[y0:y1]
+        if not rows.flags.c_contiguous:
+            rows, x0 = np.ascontiguousarray(rows[:, x0:x1]), 0
+    out = np.empty((height, width), np.float32)
+    compiled.block_average(rows, x0, block, 1.0 / 257.0 if rows.dtype == np.uint16 else 1.0, out)
+    _check_finite(image, out, name)
+    return out
+
+
+def _gray_channel(image, name):
+    """`image` as one ``(H, W)`` gray channel in its own dtype (BGR and BGRA converted as OpenCV does)."""
+    if image.ndim == 2:
+        return image
+    if image.shape[2] == 1:
+        return image[:, :, 0]
+    if image.shape[2] in (3, 4):
+        img = image if image.dtype in (np.uint8, np.uint16, np.float32) else image.astype(np.float32)
+        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+    raise ImageError(f"{name}: expected 1, 3 or 4 channels, got {image.shape[2]}")
+
+
+def _check_finite(image, gray, name):
+    """Raise `ImageError` when a float `image` gave a non-finite pixel in `gray`."""
+    # min and max are NaN or infinite exactly when some pixel is, and need no image-sized mask
+    if np.issubdtype(image.dtype, np.floating) and not (np.isfinite(gray.min()) and np.isfinite(gray.max())):
+        raise ImageError(f"{name}: contains NaN or inf")
 
 
 def read_image(path):

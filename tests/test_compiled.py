@@ -305,3 +305,33 @@ def test_project_out_level_matches_the_python_loop(monkeypatch):
     # and the samplers' 1/32-pixel difference leaves the accuracy where it was
     errors = [np.mean([r.error(t) for r, (_, t) in zip(runs, test)]) for runs in (fast, with_remap)]
     assert abs(errors[0] - errors[1]) < 0.003, errors
+
+
+@pytest.mark.parametrize("k", [2, 3, 4, 5, 7])
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32, np.float64])
+def test_block_average_is_inter_area(rng, k, dtype):
+    image = rng.uniform(0, 250, (61, 83)).astype(dtype)
+    x0, y0, height, width = 5, 3, (61 - 3) // k, (83 - 5 - 2) // k
+    out = np.empty((height, width), np.float32)
+    compiled.block_average(image[y0:], x0, k, 0.5, out)
+    crop = image[y0:y0 + height * k, x0:x0 + width * k].astype(np.float32)
+    ref = cv2.resize(crop, (width, height), interpolation=cv2.INTER_AREA)
+    np.testing.assert_allclose(out, 0.5 * ref, rtol=1e-5, atol=1e-3)
+
+
+@pytest.mark.parametrize("size", [(37, 45), (59, 64), (20, 64), (60, 31), (13, 9)])
+def test_area_resize_is_inter_area(rng, size):
+    src = rng.uniform(0, 255, (60, 64)).astype(np.float32)
+    out = np.empty(size, np.float32)
+    compiled.area_resize(src, out)
+    ref = cv2.resize(src, size[::-1], interpolation=cv2.INTER_AREA)
+    np.testing.assert_allclose(out, ref, atol=1e-3)
+
+
+def test_similarity_scale(rng):
+    from aam.procrustes import _fit_similarity
+
+    source = rng.normal(size=(30, 2))
+    target = source @ np.array([[0.3, 1.9], [-1.9, 0.3]]) + 40 + rng.normal(0, 0.05, (30, 2))
+    a, b, _, _ = _fit_similarity(source, target)
+    assert compiled.similarity_scale(source, target) == pytest.approx(np.hypot(a, b), rel=1e-12)

@@ -7,8 +7,7 @@ import numpy as np
 
 from ..errors import AAMError
 from ..features import compute_features, downscale
-from ..procrustes import _fit_similarity
-from ..validation import as_gray, as_points, check_image
+from ..validation import as_gray_region, as_points, check_image
 from .algorithms import ALGORITHMS, ProjectOut, _rms
 from .result import FitResult
 
@@ -66,32 +65,52 @@ def _crop_box(lo, hi, pad, width, height):
     return x0, y0, x1, y1
 
 
-def _fit_region(image, shape):
-    """The part of `image` a fit from `shape` reads, as float gray, and its origin.
+def _face_scale(model_mean, shape):
+    """The scale of `shape` relative to the model's mean (its similarity's)."""
+    from .. import compiled
+
+    return compiled.similarity_scale(model_mean, shape)
+
+
+def _fit_region(image, shape, fine_scale, model_mean):
+    """The part of `image` a fit from `shape` reads, as float gray, its origin and block size.
 
     Only that part is converted and checked (a face in a large video frame is
     a small part of it); the whole image when the shape lies (almost) off it.
-    `image` has passed :func:`~aam.validation.check_image`.
+    It is averaged once over blocks of ``k`` x ``k`` pixels, ``k`` the whole
+    part of the reduction the finest level needs at this start (at
+    `fine_scale`), so each level's view only finishes the reduction on a
+    small image. `image` has passed :func:`~aam.validation.check_image`.
+
+    Returns
+    -------
+    region : (h, w) float32
+    origin : (2,) ndarray
+        The image position of the region's first block's corner pixel.
+    k : int
+        The block size: image point ``p`` is ``(p - origin + 0.5) / k - 0.5`` in the region.
     """
     lo, hi = shape.min(axis=0), shape.max(axis=0)
     pad = (VIEW_PAD + FIT_SLACK) * (hi - lo).max() + 16
-    x0, y0, x1, y1 = _crop_box(lo, hi, pad, image.shape[1], image.shape[0])
-    return as_gray(image[y0:y1, x0:x1]), np.array([x0, y0], float)
+    box = _crop_box(lo, hi, pad, image.shape[1], image.shape[0])
+    k = int(np.floor(_face_scale(model_mean, shape) / fine_scale + 1e-9))
+    k = max(1, min(k, (box[2] - box[0]) // 2, (box[3] - box[1]) // 2))
+    return as_gray_region(image, box, k), np.array(box[:2], float), k
 
 
-def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0)):
+def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0), block=1):
     """Crop around `shape` and downscale so the face matches the frame's resolution.
 
-    `gray` is the part of the image whose top-left pixel is at `origin`.
+    `gray` is the part of the image whose top-left pixel is at `origin`,
+    averaged over `block` x `block` pixel blocks (:func:`_fit_region`).
     Returns the feature image and the map ``p_level = (p - offset + 0.5) * f - 0.5``.
     """
-    a, b, _, _ = _fit_similarity(model_mean, shape)
-    scale = float(np.hypot(a, b))
-    f = min(1.0, ref_scale / max(scale, 1e-9))
-    lo, hi = shape.min(axis=0) - origin, shape.max(axis=0) - origin
-    x0, y0, x1, y1 = _crop_box(lo, hi, VIEW_PAD * (hi - lo).max() + 8, gray.shape[1], gray.shape[0])
+    f = min(1.0, ref_scale * block / max(_face_scale(model_mean, shape), 1e-9))
+    local = (shape - origin + 0.5) / block - 0.5
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    x0, y0, x1, y1 = _crop_box(lo, hi, VIEW_PAD * (hi - lo).max() + 8 / block, gray.shape[1], gray.shape[0])
     crop, fx = downscale(gray[y0:y1, x0:x1], f)
-    return compute_features(crop, features), np.array([x0, y0], float) + origin, fx
+    return compute_features(crop, features), np.array([x0, y0], float) * block + origin, fx / block
 
 
 def _normalise_rows(textures):
@@ -315,7 +334,7 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
         start = model.shape_from_box(box)
     else:
         raise ValueError("fit: give a box=(x, y, w, h) or an initial_shape")
-    gray, origin = _fit_region(image, start)
+    gray, origin, block = _fit_region(image, start, model.levels[-1].reference_scale, model.shape_model.mean)
     algos = model.fitting_algorithms(method, prior=prior, n_shape=n_shape, n_appearance=n_appearance)
     regressor = getattr(model, "start_regressor", None)
     if regress is None:
@@ -334,7 +353,7 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
     hyp = None
     for i, (lv, algo) in enumerate(zip(model.levels, algos)):
         d = algo.d
-        feat, offset, f = _level_view(gray, shape, lv.reference_scale, d.mean, model.features, origin)
+        feat, offset, f = _level_view(gray, shape, lv.reference_scale, d.mean, model.features, origin, block)
         to_image = (lambda p, f=f, offset=offset: (p + 0.5) / f - 0.5 + offset) if keep_history else None
         s0 = (shape - offset + 0.5) * f - 0.5
         if i == 0 and regress:
@@ -368,7 +387,8 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
     # plausibility: texture residual after the best appearance at the finest level
     lv, algo = model.levels[-1], algos[-1]
     if len(n_iter) < len(model.levels):
-        feat, offset, f = _level_view(gray, shape, lv.reference_scale, algo.d.mean, model.features, origin)
+        feat, offset, f = _level_view(gray, shape, lv.reference_scale, algo.d.mean, model.features, origin,
+                                       block)
         hyp = _Hypotheses(algo, feat, ((shape - offset + 0.5) * f - 0.5)[None], c)
     residual, b = hyp.residuals()
     c_full, pose_full = model.shape_model.project(shape)
