@@ -13,7 +13,8 @@ from numba import njit, uint64
 
 __all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances",
            "channel_products", "row_rms", "schur_steps", "advance_hypotheses", "gradient_orientations",
-           "sample_texture", "project_out_level", "block_average", "area_resize", "similarity_scale"]
+           "sample_texture", "project_out_level", "block_average", "area_resize", "similarity_scale",
+           "regress_start"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -496,7 +497,8 @@ def sample_texture(view, vertices, weights, shape, out):
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
-def project_out_level(view, vertices, weights, rule, limits, point, best, base, track, geometry, texture, trail):
+def project_out_level(view, vertices, weights, rule, limits, point, best, base, track, geometry, texture, trail,
+                      appearance):
     """Every iteration of a project-out fit of one hypothesis on one level.
 
     Each iteration is :meth:`aam.fitting.algorithms.ProjectOut.step` (the
@@ -504,6 +506,8 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
     :func:`advance_hypotheses`, then the texture at the new shape
     (:func:`sample_texture`, :func:`normalise_rows`), until the hypothesis
     stops or the iterations run out (the length of ``track``'s cost table).
+    The point it stops at is evaluated too, and the level ends on the
+    lowest-cost point (as :meth:`aam.fitting.fitter._Hypotheses.settle`).
 
     Parameters
     ----------
@@ -517,37 +521,52 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
     limits, point, best, base, track, geometry
         As for :func:`advance_hypotheses`, with K = 1 and no state.
     texture : (1, D) float32, output
-        The normalised texture at the current shape: sampled again first,
-        and at the final shape on return.
+        The normalised texture at the current shape: sampled again first.
     trail : (max_iter, N, 2) float64, output
         The shape after every step that moved it.
+    appearance : (m,) float32, output
+        The appearance coordinates ``A (t - template)`` at the final point.
 
     Returns
     -------
-    int
+    n_trail : int
         Rows of `trail` written.
+    cost : float
+        The final point's cost (its RMS residual after the appearance's best fit).
+    fresh : bool
+        Whether `texture` is the final point's (False when the level went back to its best point).
     """
     template, update, pull = rule
-    shapes, c = point[0], point[1]
-    active, updated, costs = track[4], track[7], track[6]
+    shapes, c, pose = point[0], point[1], point[2]
+    best_cost, active, updated, costs = track[0], track[4], track[7], track[6]
     n_p, dim = pull.shape[0], template.shape[0]
+    n_app = update.shape[0] - n_p
     idx = np.zeros(1, np.int64)
     cost = np.empty(1)
     delta = np.empty((1, n_p))
     no_state = np.empty((1, 0))
     raw = np.empty((1, dim), np.float32)
     e = np.empty(dim, np.float32)
+    best_appearance = np.zeros(n_app, np.float32)
+    out = np.empty(update.shape[0], np.float32)
     n_trail = 0
-    sample_texture(view, vertices, weights, shapes[0], raw[0])      # every texture from this sampler
-    normalise_rows(raw, texture)
-    for _ in range(costs.shape[1]):
-        if not active[0]:
-            break
+    for it in range(costs.shape[1] + 1):
+        if it > 0:
+            if not active[0]:
+                break
+            if cost[0] < best_cost[0]:                  # advance_hypotheses makes this point the best
+                best_appearance[:] = out[n_p:]
+            advance_hypotheses(idx, cost, delta, no_state, limits, point, best, base, track, geometry)
+            if updated[0]:
+                trail[n_trail] = shapes[0]
+                n_trail += 1
+        sample_texture(view, vertices, weights, shapes[0], raw[0])      # every texture from this sampler
+        normalise_rows(raw, texture)
         sq = 0.0
         for i in range(dim):
             e[i] = texture[0, i] - template[i]
             sq += np.float64(e[i]) * e[i]
-        out = np.dot(update, e)
+        out[:] = np.dot(update, e)
         ae = 0.0
         for i in range(n_p, out.shape[0]):
             ae += np.float64(out[i]) * out[i]
@@ -557,13 +576,14 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
                 total += pull[k, j] * c[0, j]
             delta[0, k] = total
         cost[0] = np.sqrt(max(sq / dim - ae / dim, 0.0))
-        advance_hypotheses(idx, cost, delta, no_state, limits, point, best, base, track, geometry)
-        if updated[0]:
-            trail[n_trail] = shapes[0]
-            n_trail += 1
-        sample_texture(view, vertices, weights, shapes[0], raw[0])     # also after the last step: the
-        normalise_rows(raw, texture)                                     # level ends by comparing its cost
-    return n_trail
+    if cost[0] > best_cost[0]:                           # end on the lowest-cost point
+        shapes[0], c[0], pose[0] = best[0][0], best[1][0], best[2][0]
+        appearance[:] = best_appearance
+        return n_trail, best_cost[0], False
+    appearance[:] = out[n_p:]
+    return n_trail, cost[0], True
+
+
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
 def block_average(rows, x0, k, scale, out):
     """Means of `k` x `k` pixel blocks, times `scale`: ``cv2.INTER_AREA`` at 1/k, from any dtype.
@@ -695,3 +715,56 @@ def similarity_scale(source, target):
         b += u * y - v * x
         norm += u * u + v * v
     return np.hypot(a, b) / max(norm, 1e-300)
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
+def regress_start(view, vertices, weights, template, stages, basis, geometry, c, pose):
+    """A start moved by every stage of a start regression (:class:`aam.start_regression.StartRegressor`).
+
+    Each stage samples the normalised texture at the shape of `c` under
+    `pose` (:func:`sample_texture`, :func:`normalise_rows`), less
+    `template`; maps it to the landmarks' displacement in the model frame,
+    as coordinates on `basis` (``x R[:-1] + R[-1]``); moves the model-frame
+    instance by it, back under `pose`; and projects the result
+    (:func:`project_shapes`, two alternations from the current `c`) to give
+    the next `c` and `pose`.
+
+    Parameters
+    ----------
+    view : (H, W, C) float32
+    vertices, weights : (P, 3)
+    template : (D,) float32
+    stages : tuple of (D + 1, r) float32
+    basis : (2N, r) float64
+        The displacement directions the stages' outputs are coordinates on.
+    geometry : tuple
+        ``(mean_flat (2N,), scaled_modes (n, 2N), unscaled_modes (2N, n))`` float64.
+    c, pose : (1, n), (1, 4) float64, updated in place
+    """
+    mean_flat, scaled_modes, unscaled_modes = geometry
+    dim, n_points, rank = template.shape[0], mean_flat.shape[0] // 2, basis.shape[1]
+    shape = np.empty((1, n_points, 2))
+    raw = np.empty((1, dim), np.float32)
+    x = np.empty(dim, np.float32)
+    c_new = np.empty_like(c)
+    for R in stages:
+        shapes_of(c, pose, mean_flat, scaled_modes, shape)
+        sample_texture(view, vertices, weights, shape[0], raw[0])
+        normalise_rows(raw, raw)
+        for i in range(dim):
+            x[i] = raw[0, i] - template[i]
+        move = np.dot(x, R[:dim])
+        a, b, tx, ty = pose[0, 0], pose[0, 1], pose[0, 2], pose[0, 3]
+        for i in range(n_points):
+            px, py = mean_flat[2 * i], mean_flat[2 * i + 1]
+            for j in range(c.shape[1]):
+                px += c[0, j] * scaled_modes[j, 2 * i]
+                py += c[0, j] * scaled_modes[j, 2 * i + 1]
+            for r in range(rank):
+                step = np.float64(move[r] + R[dim, r])
+                px += basis[2 * i, r] * step
+                py += basis[2 * i + 1, r] * step
+            shape[0, i, 0] = a * px - b * py + tx
+            shape[0, i, 1] = b * px + a * py + ty
+        project_shapes(shape, c, mean_flat, scaled_modes, unscaled_modes, 2, c_new, pose)
+        c[:] = c_new

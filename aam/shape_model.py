@@ -143,7 +143,7 @@ class ShapeModel:
             shape = apply_similarity(shape, np.asarray(pose, dtype=np.float64))
         return shape
 
-    def project(self, points, n_iter=10, weights=None):
+    def project(self, points, n_iter=10, weights=None, start=None):
         """Return the model coordinates and pose that best explain `points`.
 
         Parameters
@@ -153,6 +153,9 @@ class ShapeModel:
             Alternations of pose and shape fitting.
         weights : (N,) array_like, optional
             Per-point confidence, used for the pose.
+        start : (K,) array_like, optional
+            Coordinates to start the alternation from (the first K modes;
+            zero by default): near the answer, fewer alternations suffice.
 
         Returns
         -------
@@ -162,16 +165,23 @@ class ShapeModel:
             Similarity ``(a, b, tx, ty)`` from the model frame to `points`.
         """
         points = as_points(points, n_points=self.n_points, name="points", spread=True)
+        return self._project(points, n_iter, weights, start)
+
+    def _project(self, points, n_iter=10, weights=None, start=None):
+        """:meth:`project` of a checked ``(N, 2)`` float64 `points`."""
         arrays = self._projection_arrays() if weights is None else None
+        c = np.zeros(self.n_modes)
+        if start is not None:
+            start = np.asarray(start, dtype=np.float64).ravel()[: self.n_modes]
+            c[: len(start)] = start
         if arrays is not None:                  # the compiled alternation (same steps, no early stop)
             from . import compiled
 
-            c, pose = np.zeros((1, self.n_modes)), np.empty((1, 4))
-            compiled.project_shapes(points[None], np.zeros((1, self.n_modes)), *arrays, max(1, n_iter), c, pose)
-            return c[0], pose[0]
+            c_out, pose = np.zeros((1, self.n_modes)), np.empty((1, 4))
+            compiled.project_shapes(points[None], c[None], *arrays, max(1, n_iter), c_out, pose)
+            return c_out[0], pose[0]
         if weights is not None:
             weights = np.asarray(weights, dtype=np.float64)
-        c = np.zeros(self.n_modes)
         for _ in range(max(1, n_iter)):
             pose = _fit_similarity(self.instance(c), points, weights)
             local = apply_similarity(points, invert_similarity(pose))

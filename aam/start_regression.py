@@ -20,6 +20,7 @@ import numpy as np
 
 from .errors import ModelFileError
 from .procrustes import apply_similarity, invert_similarity
+from .shape_model import similarity_basis
 
 __all__ = ["StartRegressor"]
 
@@ -38,6 +39,7 @@ class StartRegressor:
     def __init__(self, stages, n_shape):
         self.stages = [np.ascontiguousarray(R, dtype=np.float32) for R in stages]
         self.n_shape = int(n_shape)
+        self._reduced = None         # (data, basis, stages on the basis) for refine
 
     @property
     def n_stages(self):
@@ -97,11 +99,18 @@ class StartRegressor:
             The feature image of that level.
         shape : (N, 2) ndarray
         """
+        from . import compiled
+
+        if self._reduced is None or self._reduced[0] is not data:
+            basis = _kept_directions(data)
+            self._reduced = (data, basis, tuple(np.ascontiguousarray(R @ basis, dtype=np.float32)
+                                                for R in self.stages))
+        _, basis, stages = self._reduced
         c, pose = data.project_shape(shape[None], np.zeros((1, data.n_shape)))
-        for R in self.stages:
-            x = _features(data, view, data.shape_of(c, pose)[0])
-            moved = _instances(data, c)[0] + (x @ R[:-1] + R[-1]).astype(np.float64).reshape(-1, 2)
-            c, pose = data.project_shape(apply_similarity(moved, pose[0])[None], c)
+        view = view if view.ndim == 3 else view[:, :, None]
+        compiled.regress_start(np.ascontiguousarray(view, dtype=np.float32), data.warp._pixel_vertices,
+                               data.warp._pixel_weights, data.template, stages, basis,
+                               (data.mean_flat, data.scaled_modes, data.unscaled_modes), c, pose)
         return data.shape_of(c, pose)[0]
 
     # -- files ------------------------------------------------------------
@@ -136,6 +145,18 @@ def _features(data, view, shape):
                             data.warp._pixel_weights, shape, raw[0])
     compiled.normalise_rows(raw, raw)
     return raw[0] - data.template
+
+
+def _kept_directions(data):
+    """Orthonormal ``(2N, r)`` basis of the model-frame displacements a stage's projection keeps
+    (to first order): the mean's similarity motions, the shape modes, and the modes turned by
+    90 degrees (how an instance other than the mean rotates). A stage's map is applied on it,
+    ``r = 4 + 2 n`` columns instead of ``2N``: the same moves in a tenth of the arithmetic."""
+    n = data.scaled_modes.shape[0]
+    modes = data.scaled_modes.reshape(n, -1, 2)
+    turned = np.stack([-modes[..., 1], modes[..., 0]], axis=-1).reshape(n, -1)
+    q, _ = np.linalg.qr(np.vstack([similarity_basis(data.mean), data.scaled_modes, turned]).T)
+    return np.ascontiguousarray(q)
 
 
 def _instances(data, c):

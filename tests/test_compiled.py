@@ -52,6 +52,21 @@ def compose_numpy(d, shapes, delta):
     return shapes - np.einsum("knij,knj->kni", vertex_affine, step)
 
 
+def regress_start_numpy(regressor, data, view, shape):
+    """The start regression's stages as numpy steps (what aam.compiled.regress_start replaced)."""
+    from aam.procrustes import apply_similarity
+
+    c, pose = data.project_shape(shape[None], np.zeros((1, data.n_shape)))
+    for R in regressor.stages:
+        s = data.shape_of(c, pose)[0]
+        texture = bilinear_numpy(view, warp_positions_numpy(data.warp, s[None])[0])
+        x = normalise_rows_numpy(texture[None].astype(np.float64))[0] - data.template
+        local = (data.mean_flat + c @ data.scaled_modes).reshape(-1, 2)
+        moved = local + (x @ R[:-1] + R[-1]).reshape(-1, 2)
+        c, pose = data.project_shape(apply_similarity(moved, pose[0])[None], c)
+    return data.shape_of(c, pose)[0]
+
+
 # -- fixtures ----------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -300,6 +315,9 @@ def test_project_out_level_matches_the_python_loop(monkeypatch):
         assert a.n_iter == b.n_iter and a.status == b.status
         np.testing.assert_allclose(a.points, b.points, atol=0.01)        # float32 sums in another order
         np.testing.assert_allclose(a.costs, b.costs, rtol=1e-4)
+        # the compiled level ends on its best point and knows its residual and appearance there
+        assert a.residual == pytest.approx(b.residual, rel=1e-4)
+        np.testing.assert_allclose(a.params["appearance"], b.params["appearance"], atol=1e-3)
         assert len(a.history) == len(b.history) == 1 + sum(a.n_iter)
         np.testing.assert_allclose(a.history[-1], a.points)
     # and the samplers' 1/32-pixel difference leaves the accuracy where it was
@@ -335,3 +353,22 @@ def test_similarity_scale(rng):
     target = source @ np.array([[0.3, 1.9], [-1.9, 0.3]]) + 40 + rng.normal(0, 0.05, (30, 2))
     a, b, _, _ = _fit_similarity(source, target)
     assert compiled.similarity_scale(source, target) == pytest.approx(np.hypot(a, b), rel=1e-12)
+
+
+def test_regress_start_matches_the_numpy_stages(rng):
+    from aam.fitting.fitter import _fit_region, _level_view
+
+    train = aam.load_dataset(SYNTHETIC / "train")
+    model = aam.AAM.train(train.images[:30], train.shapes[:30], detector=False,
+                          start_regression={"n_samples": 4})
+    data = model.start_level_data()
+    for image, truth in list(train)[:3]:
+        start = model.shape_from_box(aam.evaluation.perturbed_box(truth, rng, 0.1, 0.05))
+        region, origin, block = _fit_region(image, start, model.levels[-1].reference_scale, data.mean)
+        view, offset, f = _level_view(region, start, model.levels[0].reference_scale, data.mean, model.features,
+                                      origin, block)
+        s0 = (start - offset + 0.5) * f - 0.5
+        fast = model.start_regressor.refine(data, view, s0)
+        slow = regress_start_numpy(model.start_regressor, data, view, s0)
+        assert np.abs(fast - s0).max() > 0.1                                    # it moved the start
+        np.testing.assert_allclose(fast, slow, atol=1e-4)

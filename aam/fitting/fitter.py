@@ -141,6 +141,11 @@ MAX_COORDINATE = 10.0    # a step taking a shape coordinate beyond this many sig
 CLIP_COORDINATE = 4.0    # coordinates are clipped to +-this many sigmas
 
 
+def _limits(eps, d):
+    """The step rule's limits (:func:`aam.compiled.advance_hypotheses`) on level `d`."""
+    return BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), MAX_COORDINATE, CLIP_COORDINATE
+
+
 class _Hypotheses:
     """K fits running together on one level: shapes, coordinates, states.
 
@@ -178,6 +183,7 @@ class _Hypotheses:
         self.base = (self.shapes.copy(), self.c.copy(), self.pose.copy(), self.state.copy())
         self.last_delta = np.zeros((k, d.n_params))
         self.step_length = np.ones(k)
+        self.settled = None          # (residuals, appearance) once the compiled level has settled
 
     @property
     def costs(self):
@@ -201,7 +207,7 @@ class _Hypotheses:
         new_state = np.ascontiguousarray(state, dtype=np.float64) if self.stateful else self.state[:len(idx)]
         track = (self.best_cost, self.last_delta, self.step_length, self.status, self.active, self.n_iter,
                  self.cost_table, self.updated)
-        limits = (BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), MAX_COORDINATE, CLIP_COORDINATE)
+        limits = _limits(eps, d)
         compiled.advance_hypotheses(idx, np.ascontiguousarray(cost, dtype=np.float64),
                                     np.ascontiguousarray(delta, dtype=np.float64), new_state, limits,
                                     (self.shapes, self.c, self.pose, self.state), self.best, self.base, track,
@@ -213,7 +219,8 @@ class _Hypotheses:
         self._resample(np.flatnonzero(self.active))
 
     def run_project_out(self, max_iter, eps, to_image):
-        """All the steps of a single project-out hypothesis, as one compiled loop."""
+        """All the steps of a single project-out hypothesis, as one compiled loop, ending
+        on its lowest-cost point (:meth:`settle`) with its residual known (:meth:`residuals`)."""
         from .. import compiled
 
         algo, d = self.algo, self.algo.d
@@ -221,13 +228,15 @@ class _Hypotheses:
         trail = np.empty((max(max_iter, 1),) + self.shapes.shape[1:])
         track = (self.best_cost, self.last_delta, self.step_length, self.status, self.active, self.n_iter,
                  self.cost_table[:, :max_iter], self.updated)
-        limits = (BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), MAX_COORDINATE, CLIP_COORDINATE)
-        n_trail = compiled.project_out_level(
+        limits = _limits(eps, d)
+        appearance = np.empty(d.n_appearance, np.float32)
+        n_trail, cost, fresh = compiled.project_out_level(
             np.ascontiguousarray(view, dtype=np.float32), d.warp._pixel_vertices, d.warp._pixel_weights,
             (d.template, algo.update_and_appearance, algo.pull), limits,
             (self.shapes, self.c, self.pose, self.state), self.best, self.base, track, d.geometry,
-            self.textures, trail)
-        self.fresh[0] = True
+            self.textures, trail, appearance)
+        self.fresh[0] = fresh
+        self.settled = (np.array([cost]), appearance[None].astype(np.float64))
         if to_image is not None:
             self.history[0] += [to_image(s) for s in trail[:n_trail]]
 
@@ -251,7 +260,9 @@ class _Hypotheses:
         return np.minimum(cost, self.best_cost)
 
     def residuals(self):
-        """RMS residual of each hypothesis after the appearance model's best fit."""
+        """RMS residual of each hypothesis after the appearance model's best fit, and that appearance."""
+        if self.settled is not None:
+            return self.settled
         d = self.algo.d
         self._resample(np.flatnonzero(~self.fresh))
         tex = self.textures
@@ -296,7 +307,6 @@ def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
     if len(shapes) == 1 and isinstance(algo, ProjectOut) and COMPILED_PROJECT_OUT:
         hyp = _Hypotheses(algo, feat, shapes, c, max_iter, sample=False)
         hyp.run_project_out(max_iter, eps, to_image)
-        hyp.settle()
         return hyp
     hyp = _Hypotheses(algo, feat, shapes, c, max_iter)
     it = 0
@@ -391,7 +401,8 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
                                        block)
         hyp = _Hypotheses(algo, feat, ((shape - offset + 0.5) * f - 0.5)[None], c)
     residual, b = hyp.residuals()
-    c_full, pose_full = model.shape_model.project(shape)
+    # the fit's shape is (to the view's per-axis rounding) an instance of its first modes: a warm start
+    c_full, pose_full = model.shape_model._project(shape, n_iter=2, start=c)
     return FitResult(
         points=shape,
         initial_points=start,
