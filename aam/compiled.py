@@ -258,7 +258,9 @@ def advance_hypotheses(idx, cost, delta, new_state, limits, point, best, base, t
     +-`clip`, and the hypothesis stops: diverged (a non-finite shape, a
     scale outside 0.2-5 times the frame's, a coordinate beyond `max_coord`),
     converged (landmarks moved less than `eps` frame pixels), or converged
-    at its best point (a step length below 1/16).
+    at its best point (a step length below 1/16, or `patience` costs in a
+    row none of which beat the best by the fraction `gain`: it circles its
+    minimum).
 
     Parameters
     ----------
@@ -267,22 +269,23 @@ def advance_hypotheses(idx, cost, delta, new_state, limits, point, best, base, t
     cost, delta, new_state : (J,), (J, n_p), (J, S) float64
         What the update rule returned for them (S = 0 for a stateless rule).
     limits : tuple
-        ``(tolerance, eps, ref_scale, max_coord, clip)``.
+        ``(tolerance, eps, ref_scale, max_coord, clip, gain, patience)``.
     point, best, base : tuple of (K, N, 2), (K, n), (K, 4), (K, S) float64
         The current, lowest-cost and last accepted ``(shapes, c, pose, state)``.
     track : tuple
         ``(best_cost (K,), last_delta (K, n_p), step_length (K,), status (K,)
         int64 [0 running/max_iter, 1 converged, 2 diverged], active (K,) bool,
-        n_iter (K,) int64, costs (K, max_iter), updated (K,) bool)``.
+        n_iter (K,) int64, costs (K, max_iter), updated (K,) bool, stalled (K,)
+        int64: costs in a row without a gain)``.
     geometry : tuple
         ``(basis, affine_ptr, affine_rows, affine_values, mean_flat,
         scaled_modes, unscaled_modes)`` as in the kernels above.
     """
-    tolerance, eps, ref_scale, max_coord, clip = limits
+    tolerance, eps, ref_scale, max_coord, clip, gain, patience = limits
     shapes, c, pose, state = point
     best_shapes, best_c, best_pose, best_state = best
     base_shapes, base_c, base_pose, base_state = base
-    best_cost, last_delta, step_length, status, active, n_iter, costs, updated = track
+    best_cost, last_delta, step_length, status, active, n_iter, costs, updated, stalled = track
     basis, affine_ptr, affine_rows, affine_values, mean_flat, scaled_modes, unscaled_modes = geometry
     n_points, n_shape = shapes.shape[1], c.shape[1]
     step = np.empty((1, delta.shape[1]))
@@ -292,6 +295,10 @@ def advance_hypotheses(idx, cost, delta, new_state, limits, point, best, base, t
     moved = np.empty(1)
     for j in range(idx.shape[0]):
         i = idx[j]
+        if cost[j] < best_cost[i] * (1.0 - gain):
+            stalled[i] = 0
+        else:
+            stalled[i] += 1
         if cost[j] > best_cost[i] * (1.0 + tolerance):       # worse: back to the base, half the step
             step_length[i] *= 0.5
             shapes[i], c[i], pose[i], state[i] = base_shapes[i], base_c[i], base_pose[i], base_state[i]
@@ -325,7 +332,7 @@ def advance_hypotheses(idx, cost, delta, new_state, limits, point, best, base, t
             if moved[0] * ref_scale / scale < eps:
                 status[i] = 1
                 active[i] = False
-        if step_length[i] < 1.0 / 16:       # a step that keeps failing: the best point is a minimum
+        if step_length[i] < 1.0 / 16 or stalled[i] >= patience:     # the best point is a minimum
             shapes[i], c[i], pose[i] = best_shapes[i], best_c[i], best_pose[i]
             status[i] = 1
             active[i] = False

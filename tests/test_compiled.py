@@ -175,16 +175,16 @@ def test_advance_hypotheses_backtracks_converges_and_diverges(level_data, rng):
     last_delta = np.zeros((k, d.n_params))
     last_delta[1, 4] = 0.4                                       # the step that led hypothesis 1 astray
     track = (best_cost, last_delta, step_length, np.zeros(k, np.int64), np.ones(k, bool),
-             np.zeros(k, np.int64), np.zeros((k, 5)), np.zeros(k, bool))
+             np.zeros(k, np.int64), np.zeros((k, 5)), np.zeros(k, bool), np.zeros(k, np.int64))
     delta = np.zeros((k, d.n_params))
     delta[0, 4] = 0.2                                            # a small shape step
     delta[1, 4] = 0.2
     delta[3, 0] = 1e3                                            # a huge similarity step
     cost = np.array([0.5, 2.0, 0.9, 0.8])                        # hypothesis 1 got worse
     before = shapes.copy()
-    compiled.advance_hypotheses(np.arange(k), cost, delta, state, (0.01, 1e-3, d.ref_scale, 10.0, 4.0),
+    compiled.advance_hypotheses(np.arange(k), cost, delta, state, (0.01, 1e-3, d.ref_scale, 10.0, 4.0, 1e-3, 3.0),
                                 point, best, base, track, d.geometry)
-    best_cost, last_delta, step_length, status, active, n_iter, costs, updated = track
+    best_cost, last_delta, step_length, status, active, n_iter, costs, updated, stalled = track
     # accepted: the best and the base are the evaluated point, the step length doubles, the step is composed
     np.testing.assert_allclose(best[0][0], before[0])
     assert best_cost[0] == 0.5 and step_length[0] == 1.0 and status[0] == 0 and active[0]
@@ -202,6 +202,32 @@ def test_advance_hypotheses_backtracks_converges_and_diverges(level_data, rng):
     assert np.isfinite(shapes).all()
     np.testing.assert_array_equal(n_iter, 1)
     np.testing.assert_array_equal(costs[:, 0], cost)
+    np.testing.assert_array_equal(stalled, [0, 1, 0, 0])          # only hypothesis 1 did not gain
+
+
+def test_advance_hypotheses_stops_a_fit_that_circles_its_minimum(level_data, rng):
+    """After `patience` costs without a gain of `gain` over the best, a hypothesis ends on its best
+    point; a cost that does gain resets the count."""
+    d = level_data
+    k = 2
+    c = np.zeros((k, d.n_shape))
+    pose = np.tile([d.ref_scale, 0.0, 60.0, 60.0], (k, 1))
+    shapes = d.shape_of(c, pose)
+    point = (shapes, c, pose, np.zeros((k, 0)))
+    best = tuple(a.copy() for a in point)
+    best[0][:] += 0.5                                            # the best point lies elsewhere
+    base = tuple(a.copy() for a in point)
+    track = (np.array([1.0, 1.0]), np.zeros((k, d.n_params)), np.ones(k), np.zeros(k, np.int64), np.ones(k, bool),
+             np.zeros(k, np.int64), np.zeros((k, 5)), np.zeros(k, bool), np.array([2, 2]))
+    delta = np.zeros((k, d.n_params))
+    delta[:, 4] = 0.3                                            # steps that would move on
+    cost = np.array([0.9995, 0.99])                             # 0.05% and 1% below the best
+    compiled.advance_hypotheses(np.arange(k), cost, delta, point[3], (0.01, 1e-3, d.ref_scale, 10.0, 4.0, 1e-3, 3.0),
+                                point, best, base, track, d.geometry)
+    status, active, stalled = track[3], track[4], track[8]
+    assert status[0] == 1 and not active[0] and stalled[0] == 3
+    np.testing.assert_allclose(shapes[0], best[0][0])            # back on the best (now the evaluated) point
+    assert status[1] == 0 and active[1] and stalled[1] == 0
 
 
 def igo_numpy(gray):

@@ -14,6 +14,10 @@ from .result import FitResult
 __all__ = ["fit", "parse_criteria", "DEFAULT_CRITERIA"]
 
 BACKTRACK_TOLERANCE = 0.01   # a step may raise the cost by 1% (appearance re-estimation) before it is taken back
+#: A level also stops, on its best point, after STALL_PATIENCE costs in a row
+#: none of which is STALL_GAIN (relative) below the best: it circles its minimum.
+STALL_GAIN = 1e-3
+STALL_PATIENCE = 3
 #: Per level: at most 30 iterations, stop when the landmarks move less than 0.2
 #: frame pixels (~0.3% of the face). Cross-validation inside the training
 #: sets, eps 0.1 / 0.2 / 0.3: aic IMM 0.0274 / 0.0274 / 0.0273, LFPW 0.0360 /
@@ -143,7 +147,8 @@ CLIP_COORDINATE = 4.0    # coordinates are clipped to +-this many sigmas
 
 def _limits(eps, d):
     """The step rule's limits (:func:`aam.compiled.advance_hypotheses`) on level `d`."""
-    return BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), MAX_COORDINATE, CLIP_COORDINATE
+    return (BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), MAX_COORDINATE, CLIP_COORDINATE, STALL_GAIN,
+            float(STALL_PATIENCE))
 
 
 class _Hypotheses:
@@ -183,6 +188,7 @@ class _Hypotheses:
         self.base = (self.shapes.copy(), self.c.copy(), self.pose.copy(), self.state.copy())
         self.last_delta = np.zeros((k, d.n_params))
         self.step_length = np.ones(k)
+        self.stalled = np.zeros(k, np.int64)
         self.settled = None          # (residuals, appearance) once the compiled level has settled
 
     @property
@@ -206,7 +212,7 @@ class _Hypotheses:
         delta, cost, state = algo.step(textures, c, state)
         new_state = np.ascontiguousarray(state, dtype=np.float64) if self.stateful else self.state[:len(idx)]
         track = (self.best_cost, self.last_delta, self.step_length, self.status, self.active, self.n_iter,
-                 self.cost_table, self.updated)
+                 self.cost_table, self.updated, self.stalled)
         limits = _limits(eps, d)
         compiled.advance_hypotheses(idx, np.ascontiguousarray(cost, dtype=np.float64),
                                     np.ascontiguousarray(delta, dtype=np.float64), new_state, limits,
@@ -227,7 +233,7 @@ class _Hypotheses:
         view = self.feat if self.feat.ndim == 3 else self.feat[:, :, None]
         trail = np.empty((max(max_iter, 1),) + self.shapes.shape[1:])
         track = (self.best_cost, self.last_delta, self.step_length, self.status, self.active, self.n_iter,
-                 self.cost_table[:, :max_iter], self.updated)
+                 self.cost_table[:, :max_iter], self.updated, self.stalled)
         limits = _limits(eps, d)
         appearance = np.empty(d.n_appearance, np.float32)
         n_trail, cost, fresh = compiled.project_out_level(
@@ -274,7 +280,7 @@ class _Hypotheses:
         """Drop every hypothesis but `which` (indices)."""
         which = np.asarray(which)
         for name in ("c", "pose", "shapes", "textures", "fresh", "state", "active", "status", "n_iter",
-                     "cost_table", "updated", "best_cost", "last_delta", "step_length"):
+                     "cost_table", "updated", "best_cost", "last_delta", "step_length", "stalled"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[which]))
         self.base = tuple(np.ascontiguousarray(b[which]) for b in self.base)
         self.best = tuple(np.ascontiguousarray(b[which]) for b in self.best)
