@@ -9,7 +9,7 @@ import, and the first call of each kernel compiles it (cached on disk).
 """
 
 import numpy as np
-from numba import njit, uint64
+from numba import int32, njit, uint64
 
 __all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances",
            "channel_products", "row_rms", "schur_steps", "advance_hypotheses", "gradient_orientations",
@@ -454,7 +454,9 @@ def sample_texture(view, vertices, weights, shape, out):
     Interpolation is exact at the warped positions (OpenCV's remap rounds
     them to 1/32 pixel for some channel counts, so the two differ by up to
     that). Indices are unsigned where they cannot be negative, which spares
-    numba's wrap-around test on every read (2x faster).
+    numba's wrap-around test on every read (2x faster), and the loop over
+    pixels is compiled apart for one and two channels (1.5x faster than a
+    loop over channels inside it).
 
     Parameters
     ----------
@@ -463,9 +465,6 @@ def sample_texture(view, vertices, weights, shape, out):
     shape : (N, 2) float64
     out : (P C,) float32, output
     """
-    height, width, n_ch = view.shape
-    flat = view.reshape(-1)
-    row, step = uint64(width * n_ch), uint64(n_ch)
     n_pix = vertices.shape[0]
     xs, ys = np.empty(n_pix), np.empty(n_pix)
     for p in range(n_pix):
@@ -473,28 +472,45 @@ def sample_texture(view, vertices, weights, shape, out):
         wa, wb, wc = weights[p, 0], weights[p, 1], weights[p, 2]
         xs[p] = wa * shape[a, 0] + wb * shape[b, 0] + wc * shape[c, 0]
         ys[p] = wa * shape[a, 1] + wb * shape[b, 1] + wc * shape[c, 1]
+    n_ch = view.shape[2]
+    if n_ch == 2:
+        _bilinear(view, xs, ys, out, 2)
+    elif n_ch == 1:
+        _bilinear(view, xs, ys, out, 1)
+    else:
+        _bilinear(view, xs, ys, out, n_ch)
+
+
+@njit(nogil=True, fastmath=FASTMATH, inline="always")
+def _bilinear(view, xs, ys, out, n_ch):
+    """Bilinear samples of `view` ((H, W, `n_ch`)) at ``(xs, ys)`` into `out`, 0 outside."""
+    height, width = view.shape[0], view.shape[1]
+    flat = view.reshape(-1)
+    step = uint64(n_ch)
+    row = uint64(width) * step
     one = np.float32(1.0)
-    for p in range(n_pix):
+    for p in range(xs.shape[0]):
         x, y = xs[p], ys[p]
         o = uint64(p) * step
         if 0.0 <= x < width - 1 and 0.0 <= y < height - 1:          # the 2 x 2 neighbours inside
-            sx, sy = uint64(x), uint64(y)
+            sx, sy = int32(x), int32(y)
             fx, fy = np.float32(x - sx), np.float32(y - sy)
-            i = sy * row + sx * step
+            w00, w01 = (one - fy) * (one - fx), (one - fy) * fx
+            w10, w11 = fy * (one - fx), fy * fx
+            i = uint64(sy) * row + uint64(sx) * step
             j = i + row
             for ch in range(n_ch):
                 u = uint64(ch)
-                out[o + u] = ((one - fy) * (flat[i + u] * (one - fx) + flat[i + step + u] * fx)
-                              + fy * (flat[j + u] * (one - fx) + flat[j + step + u] * fx))
+                out[o + u] = w00 * flat[i + u] + w01 * flat[i + step + u] + w10 * flat[j + u] + w11 * flat[j + step + u]
         elif -1.0 < x < width and -1.0 < y < height:                # on the edge: outside counts as 0
             fx0, fy0 = np.floor(x), np.floor(y)
-            sx, sy = int(fx0), int(fy0)
+            sx0, sy0 = int(fx0), int(fy0)
             fx, fy = np.float32(x - fx0), np.float32(y - fy0)
             for ch in range(n_ch):
                 v = np.float32(0.0)
                 for dy in range(2):
                     for dx in range(2):
-                        xx, yy = sx + dx, sy + dy
+                        xx, yy = sx0 + dx, sy0 + dy
                         if 0 <= xx < width and 0 <= yy < height:
                             v += view[yy, xx, ch] * (fx if dx else one - fx) * (fy if dy else one - fy)
                 out[o + uint64(ch)] = v
