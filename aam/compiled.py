@@ -14,7 +14,7 @@ from numba import int32, njit, uint64
 __all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances",
            "channel_products", "row_rms", "schur_steps", "advance_hypotheses", "gradient_orientations",
            "sample_texture", "project_out_level", "block_average", "area_resize", "similarity_scale",
-           "regress_start"]
+           "regress_start", "crop_box", "downscale", "level_view"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -791,3 +791,85 @@ def regress_start(view, vertices, weights, template, stages, basis, geometry, c,
             shape[0, i, 1] = b * px + a * py + ty
         project_shapes(shape, c, mean_flat, scaled_modes, unscaled_modes, 2, c_new, pose)
         c[:] = c_new
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def crop_box(points, pad_sizes, pad_pixels, width, height):
+    """``(x0, y0, x1, y1)``: the bounding box of `points` grown by `pad_sizes` times its
+    larger side plus `pad_pixels`, clipped to a `width` x `height` image; the whole image
+    when less than 2 x 2 pixels of the box are on it."""
+    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+    for i in range(points.shape[0]):
+        lo_x, hi_x = min(lo_x, points[i, 0]), max(hi_x, points[i, 0])
+        lo_y, hi_y = min(lo_y, points[i, 1]), max(hi_y, points[i, 1])
+    pad = pad_sizes * max(hi_x - lo_x, hi_y - lo_y) + pad_pixels
+    x0, y0 = int(max(0.0, np.floor(lo_x - pad))), int(max(0.0, np.floor(lo_y - pad)))
+    x1 = int(min(float(width), np.ceil(hi_x + pad) + 1.0))
+    y1 = int(min(float(height), np.ceil(hi_y + pad) + 1.0))
+    if x1 - x0 < 2 or y1 - y0 < 2:          # (almost) entirely off the image
+        return 0, 0, width, height
+    return x0, y0, x1, y1
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def downscale(rows, x0, width, factor):
+    """:func:`aam.features.downscale` of ``rows[:, x0:x0 + width]`` by `factor` (< 1).
+
+    `rows` is C-contiguous float32 (a slice of whole rows). Returns the
+    reduced image (a new C-contiguous float32 array) and the per-axis
+    factors ``(fx, fy)`` applied.
+    """
+    h, w = rows.shape[0], width
+    k = int(np.floor(1.0 / factor + 1e-9))
+    if k >= 2 and h >= 2 * k and w >= 2 * k:
+        h, w = h // k * k, w // k * k
+        image = np.empty((h // k, w // k), np.float32)
+        block_average(rows, x0, k, 1.0, image)
+    else:
+        image = np.ascontiguousarray(rows[:, x0:x0 + w])
+    nw, nh = max(2, int(np.round(w * factor))), max(2, int(np.round(h * factor)))
+    if nw != image.shape[1] or nh != image.shape[0]:
+        small = np.empty((nh, nw), np.float32)
+        area_resize(image, small)
+        image = small
+    return image, nw / w, nh / h
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def level_view(gray, shape, mean, ref_scale, pad_sizes, pad_pixels, igo):
+    """A level's view of `gray` around `shape`: cropped, downscaled so the face's scale is at
+    most `ref_scale` (the frame's), and as IGO features when `igo`.
+
+    Parameters
+    ----------
+    gray : (H, W) float32, C-contiguous
+    shape : (N, 2) float64, in `gray`'s pixels
+    mean : (N, 2) float64
+        The model's mean shape (the face's scale is that of the similarity from it).
+    ref_scale, pad_sizes, pad_pixels : float
+        The frame's scale; the crop's margin (:func:`crop_box`).
+    igo : bool
+
+    Returns
+    -------
+    view : (h, w, C) float32
+        C = 2 with `igo`, else 1 (the gray levels).
+    x0, y0 : int
+        The crop's corner in `gray`.
+    fx, fy : float
+        The factors applied: point ``p`` of `gray` is ``(p - (x0, y0) + 0.5) * (fx, fy) - 0.5`` in the view.
+    """
+    f = min(1.0, ref_scale / max(similarity_scale(mean, shape), 1e-9))
+    x0, y0, x1, y1 = crop_box(shape, pad_sizes, pad_pixels, gray.shape[1], gray.shape[0])
+    rows = gray[y0:y1]
+    if f >= 0.999:
+        small, fx, fy = np.ascontiguousarray(rows[:, x0:x1]), 1.0, 1.0
+    else:
+        small, fx, fy = downscale(rows, x0, x1 - x0, f)
+    h, w = small.shape
+    if igo:
+        view = np.empty((h, w, 2), np.float32)
+        gradient_orientations(small, view)
+    else:
+        view = small.reshape(h, w, 1)
+    return view, x0, y0, fx, fy

@@ -67,17 +67,6 @@ def downscale(image, factor):
         return image, np.array([1.0, 1.0])
     from . import compiled
 
-    h, w = image.shape[:2]
-    k = int(np.floor(1.0 / factor + 1e-9))
     image = np.ascontiguousarray(image, dtype=np.float32)
-    if k >= 2 and h >= 2 * k and w >= 2 * k:
-        h, w = h // k * k, w // k * k
-        blocks = np.empty((h // k, w // k), np.float32)
-        compiled.block_average(image, 0, k, 1.0, blocks)
-        image = blocks
-    nw, nh = max(2, int(round(w * factor))), max(2, int(round(h * factor)))
-    if (nw, nh) != (image.shape[1], image.shape[0]):
-        out = np.empty((nh, nw), np.float32)
-        compiled.area_resize(image, out)
-        image = out
-    return image, np.array([nw / w, nh / h])
+    small, fx, fy = compiled.downscale(image, 0, image.shape[1], float(factor))
+    return small, np.array([fx, fy])

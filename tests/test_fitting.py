@@ -164,6 +164,39 @@ def test_a_fit_reads_only_the_region_around_its_start(model, test_set):
         model.fit(frame, box=box, method="poic")
 
 
+@pytest.mark.parametrize("enlarge", [1.0, 3.3, 7.1])
+def test_each_level_sees_the_face_at_its_frame_scale(model, test_set, enlarge):
+    """Whatever block size the fit's region is averaged over, every level's view holds the face
+    at the scale of that level's frame (to the rounding of the reduction's sizes)."""
+    from aam.compiled import similarity_scale
+    from aam.fitting.fitter import _fit_region, _level_view
+
+    image, truth = test_set[0]
+    image = cv2.resize(image, None, fx=enlarge, fy=enlarge) if enlarge > 1 else image
+    truth = (truth + 0.5) * enlarge - 0.5
+    mean = model.shape_model.mean
+    region, origin, block = _fit_region(image, truth, model.levels[-1].reference_scale, mean)
+    assert block == max(1, int(similarity_scale(mean, truth) / model.levels[-1].reference_scale))
+    for level in model.levels:
+        view, offset, f = _level_view(region, truth, level.reference_scale, mean, model.features, origin, block)
+        in_view = (truth - offset + 0.5) * f - 0.5
+        expected = min(level.reference_scale, similarity_scale(mean, truth))
+        assert similarity_scale(mean, in_view) == pytest.approx(expected, rel=0.03)
+        assert (in_view.min(axis=0) > 0).all() and (in_view.max(axis=0) < view.shape[1::-1]).all()
+
+
+@pytest.mark.parametrize("method", ["aic", "poic"])
+def test_a_face_several_times_the_frame_size_fits_as_well(model, test_set, method):
+    """The same faces enlarged 3.3x: the fit averages its region over 3 x 3 blocks and finishes
+    the reduction per level, and lands as well (normalised errors) as on the originals."""
+    data = list(test_set)[:8]
+    errors, _ = fit_errors(model, data, method=method)
+    big = [(cv2.resize(image, None, fx=3.3, fy=3.3, interpolation=cv2.INTER_CUBIC), (truth + 0.5) * 3.3 - 0.5)
+           for image, truth in data]
+    big_errors, _ = fit_errors(model, big, method=method)
+    assert big_errors.mean() < errors.mean() + 0.01, (big_errors, errors)
+
+
 def test_collapsed_and_collinear_starts_stop_finite(model, test_set):
     image, truth = test_set[1]
     line = np.stack([np.linspace(10, 200, len(truth)), np.full(len(truth), 100.0)], axis=1)

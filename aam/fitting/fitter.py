@@ -5,8 +5,7 @@ import time
 import cv2
 import numpy as np
 
-from ..errors import AAMError
-from ..features import compute_features, downscale
+from ..errors import AAMError, ImageError
 from ..validation import as_gray_region, as_points, check_image
 from .algorithms import ALGORITHMS, ProjectOut, _rms
 from .result import FitResult
@@ -59,16 +58,6 @@ VIEW_PAD = 0.6
 FIT_SLACK = 0.5
 
 
-def _crop_box(lo, hi, pad, width, height):
-    """``(x0, y0, x1, y1)``: the box ``lo``-``hi`` grown by `pad` pixels, clipped to the
-    image; the whole image when little of the box is on it."""
-    x0, y0 = int(max(0, np.floor(lo[0] - pad))), int(max(0, np.floor(lo[1] - pad)))
-    x1, y1 = int(min(width, np.ceil(hi[0] + pad) + 1)), int(min(height, np.ceil(hi[1] + pad) + 1))
-    if x1 - x0 < 2 or y1 - y0 < 2:          # shape (almost) entirely off the image
-        return 0, 0, width, height
-    return x0, y0, x1, y1
-
-
 def _face_scale(model_mean, shape):
     """The scale of `shape` relative to the model's mean (its similarity's)."""
     from .. import compiled
@@ -94,27 +83,31 @@ def _fit_region(image, shape, fine_scale, model_mean):
     k : int
         The block size: image point ``p`` is ``(p - origin + 0.5) / k - 0.5`` in the region.
     """
-    lo, hi = shape.min(axis=0), shape.max(axis=0)
-    pad = (VIEW_PAD + FIT_SLACK) * (hi - lo).max() + 16
-    box = _crop_box(lo, hi, pad, image.shape[1], image.shape[0])
+    from .. import compiled
+
+    box = compiled.crop_box(shape, VIEW_PAD + FIT_SLACK, 16.0, image.shape[1], image.shape[0])
     k = int(np.floor(_face_scale(model_mean, shape) / fine_scale + 1e-9))
     k = max(1, min(k, (box[2] - box[0]) // 2, (box[3] - box[1]) // 2))
     return as_gray_region(image, box, k), np.array(box[:2], float), k
 
 
 def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0), block=1):
-    """Crop around `shape` and downscale so the face matches the frame's resolution.
+    """Crop around `shape` and downscale so the face matches the frame's resolution
+    (:func:`aam.compiled.level_view`).
 
     `gray` is the part of the image whose top-left pixel is at `origin`,
     averaged over `block` x `block` pixel blocks (:func:`_fit_region`).
     Returns the feature image and the map ``p_level = (p - offset + 0.5) * f - 0.5``.
     """
-    f = min(1.0, ref_scale * block / max(_face_scale(model_mean, shape), 1e-9))
+    from .. import compiled
+
+    if min(gray.shape) < 2:
+        raise ImageError(f"image: {gray.shape[1]} x {gray.shape[0]} pixels is too small to fit a model to")
     local = (shape - origin + 0.5) / block - 0.5
-    lo, hi = local.min(axis=0), local.max(axis=0)
-    x0, y0, x1, y1 = _crop_box(lo, hi, VIEW_PAD * (hi - lo).max() + 8 / block, gray.shape[1], gray.shape[0])
-    crop, fx = downscale(gray[y0:y1, x0:x1], f)
-    return compute_features(crop, features), np.array([x0, y0], float) * block + origin, fx / block
+    view, x0, y0, fx, fy = compiled.level_view(gray, local, model_mean, ref_scale, VIEW_PAD, 8.0 / block,
+                                               features == "igo")
+    offset = np.array([x0 * block + origin[0], y0 * block + origin[1]])
+    return (view if features == "igo" else view[:, :, 0]), offset, np.array([fx / block, fy / block])
 
 
 def _normalise_rows(textures):
