@@ -14,7 +14,8 @@ from numba import int32, njit, uint64
 __all__ = ["warp_maps", "normalise_rows", "project_shapes", "shapes_of", "compose_warps", "mean_distances",
            "channel_products", "row_rms", "schur_steps", "advance_hypotheses", "gradient_orientations",
            "sample_texture", "project_out_level", "block_average", "area_resize", "similarity_scale",
-           "regress_start", "crop_box", "downscale", "level_view"]
+           "regress_start", "crop_box", "downscale", "level_view",
+           "fit_project_out"]
 
 #: Fast-math flags: reassociation (so sums vectorise), not the no-NaN / no-inf
 #: assumptions (a diverging fit shows itself by non-finite values).
@@ -757,7 +758,7 @@ def regress_start(view, vertices, weights, template, stages, basis, geometry, c,
     view : (H, W, C) float32
     vertices, weights : (P, 3)
     template : (D,) float32
-    stages : tuple of (D + 1, r) float32
+    stages : (S, D + 1, r) float32
     basis : (2N, r) float64
         The displacement directions the stages' outputs are coordinates on.
     geometry : tuple
@@ -770,7 +771,8 @@ def regress_start(view, vertices, weights, template, stages, basis, geometry, c,
     raw = np.empty((1, dim), np.float32)
     x = np.empty(dim, np.float32)
     c_new = np.empty_like(c)
-    for R in stages:
+    for k in range(stages.shape[0]):
+        R = stages[k]
         shapes_of(c, pose, mean_flat, scaled_modes, shape)
         sample_texture(view, vertices, weights, shape[0], raw[0])
         normalise_rows(raw, raw)
@@ -873,3 +875,114 @@ def level_view(gray, shape, mean, ref_scale, pad_sizes, pad_pixels, igo):
     else:
         view = small.reshape(h, w, 1)
     return view, x0, y0, fx, fy
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def fit_project_out(gray, start, mean, view_pads, igo, levels, regression, max_iter, outputs):
+    """A whole project-out fit of one hypothesis, coarse to fine, in `gray`'s pixels
+    (what :func:`aam.fitting.fitter.fit` does for ``method="poic"`` and one start).
+
+    Each level makes its view (:func:`level_view`), moves the coarsest
+    level's start by the start regression when there is one
+    (:func:`regress_start`), projects the shape on the level's modes from
+    the previous level's coordinates, and runs :func:`project_out_level`;
+    the fit stops at a level that diverged.
+
+    Parameters
+    ----------
+    gray : (H, W) float32
+    start : (N, 2) float64
+    mean : (N, 2) float64
+    view_pads : (float, float)
+        The views' margin (:func:`crop_box`).
+    igo : bool
+    levels : tuple, coarse to fine, of tuples
+        ``(ref_scale, vertices, weights, template, update_and_appearance,
+        pull, geometry, limits)`` as for :func:`project_out_level`.
+    regression : tuple
+        ``(stages, basis, geometry)`` as for :func:`regress_start` (no
+        stages: no regression).
+    max_iter : int
+    outputs : tuple
+        ``shape (N, 2)``, ``regressed (N, 2)``, ``c (n,)`` (the finest
+        level's), ``n_iter (L,)``, ``status (L,)``, ``costs (L, max_iter)``,
+        ``trails (L, max_iter, N, 2)`` (each level's shape after every step
+        that moved it, the last replaced by the level's end), ``n_trail (L,)``,
+        ``cost (1,)``,
+        ``appearance (m,)`` (the finest level's), all written; shapes in
+        `gray`'s pixels.
+
+    Returns
+    -------
+    int
+        The levels run.
+    """
+    shape_out, regressed, c_out, n_iter_out, status_out, costs_out, trails, n_trail_out, cost_out, app_out = outputs
+    stages, basis, reg_geometry = regression
+    n_points = start.shape[0]
+    shape = start.copy()
+    c_prev = np.zeros(0)
+    n_run = 0
+    for li in range(len(levels)):
+        ref_scale, vertices, weights, template, update, pull, geometry, limits = levels[li]
+        view, x0, y0, fx, fy = level_view(gray, shape, mean, ref_scale, view_pads[0], view_pads[1], igo)
+        s0 = np.empty((1, n_points, 2))
+        for i in range(n_points):
+            s0[0, i, 0] = (shape[i, 0] - x0 + 0.5) * fx - 0.5
+            s0[0, i, 1] = (shape[i, 1] - y0 + 0.5) * fy - 0.5
+        if li == 0 and len(stages) > 0:
+            mean_r, scaled_r, unscaled_r = reg_geometry
+            c_r, pose_r = np.zeros((1, scaled_r.shape[0])), np.empty((1, 4))
+            project_shapes(s0, np.zeros((1, scaled_r.shape[0])), mean_r, scaled_r, unscaled_r, 2, c_r, pose_r)
+            regress_start(view, vertices, weights, template, stages, basis, reg_geometry, c_r, pose_r)
+            shapes_of(c_r, pose_r, mean_r, scaled_r, s0)
+            for i in range(n_points):
+                regressed[i, 0] = (s0[0, i, 0] + 0.5) / fx - 0.5 + x0
+                regressed[i, 1] = (s0[0, i, 1] + 0.5) / fy - 0.5 + y0
+        mean_flat, scaled_modes, unscaled_modes = geometry[4], geometry[5], geometry[6]
+        n_shape, n_p = scaled_modes.shape[0], pull.shape[0]
+        c0 = np.zeros((1, n_shape))
+        for j in range(min(n_shape, c_prev.shape[0])):
+            c0[0, j] = c_prev[j]
+        c, pose = np.empty((1, n_shape)), np.empty((1, 4))
+        project_shapes(s0, c0, mean_flat, scaled_modes, unscaled_modes, 2, c, pose)
+        shapes = np.empty((1, n_points, 2))
+        shapes_of(c, pose, mean_flat, scaled_modes, shapes)
+        state = np.zeros((1, 0))
+        point = (shapes, c, pose, state)
+        best = (shapes.copy(), c.copy(), pose.copy(), state.copy())
+        base = (shapes.copy(), c.copy(), pose.copy(), state.copy())
+        status = np.zeros(1, np.int64)
+        n_iter = np.zeros(1, np.int64)
+        cost_table = np.zeros((1, max_iter))
+        track = (np.full(1, np.inf), np.zeros((1, n_p)), np.ones(1), status, np.ones(1, np.bool_), n_iter,
+                 cost_table, np.zeros(1, np.bool_), np.zeros(1, np.int64))
+        texture = np.empty((1, template.shape[0]), np.float32)
+        trail = np.empty((max(max_iter, 1), n_points, 2))
+        appearance = np.empty(update.shape[0] - n_p, np.float32)
+        n_trail, cost, _ = project_out_level(view, vertices, weights, (template, update, pull), limits, point, best,
+                                             base, track, geometry, texture, trail, appearance)
+        for i in range(n_points):
+            shape[i, 0] = (shapes[0, i, 0] + 0.5) / fx - 0.5 + x0
+            shape[i, 1] = (shapes[0, i, 1] + 0.5) / fy - 0.5 + y0
+        for t in range(n_trail):
+            for i in range(n_points):
+                trails[li, t, i, 0] = (trail[t, i, 0] + 0.5) / fx - 0.5 + x0
+                trails[li, t, i, 1] = (trail[t, i, 1] + 0.5) / fy - 0.5 + y0
+        if n_trail > 0:                      # a level's trail ends where the level ended (its best point)
+            trails[li, n_trail - 1] = shape
+        n_trail_out[li] = n_trail
+        n_iter_out[li] = n_iter[0]
+        status_out[li] = status[0]
+        costs_out[li, :n_iter[0]] = cost_table[0, :n_iter[0]]
+        c_prev = c[0].copy()
+        n_run = li + 1
+        if li == len(levels) - 1:
+            c_out[:] = c[0]
+            cost_out[0] = cost
+            app_out[:] = appearance
+        if status[0] == 2:
+            c_out[: min(c_out.shape[0], n_shape)] = c[0, : min(c_out.shape[0], n_shape)]
+            break
+    shape_out[:] = shape
+    return n_run

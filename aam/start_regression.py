@@ -39,7 +39,7 @@ class StartRegressor:
     def __init__(self, stages, n_shape):
         self.stages = [np.ascontiguousarray(R, dtype=np.float32) for R in stages]
         self.n_shape = int(n_shape)
-        self._reduced = None         # (data, basis, stages on the basis) for refine
+        self._reduced = None         # (data, compiled_form(data))
 
     @property
     def n_stages(self):
@@ -101,17 +101,21 @@ class StartRegressor:
         """
         from . import compiled
 
-        if self._reduced is None or self._reduced[0] is not data:
-            basis = _kept_directions(data)
-            self._reduced = (data, basis, tuple(np.ascontiguousarray(R @ basis, dtype=np.float32)
-                                                for R in self.stages))
-        _, basis, stages = self._reduced
+        stages, basis, geometry = self.compiled_form(data)
         c, pose = data.project_shape(shape[None], np.zeros((1, data.n_shape)))
         view = view if view.ndim == 3 else view[:, :, None]
         compiled.regress_start(np.ascontiguousarray(view, dtype=np.float32), data.warp._pixel_vertices,
-                               data.warp._pixel_weights, data.template, stages, basis,
-                               (data.mean_flat, data.scaled_modes, data.unscaled_modes), c, pose)
+                               data.warp._pixel_weights, data.template, stages, basis, geometry, c, pose)
         return data.shape_of(c, pose)[0]
+
+    def compiled_form(self, data):
+        """``(stages (S, D + 1, r), basis (2N, r), geometry)`` for :func:`aam.compiled.regress_start`:
+        each stage applied on :func:`_kept_directions` of `data`, computed once."""
+        if self._reduced is None or self._reduced[0] is not data:
+            basis = _kept_directions(data)
+            stages = np.ascontiguousarray(np.stack([R @ basis for R in self.stages]), dtype=np.float32)
+            self._reduced = (data, (stages, basis, (data.mean_flat, data.scaled_modes, data.unscaled_modes)))
+        return self._reduced[1]
 
     # -- files ------------------------------------------------------------
     def to_arrays(self, prefix):

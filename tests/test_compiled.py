@@ -307,14 +307,17 @@ def test_sample_texture_is_bilinear_like_remap(level_data, rng, channels):
         np.testing.assert_allclose(out, warp.sample(view, shape).ravel(), atol=0.01)
 
 
-def test_project_out_level_matches_the_python_loop(monkeypatch):
-    """One compiled level of project-out takes the path of the rule's step and the compiled
-    bookkeeping, given the same samples (the Python loop here samples with the compiled sampler)."""
+@pytest.mark.parametrize("regression", [False, True])
+def test_project_out_level_matches_the_python_loop(monkeypatch, regression):
+    """The compiled project-out fit (views, levels) takes the path of the Python levels with the
+    rule's step and the compiled bookkeeping, given the same samples (the Python loop here samples
+    with the compiled sampler)."""
     import aam.fitting.fitter as fitter
 
     train = aam.load_dataset(SYNTHETIC / "train")
     test = list(aam.load_dataset(SYNTHETIC / "test"))[:6]
-    model = aam.AAM.train(train.images, train.shapes, detector=False, start_regression=False)
+    model = aam.AAM.train(train.images, train.shapes, detector=False,
+                          start_regression={"n_samples": 5} if regression else False)
 
     def fit_all():
         box_rng = np.random.default_rng(5)
@@ -344,7 +347,9 @@ def test_project_out_level_matches_the_python_loop(monkeypatch):
         # the compiled level ends on its best point and knows its residual and appearance there
         assert a.residual == pytest.approx(b.residual, rel=1e-4)
         np.testing.assert_allclose(a.params["appearance"], b.params["appearance"], atol=1e-3)
-        assert len(a.history) == len(b.history) == 1 + sum(a.n_iter)
+        assert len(a.history) == len(b.history) == 1 + regression + sum(a.n_iter)
+        for p, q in zip(a.history, b.history):                          # the start, regressed start, steps
+            np.testing.assert_allclose(p, q, atol=0.01)
         np.testing.assert_allclose(a.history[-1], a.points)
     # and the samplers' 1/32-pixel difference leaves the accuracy where it was
     errors = [np.mean([r.error(t) for r, (_, t) in zip(runs, test)]) for runs in (fast, with_remap)]

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import AAMError, ImageError
 from ..validation import as_gray_region, as_points, check_image
-from .algorithms import ALGORITHMS, ProjectOut, _rms
+from .algorithms import ALGORITHMS, _rms
 from .result import FitResult
 
 __all__ = ["fit", "parse_criteria", "DEFAULT_CRITERIA"]
@@ -154,16 +154,13 @@ class _Hypotheses:
     (:func:`aam.compiled.advance_hypotheses`) on the arrays kept here.
     """
 
-    def __init__(self, algo, feat, shapes, c, max_iter=0, sample=True):
+    def __init__(self, algo, feat, shapes, c, max_iter=0):
         d = algo.d
         self.algo, self.feat = algo, feat
         self.c, self.pose = d.project_shape(shapes, c)
         self.shapes = d.shape_of(self.c, self.pose)
-        if sample:
-            self.textures = _normalise_rows(d.warp.sample(feat, self.shapes))
-        else:                                            # the caller samples (the compiled project-out level)
-            self.textures = np.empty((len(shapes), d.template.size), np.float32)
-        self.fresh = np.full(len(shapes), bool(sample))  # textures[k] is what shapes[k] samples
+        self.textures = _normalise_rows(d.warp.sample(feat, self.shapes))
+        self.fresh = np.ones(len(shapes), bool)          # textures[k] is what shapes[k] samples
         start = algo.start(self.textures)
         self.stateful = start is not None
         k = len(shapes)
@@ -182,7 +179,6 @@ class _Hypotheses:
         self.last_delta = np.zeros((k, d.n_params))
         self.step_length = np.ones(k)
         self.stalled = np.zeros(k, np.int64)
-        self.settled = None          # (residuals, appearance) once the compiled level has settled
 
     @property
     def costs(self):
@@ -217,28 +213,6 @@ class _Hypotheses:
         self.fresh[idx] = False
         self._resample(np.flatnonzero(self.active))
 
-    def run_project_out(self, max_iter, eps, to_image):
-        """All the steps of a single project-out hypothesis, as one compiled loop, ending
-        on its lowest-cost point (:meth:`settle`) with its residual known (:meth:`residuals`)."""
-        from .. import compiled
-
-        algo, d = self.algo, self.algo.d
-        view = self.feat if self.feat.ndim == 3 else self.feat[:, :, None]
-        trail = np.empty((max(max_iter, 1),) + self.shapes.shape[1:])
-        track = (self.best_cost, self.last_delta, self.step_length, self.status, self.active, self.n_iter,
-                 self.cost_table[:, :max_iter], self.updated, self.stalled)
-        limits = _limits(eps, d)
-        appearance = np.empty(d.n_appearance, np.float32)
-        n_trail, cost, fresh = compiled.project_out_level(
-            np.ascontiguousarray(view, dtype=np.float32), d.warp._pixel_vertices, d.warp._pixel_weights,
-            (d.template, algo.update_and_appearance, algo.pull), limits,
-            (self.shapes, self.c, self.pose, self.state), self.best, self.base, track, d.geometry,
-            self.textures, trail, appearance)
-        self.fresh[0] = fresh
-        self.settled = (np.array([cost]), appearance[None].astype(np.float64))
-        if to_image is not None:
-            self.history[0] += [to_image(s) for s in trail[:n_trail]]
-
     def _resample(self, which):
         """Sample the textures of hypotheses `which` (indices) at their shapes."""
         d = self.algo.d
@@ -260,8 +234,6 @@ class _Hypotheses:
 
     def residuals(self):
         """RMS residual of each hypothesis after the appearance model's best fit, and that appearance."""
-        if self.settled is not None:
-            return self.settled
         d = self.algo.d
         self._resample(np.flatnonzero(~self.fresh))
         tex = self.textures
@@ -295,18 +267,15 @@ def start_offsets(n_starts):
     return offsets[:max(1, n_starts)]
 
 
-#: Run a single project-out hypothesis' level as one compiled loop
-#: (:func:`aam.compiled.project_out_level`); the tests switch it off to compare.
+#: Run a single project-out start's whole fit as one compiled call
+#: (:func:`aam.compiled.fit_project_out`); the tests switch it off to compare
+#: with the Python levels (:func:`_fit_levels`).
 COMPILED_PROJECT_OUT = True
 
 
 def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
     """Fit K hypotheses on one level; with several, keep the best third by
     texture residual every few iterations until one is left."""
-    if len(shapes) == 1 and isinstance(algo, ProjectOut) and COMPILED_PROJECT_OUT:
-        hyp = _Hypotheses(algo, feat, shapes, c, max_iter, sample=False)
-        hyp.run_project_out(max_iter, eps, to_image)
-        return hyp
     hyp = _Hypotheses(algo, feat, shapes, c, max_iter)
     it = 0
     round_len = max(2, max_iter // 6)
@@ -354,6 +323,51 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
     if n_starts is None:
         n_starts = REGRESSED_STARTS[method] if regress else SEARCH_STARTS
 
+    if method == "poic" and n_starts == 1 and COMPILED_PROJECT_OUT:
+        shape, history, costs, n_iter, status, c, settled = _fit_project_out(
+            model, algos, regressor if regress else None, gray, origin, block, start, max_iter, eps, keep_history)
+    else:
+        shape, history, costs, n_iter, status, c, settled = _fit_levels(
+            model, algos, regressor if regress else None, gray, origin, block, start, max_iter, eps, n_starts,
+            keep_history)
+
+    # plausibility: texture residual after the best appearance at the finest level
+    lv, algo = model.levels[-1], algos[-1]
+    if settled is None:              # the fit stopped (diverged) before the finest level
+        feat, offset, f = _level_view(gray, shape, lv.reference_scale, algo.d.mean, model.features, origin,
+                                       block)
+        settled = _Hypotheses(algo, feat, ((shape - offset + 0.5) * f - 0.5)[None], c).residuals()
+    residual, b = settled
+    # the fit's shape is (to the view's per-axis rounding) an instance of its first modes: a warm start
+    c_full, pose_full = model.shape_model._project(shape, n_iter=2, start=c)
+    return FitResult(
+        points=shape,
+        initial_points=start,
+        history=history,
+        costs=np.array(costs),
+        params={"shape": c_full, "appearance": b[0] / algo.d.tau, "pose": pose_full},
+        n_iter=n_iter,
+        converged=status == "converged",
+        status=str(status),
+        time_ms=1e3 * (time.perf_counter() - t_start),
+        mahalanobis=float(np.sqrt(np.sum(c_full ** 2))),
+        residual=float(residual[0]),
+        method=method,
+        regressed=bool(regress),
+    )
+
+
+def _fit_levels(model, algos, regressor, gray, origin, block, start, max_iter, eps, n_starts, keep_history):
+    """The levels of a fit, coarse to fine, from `start` (image coordinates).
+
+    Returns
+    -------
+    shape, history, costs, n_iter, status, c
+        As :class:`FitResult` holds them; `c` the last level's coordinates (1, n).
+    settled : tuple or None
+        ``(residuals, appearance)`` at the finest level, or None when the fit
+        stopped before it.
+    """
     shape = start.copy()
     history = [start.copy()] if keep_history else []
     costs, n_iter = [], []
@@ -365,7 +379,7 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
         feat, offset, f = _level_view(gray, shape, lv.reference_scale, d.mean, model.features, origin, block)
         to_image = (lambda p, f=f, offset=offset: (p + 0.5) / f - 0.5 + offset) if keep_history else None
         s0 = (shape - offset + 0.5) * f - 0.5
-        if i == 0 and regress:
+        if i == 0 and regressor is not None:
             s0 = regressor.refine(model.start_level_data(), feat, s0)
             if keep_history:
                 history.append(to_image(s0))
@@ -392,28 +406,40 @@ def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None,
         status = STATUS_NAMES[hyp.status[0]]
         if status == "diverged":
             break
+    settled = hyp.residuals() if len(n_iter) == len(model.levels) else None
+    return shape, history, costs, n_iter, status, c, settled
 
-    # plausibility: texture residual after the best appearance at the finest level
-    lv, algo = model.levels[-1], algos[-1]
-    if len(n_iter) < len(model.levels):
-        feat, offset, f = _level_view(gray, shape, lv.reference_scale, algo.d.mean, model.features, origin,
-                                       block)
-        hyp = _Hypotheses(algo, feat, ((shape - offset + 0.5) * f - 0.5)[None], c)
-    residual, b = hyp.residuals()
-    # the fit's shape is (to the view's per-axis rounding) an instance of its first modes: a warm start
-    c_full, pose_full = model.shape_model._project(shape, n_iter=2, start=c)
-    return FitResult(
-        points=shape,
-        initial_points=start,
-        history=history,
-        costs=np.array(costs),
-        params={"shape": c_full, "appearance": b[0] / algo.d.tau, "pose": pose_full},
-        n_iter=n_iter,
-        converged=status == "converged",
-        status=str(status),
-        time_ms=1e3 * (time.perf_counter() - t_start),
-        mahalanobis=float(np.sqrt(np.sum(c_full ** 2))),
-        residual=float(residual[0]),
-        method=method,
-        regressed=bool(regress),
-    )
+
+def _fit_project_out(model, algos, regressor, gray, origin, block, start, max_iter, eps, keep_history):
+    """:func:`_fit_levels` for one project-out start: every level in one compiled call
+    (:func:`aam.compiled.fit_project_out`), in the region's pixels."""
+    from .. import compiled
+
+    levels = tuple((lv.reference_scale, a.d.warp._pixel_vertices, a.d.warp._pixel_weights, a.d.template,
+                    a.update_and_appearance, a.pull, a.d.geometry, _limits(eps, a.d))
+                   for lv, a in zip(model.levels, algos))
+    if regressor is not None:
+        regression = regressor.compiled_form(model.start_level_data())
+    else:
+        d = algos[0].d
+        regression = (np.zeros((0, d.template.size + 1, 1), np.float32), np.zeros((2 * model.n_points, 1)),
+                      (d.mean_flat, d.scaled_modes, d.unscaled_modes))
+    n_levels, n = len(levels), model.n_points
+    outputs = (np.empty((n, 2)), np.empty((n, 2)), np.zeros(algos[-1].d.n_shape), np.zeros(n_levels, np.int64),
+               np.zeros(n_levels, np.int64), np.zeros((n_levels, max_iter)),
+               np.empty((n_levels, max(max_iter, 1), n, 2)), np.zeros(n_levels, np.int64), np.empty(1),
+               np.empty(algos[-1].d.n_appearance, np.float32))
+    local = (start - origin + 0.5) / block - 0.5
+    n_run = compiled.fit_project_out(gray, local, model.shape_model.mean, (VIEW_PAD, 8.0 / block),
+                                     model.features == "igo", levels, regression, max_iter, outputs)
+    shape, regressed, c, n_iter, status, costs, trails, n_trail, cost, appearance = outputs
+    to_image = (lambda p: (p + 0.5) * block - 0.5 + origin)
+    history = []
+    if keep_history:
+        history = [start.copy()] + ([to_image(regressed)] if regressor is not None else [])
+        for level in range(n_run):
+            history += [to_image(p) for p in trails[level, :n_trail[level]]]
+    costs = [v for level in range(n_run) for v in costs[level, :n_iter[level]]]
+    status_name = STATUS_NAMES[status[n_run - 1]]
+    settled = (cost, appearance[None].astype(np.float64)) if n_run == n_levels else None
+    return to_image(shape), history, costs, [int(k) for k in n_iter[:n_run]], status_name, c[None], settled
