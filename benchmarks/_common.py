@@ -4,6 +4,7 @@ import json
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 import aam
@@ -29,9 +30,22 @@ def lfpw_split():
     return train, test, [boxes[n] for n in test.names]
 
 
-def evaluate(model, test, boxes, **options):
-    """Fit every test image from its box (after one warm-up fit); a summary row."""
-    grays = [aam.validation.as_gray(im) for im in test.images]
+#: What a fit is handed: the image converted to float32 gray beforehand (the
+#: default, as the peers are timed), or as OpenCV gives it (``cv2.imread``
+#: colour, or ``cv2.IMREAD_GRAYSCALE``), converted inside the fit.
+INPUTS = {
+    "float32 gray": aam.validation.as_gray,
+    "uint8 BGR": lambda image: image,
+    "uint8 gray": lambda image: cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image,
+}
+
+
+def evaluate(model, test, boxes, inputs="float32 gray", **options):
+    """Fit every test image from its box (after one warm-up fit); a summary row.
+
+    `inputs` is a key of :data:`INPUTS`: what the fit is handed (the dataset's images are uint8 BGR).
+    """
+    grays = [INPUTS[inputs](im) for im in test.images]
     model.fit(grays[0], box=boxes[0], keep_history=False, **options)
     errors, times, interocular = [], [], []
     for g, box, truth in zip(grays, boxes, test.shapes):

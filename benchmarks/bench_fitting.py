@@ -6,7 +6,9 @@ Run: ``python benchmarks/bench_fitting.py [--json out.json] [--menpofit PYTHON]`
 Protocol (DESIGN.md): train on persons 01-30, test on the 60 images of
 persons 31-40; normalised error = mean point distance / mean of the ground
 truth box's width and height; failure = error > 0.05. Times are medians of
-single fits in this process after a warm-up fit. With ``--menpofit`` (the
+single fits in this process after a warm-up fit, handed the image as float32
+gray (converted beforehand, as the peers are timed) unless a row says it is
+handed the uint8 image OpenCV reads (converted inside the fit). With ``--menpofit`` (the
 python of a venv holding menpofit, see benchmarks/peer_menpofit.py) the peer
 is measured in the same run on the same boxes and speed ratios are quoted.
 """
@@ -37,6 +39,9 @@ def main():
         for prior in (True, False):
             rows[f"{method}{'' if prior else ' (no prior)'}"] = evaluate(model, test, boxes, method=method,
                                                                         prior=prior)
+    for method in ("aic", "sic", "poic"):
+        for inputs in ("uint8 gray", "uint8 BGR"):
+            rows[f"{method}, handed the {inputs} image"] = evaluate(model, test, boxes, inputs=inputs, method=method)
     for method in ("aic", "sic"):
         rows[f"{method}, regressed start only"] = evaluate(model, test, boxes, method=method, n_starts=1)
     for method in ("aic", "sic", "poic"):
@@ -70,7 +75,7 @@ def main():
         for r in peer["rows"]:
             ours = rows[r["method"]]
             print(f"| {r['method']} | {r['mean']:.3f} | {ours['mean']:.3f} | {r['median_ms']:.1f} ms | "
-                  f"{ours['median_ms']:.1f} ms | {r['median_ms'] / ours['median_ms']:.1f}x |")
+                  f"{ours['median_ms']:.2f} ms | {r['median_ms'] / ours['median_ms']:.1f}x |")
     dump(args.json, {"perturbed": rows, "ground_truth_box": gt_rows, "menpofit": peer})
 
 
