@@ -302,41 +302,80 @@ def advance_hypotheses(idx, cost, delta, new_state, limits, point, best, base, t
             stalled[i] += 1
         if cost[j] > best_cost[i] * (1.0 + tolerance):       # worse: back to the base, half the step
             step_length[i] *= 0.5
-            shapes[i], c[i], pose[i], state[i] = base_shapes[i], base_c[i], base_pose[i], base_state[i]
+            _copy_point(point, i, base, i)
+            _copy(state[i], base_state[i])
         else:
             if cost[j] < best_cost[i]:
                 best_cost[i] = cost[j]
-                best_shapes[i], best_c[i], best_pose[i], best_state[i] = shapes[i], c[i], pose[i], new_state[j]
-            base_shapes[i], base_c[i], base_pose[i], base_state[i] = shapes[i], c[i], pose[i], new_state[j]
-            state[i] = new_state[j]
-            last_delta[i] = delta[j]
+                _copy_point(best, i, point, i)
+                _copy(best_state[i], new_state[j])
+            _copy_point(base, i, point, i)
+            _copy(base_state[i], new_state[j])
+            _copy(state[i], new_state[j])
+            _copy(last_delta[i], delta[j])
             step_length[i] = min(1.0, 2.0 * step_length[i])
         n_iter[i] += 1
         costs[i, n_iter[i] - 1] = cost[j]
-        step[0] = last_delta[i] * step_length[i]
+        for k in range(step.shape[1]):
+            step[0, k] = last_delta[i, k] * step_length[i]
         compose_warps(shapes[i:i + 1], step, basis, affine_ptr, affine_rows, affine_values, new)
-        bad = not np.all(np.isfinite(new))
+        bad = not _all_finite(new)
         if not bad:
             project_shapes(new, c[i:i + 1], mean_flat, scaled_modes, unscaled_modes, 2, c_new, pose_new)
             scale = np.hypot(pose_new[0, 0], pose_new[0, 1])
-            bad = (not np.all(np.isfinite(c_new)) or not scale >= 0.2 * ref_scale or not scale <= 5.0 * ref_scale
-                   or (n_shape > 0 and np.max(np.abs(c_new)) > max_coord))
+            largest = 0.0
+            for k in range(n_shape):
+                largest = max(largest, abs(c_new[0, k]))
+            bad = (not _all_finite(c_new) or not scale >= 0.2 * ref_scale or not scale <= 5.0 * ref_scale
+                   or largest > max_coord)
         updated[i] = not bad
         if bad:
             status[i] = 2
             active[i] = False
         else:
-            c_new[0] = np.minimum(np.maximum(c_new[0], -clip), clip)
+            for k in range(n_shape):
+                c_new[0, k] = min(max(c_new[0, k], -clip), clip)
             shapes_of(c_new, pose_new, mean_flat, scaled_modes, new)
             mean_distances(new, shapes[i:i + 1], moved)
-            shapes[i], c[i], pose[i] = new[0], c_new[0], pose_new[0]
+            _copy(shapes[i], new[0])
+            _copy(c[i], c_new[0])
+            _copy(pose[i], pose_new[0])
             if moved[0] * ref_scale / scale < eps:
                 status[i] = 1
                 active[i] = False
         if step_length[i] < 1.0 / 16 or stalled[i] >= patience:     # the best point is a minimum
-            shapes[i], c[i], pose[i] = best_shapes[i], best_c[i], best_pose[i]
+            _copy(shapes[i], best_shapes[i])
+            _copy(c[i], best_c[i])
+            _copy(pose[i], best_pose[i])
             status[i] = 1
             active[i] = False
+
+
+@njit(cache=True, nogil=True)
+def _copy(dst, src):
+    """``dst[...] = src`` for two C-contiguous arrays of one size, as one flat loop (a helper, so
+    the many row copies of :func:`advance_hypotheses` compile once instead of at every site)."""
+    d, s = dst.reshape(-1), src.reshape(-1)
+    for k in range(d.shape[0]):
+        d[k] = s[k]
+
+
+@njit(cache=True, nogil=True)
+def _copy_point(dst, i, src, j):
+    """Row `i` of each of the ``(shapes, c, pose)`` arrays of `dst` from row `j` of `src`'s."""
+    _copy(dst[0][i], src[0][j])
+    _copy(dst[1][i], src[1][j])
+    _copy(dst[2][i], src[2][j])
+
+
+@njit(cache=True, nogil=True)
+def _all_finite(a):
+    """Whether every value of the C-contiguous array `a` is finite."""
+    flat = a.reshape(-1)
+    for k in range(flat.shape[0]):
+        if not np.isfinite(flat[k]):
+            return False
+    return True
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
@@ -579,10 +618,10 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
             if not active[0]:
                 break
             if cost[0] < best_cost[0]:                  # advance_hypotheses makes this point the best
-                best_appearance[:] = out[n_p:]
+                _copy(best_appearance, out[n_p:])
             advance_hypotheses(idx, cost, delta, no_state, limits, point, best, base, track, geometry)
             if updated[0]:
-                trail[n_trail] = shapes[0]
+                _copy(trail[n_trail], shapes[0])
                 n_trail += 1
         sample_texture(view, vertices, weights, shapes[0], raw[0])      # every texture from this sampler
         normalise_rows(raw, texture)
@@ -601,10 +640,10 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
             delta[0, k] = total
         cost[0] = np.sqrt(max(sq / dim - ae / dim, 0.0))
     if cost[0] > best_cost[0]:                           # end on the lowest-cost point
-        shapes[0], c[0], pose[0] = best[0][0], best[1][0], best[2][0]
-        appearance[:] = best_appearance
+        _copy_point(point, 0, best, 0)
+        _copy(appearance, best_appearance)
         return n_trail, best_cost[0], False
-    appearance[:] = out[n_p:]
+    _copy(appearance, out[n_p:])
     return n_trail, cost[0], True
 
 
@@ -792,7 +831,7 @@ def regress_start(view, vertices, weights, template, stages, basis, geometry, c,
             shape[0, i, 0] = a * px - b * py + tx
             shape[0, i, 1] = b * px + a * py + ty
         project_shapes(shape, c, mean_flat, scaled_modes, unscaled_modes, 2, c_new, pose)
-        c[:] = c_new
+        _copy(c, c_new)
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
@@ -970,19 +1009,21 @@ def fit_project_out(gray, start, mean, view_pads, igo, levels, regression, max_i
                 trails[li, t, i, 0] = (trail[t, i, 0] + 0.5) / fx - 0.5 + x0
                 trails[li, t, i, 1] = (trail[t, i, 1] + 0.5) / fy - 0.5 + y0
         if n_trail > 0:                      # a level's trail ends where the level ended (its best point)
-            trails[li, n_trail - 1] = shape
+            _copy(trails[li, n_trail - 1], shape)
         n_trail_out[li] = n_trail
         n_iter_out[li] = n_iter[0]
         status_out[li] = status[0]
-        costs_out[li, :n_iter[0]] = cost_table[0, :n_iter[0]]
+        for t in range(n_iter[0]):
+            costs_out[li, t] = cost_table[0, t]
         c_prev = c[0].copy()
         n_run = li + 1
         if li == len(levels) - 1:
-            c_out[:] = c[0]
+            _copy(c_out, c[0])
             cost_out[0] = cost
-            app_out[:] = appearance
+            _copy(app_out, appearance)
         if status[0] == 2:
-            c_out[: min(c_out.shape[0], n_shape)] = c[0, : min(c_out.shape[0], n_shape)]
+            for j in range(min(c_out.shape[0], n_shape)):
+                c_out[j] = c[0, j]
             break
-    shape_out[:] = shape
+    _copy(shape_out, shape)
     return n_run
