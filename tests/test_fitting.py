@@ -145,6 +145,9 @@ def test_bad_fit_input(model, test_set):
     for method in ("aic", "sic", "poic"):                # not a ZeroDivisionError from a compiled loop
         with pytest.raises(aam.ShapeError, match="initial_shape: degenerate"):
             model.fit(image, initial_shape=np.full_like(truth, 50.0), method=method)
+        for tiny in (np.zeros((1, 50), np.uint8), np.zeros((40, 1, 3), np.uint8)):   # never read past its edge
+            with pytest.raises(aam.ImageError, match="too small"):
+                model.fit(tiny, box=(0, 0, 2, 2), method=method)
 
 
 def test_a_fit_reads_only_the_region_around_its_start(model, test_set):

@@ -88,7 +88,15 @@ def _fit_region(image, shape, fine_scale, model_mean):
     box = compiled.crop_box(shape, VIEW_PAD + FIT_SLACK, 16.0, image.shape[1], image.shape[0])
     k = int(np.floor(_face_scale(model_mean, shape) / fine_scale + 1e-9))
     k = max(1, min(k, (box[2] - box[0]) // 2, (box[3] - box[1]) // 2))
-    return as_gray_region(image, box, k), np.array(box[:2], float), k
+    region = as_gray_region(image, box, k)
+    _check_size(region)
+    return region, np.array(box[:2], float), k
+
+
+def _check_size(gray):
+    """Raise ImageError for a gray image too small for a view (the kernels read 2 x 2 neighbourhoods)."""
+    if min(gray.shape) < 2:
+        raise ImageError(f"image: {gray.shape[1]} x {gray.shape[0]} pixels is too small to fit a model to")
 
 
 def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0), block=1):
@@ -101,8 +109,7 @@ def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0),
     """
     from .. import compiled
 
-    if min(gray.shape) < 2:
-        raise ImageError(f"image: {gray.shape[1]} x {gray.shape[0]} pixels is too small to fit a model to")
+    _check_size(gray)
     local = (shape - origin + 0.5) / block - 0.5
     view, x0, y0, fx, fy = compiled.level_view(gray, local, model_mean, ref_scale, VIEW_PAD, 8.0 / block,
                                                features == "igo")
