@@ -560,8 +560,7 @@ def _bilinear(view, xs, ys, out, n_ch):
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
-def project_out_level(view, vertices, weights, rule, limits, point, best, base, track, geometry, texture, trail,
-                      appearance):
+def project_out_level(view, vertices, weights, rule, limits, point, best, base, track, geometry, trail, appearance):
     """Every iteration of a project-out fit of one hypothesis on one level.
 
     Each iteration is :meth:`aam.fitting.algorithms.ProjectOut.step` (the
@@ -583,8 +582,6 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
         pull (n_p, n) float64)``.
     limits, point, best, base, track, geometry
         As for :func:`advance_hypotheses`, with K = 1 and no state.
-    texture : (1, D) float32, output
-        The normalised texture at the current shape: sampled again first.
     trail : (max_iter, N, 2) float64, output
         The shape after every step that moved it.
     appearance : (m,) float32, output
@@ -596,8 +593,6 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
         Rows of `trail` written.
     cost : float
         The final point's cost (its RMS residual after the appearance's best fit).
-    fresh : bool
-        Whether `texture` is the final point's (False when the level went back to its best point).
     """
     template, update, pull = rule
     shapes, c, pose = point[0], point[1], point[2]
@@ -623,11 +618,11 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
             if updated[0]:
                 _copy(trail[n_trail], shapes[0])
                 n_trail += 1
-        sample_texture(view, vertices, weights, shapes[0], raw[0])      # every texture from this sampler
-        normalise_rows(raw, texture)
+        sample_texture(view, vertices, weights, shapes[0], raw[0])
+        normalise_rows(raw, raw)
         sq = 0.0
         for i in range(dim):
-            e[i] = texture[0, i] - template[i]
+            e[i] = raw[0, i] - template[i]
             sq += np.float64(e[i]) * e[i]
         out[:] = np.dot(update, e)
         ae = 0.0
@@ -642,9 +637,9 @@ def project_out_level(view, vertices, weights, rule, limits, point, best, base, 
     if cost[0] > best_cost[0]:                           # end on the lowest-cost point
         _copy_point(point, 0, best, 0)
         _copy(appearance, best_appearance)
-        return n_trail, best_cost[0], False
+        return n_trail, best_cost[0]
     _copy(appearance, out[n_p:])
-    return n_trail, cost[0], True
+    return n_trail, cost[0]
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
@@ -996,11 +991,10 @@ def fit_project_out(gray, start, mean, view_pads, igo, levels, regression, max_i
         cost_table = np.zeros((1, max_iter))
         track = (np.full(1, np.inf), np.zeros((1, n_p)), np.ones(1), status, np.ones(1, np.bool_), n_iter,
                  cost_table, np.zeros(1, np.bool_), np.zeros(1, np.int64))
-        texture = np.empty((1, template.shape[0]), np.float32)
         trail = np.empty((max(max_iter, 1), n_points, 2))
         appearance = np.empty(update.shape[0] - n_p, np.float32)
-        n_trail, cost, _ = project_out_level(view, vertices, weights, (template, update, pull), limits, point, best,
-                                             base, track, geometry, texture, trail, appearance)
+        n_trail, cost = project_out_level(view, vertices, weights, (template, update, pull), limits, point, best,
+                                          base, track, geometry, trail, appearance)
         for i in range(n_points):
             shape[i, 0] = (shapes[0, i, 0] + 0.5) / fx - 0.5 + x0
             shape[i, 1] = (shapes[0, i, 1] + 0.5) / fy - 0.5 + y0

@@ -58,13 +58,6 @@ VIEW_PAD = 0.6
 FIT_SLACK = 0.5
 
 
-def _face_scale(model_mean, shape):
-    """The scale of `shape` relative to the model's mean (its similarity's)."""
-    from .. import compiled
-
-    return compiled.similarity_scale(model_mean, shape)
-
-
 def _fit_region(image, shape, fine_scale, model_mean):
     """The part of `image` a fit from `shape` reads, as float gray, its origin and block size.
 
@@ -86,17 +79,12 @@ def _fit_region(image, shape, fine_scale, model_mean):
     from .. import compiled
 
     box = compiled.crop_box(shape, VIEW_PAD + FIT_SLACK, 16.0, image.shape[1], image.shape[0])
-    k = int(np.floor(_face_scale(model_mean, shape) / fine_scale + 1e-9))
+    k = int(np.floor(compiled.similarity_scale(model_mean, shape) / fine_scale + 1e-9))
     k = max(1, min(k, (box[2] - box[0]) // 2, (box[3] - box[1]) // 2))
     region = as_gray_region(image, box, k)
-    _check_size(region)
+    if min(region.shape) < 2:                   # the kernels read 2 x 2 neighbourhoods
+        raise ImageError(f"image: {region.shape[1]} x {region.shape[0]} pixels is too small to fit a model to")
     return region, np.array(box[:2], float), k
-
-
-def _check_size(gray):
-    """Raise ImageError for a gray image too small for a view (the kernels read 2 x 2 neighbourhoods)."""
-    if min(gray.shape) < 2:
-        raise ImageError(f"image: {gray.shape[1]} x {gray.shape[0]} pixels is too small to fit a model to")
 
 
 def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0), block=1):
@@ -104,12 +92,12 @@ def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0),
     (:func:`aam.compiled.level_view`).
 
     `gray` is the part of the image whose top-left pixel is at `origin`,
-    averaged over `block` x `block` pixel blocks (:func:`_fit_region`).
+    averaged over `block` x `block` pixel blocks (:func:`_fit_region`, which
+    also checks it is at least 2 x 2).
     Returns the feature image and the map ``p_level = (p - offset + 0.5) * f - 0.5``.
     """
     from .. import compiled
 
-    _check_size(gray)
     local = (shape - origin + 0.5) / block - 0.5
     view, x0, y0, fx, fy = compiled.level_view(gray, local, model_mean, ref_scale, VIEW_PAD, 8.0 / block,
                                                features == "igo")
