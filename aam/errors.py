@@ -1,23 +1,55 @@
-"""Exceptions raised by `aam`.
+"""Exceptions raised by `aam`: one family, rooted in :class:`AAMError`.
 
-Every error derives from :class:`AAMError`; those caused by bad input also
-derive from :class:`ValueError`, so ``except ValueError`` keeps working.
-Each message names the file or argument at fault.
+Every exception the library raises derives from :class:`AAMError`, and
+also from the builtin a caller would expect for its cause (``ValueError``
+for bad values, ``TypeError`` for wrong types, ``IndexError`` for an index
+out of range), so ``except ValueError`` keeps working. Each message names
+the file or argument at fault.
+
+Examples
+--------
+>>> import aam
+>>> try:
+...     aam.read_pts("no/such/file.pts")
+... except aam.AAMError as exc:
+...     print(type(exc).__name__, "-", exc)
+LandmarkFileError - no/such/file.pts: no such file
 """
+
+from __future__ import annotations
+
+import os
 
 __all__ = [
     "AAMError",
+    "ParameterError",
+    "ParameterTypeError",
+    "ParameterIndexError",
     "LandmarkFileError",
     "DatasetError",
     "ImageError",
+    "VideoError",
     "ShapeError",
     "ModelFileError",
     "FitError",
+    "SyntheticError",
 ]
 
 
 class AAMError(Exception):
     """Base class of every exception raised by `aam`."""
+
+
+class ParameterError(AAMError, ValueError):
+    """An argument has a value the function cannot use (the message names the argument)."""
+
+
+class ParameterTypeError(ParameterError, TypeError):
+    """An argument is of the wrong type (also a ``TypeError``)."""
+
+
+class ParameterIndexError(ParameterError, IndexError):
+    """An index or a selection is out of range (also an ``IndexError``)."""
 
 
 class LandmarkFileError(AAMError, ValueError):
@@ -33,7 +65,7 @@ class LandmarkFileError(AAMError, ValueError):
         1-based line number of the problem, when it has one.
     """
 
-    def __init__(self, path, message, line=None):
+    def __init__(self, path: str | os.PathLike, message: str, line: int | None = None):
         self.path = str(path)
         self.line = line
         self.reason = message
@@ -44,7 +76,7 @@ class LandmarkFileError(AAMError, ValueError):
 class DatasetError(AAMError, ValueError):
     """A dataset folder has one or more bad files; ``problems`` lists them all."""
 
-    def __init__(self, folder, problems):
+    def __init__(self, folder: str | os.PathLike, problems):
         self.folder = str(folder)
         self.problems = list(problems)
         lines = "\n".join(f"  - {p}" for p in self.problems)
@@ -57,6 +89,10 @@ class ImageError(AAMError, ValueError):
     """An image is unreadable, empty or of an unsupported type."""
 
 
+class VideoError(ImageError):
+    """A video source cannot be opened, read or written (the message names it)."""
+
+
 class ShapeError(AAMError, ValueError):
     """A point set has the wrong shape, non-finite values or is degenerate."""
 
@@ -67,3 +103,7 @@ class ModelFileError(AAMError, ValueError):
 
 class FitError(AAMError):
     """A fit could not be carried out (bad start, diverged beyond recovery)."""
+
+
+class SyntheticError(ParameterError):
+    """A bad argument to a function of `aam.synthetic` (the message names it)."""

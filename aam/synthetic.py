@@ -42,7 +42,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
-from .errors import AAMError, ImageError
+from .errors import AAMError, ImageError, SyntheticError
 from .progress import progress as progress_bar
 from .validation import as_points
 
@@ -64,10 +64,6 @@ __all__ = [
     "make_video",
     "write_video",
 ]
-
-
-class SyntheticError(AAMError, ValueError):
-    """A bad argument to a function of `aam.synthetic` (the message names it)."""
 
 
 #: The 68-point iBUG / 300-W markup, 0-based ``range`` of each contour.

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .errors import ImageError
+from .errors import ImageError, VideoError
 from .validation import as_gray, as_points, check_image
 
 __all__ = [
@@ -61,10 +61,6 @@ STATES = ("tracking", "lost", "reacquired", "missing")
 #: Frame-to-frame fit: iterations per level and the stop threshold (reference-frame pixels).
 DEFAULT_TRACK_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 3, 0.2)
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pbm", ".jp2")
-
-
-class VideoError(ImageError):
-    """A video source cannot be opened or holds no frame (the message names it)."""
 
 
 # ---------------------------------------------------------------------------

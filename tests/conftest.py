@@ -1,10 +1,6 @@
 import os
 from pathlib import Path
 
-# One BLAS thread: the fits are many small products, which threads only slow
-# down on a 2-core machine (set before numpy loads).
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
 import numpy as np
 import pytest
 
