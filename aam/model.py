@@ -1,27 +1,53 @@
 """The Active Appearance Model: a shape model plus, per scale, a reference
 frame and a shape-free texture model (and their combined appearance model).
+
+:meth:`AAM.train` learns one from landmarked images; :meth:`AAM.fit` fits it
+to an image (through :class:`aam.fitting.Fitter`); :meth:`AAM.synthesize` and
+:meth:`AAM.project` go between the model's coordinates and images;
+:meth:`AAM.save` writes the model file that :func:`aam.load_model` reads.
+
+Examples
+--------
+>>> data = aam.load_dataset("data/synthetic/train")
+>>> model = aam.AAM.train(data.images[:20], data.shapes[:20], detector=False,
+...                       start_regression={"n_samples": 2})
+>>> model.n_points, model.scales
+(68, [0.5, 1.0])
+>>> image, truth = data[0]
+>>> c, b, pose = model.project(image, truth)
+>>> picture, points = model.synthesize(c * 0.5, b, pose)    # halfway to the mean shape
+>>> picture.dtype, points.shape
+(dtype('float32'), (68, 2))
 """
+
+from __future__ import annotations
 
 import os
 import time
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .appearance import AppearanceModel
-from .errors import AAMError, ModelFileError, ShapeError
+from .boxes import BOX_KINDS, box_relation, detector_relation, shape_in_box
+from .errors import AAMError, ModelFileError, ParameterError, ShapeError
 from .evaluation import bounding_box, perturbed_box
 from .features import compute_features, downscale, n_channels
+from .fitting.algorithms import LevelData
+from .fitting.fitter import Fitter, fitter_settings
+from .fitting.result import FitResult
+from .fitting.views import fit_region, level_view
+from .geometry import fit_similarity, similarity_scale
 from .model_file import read_model_file, write_model_file
-from .procrustes import _fit_similarity
 from .progress import progress as progress_bar
 from .shape_model import ShapeModel
 from .start_regression import StartRegressor
 from .texture_model import TextureModel
-from .validation import as_gray, as_points, check_training_set
+from .validation import as_count, as_gray, as_points, check_training_set
 from .warp import PiecewiseAffineWarp, triangulate
 
-__all__ = ["AAM", "AAMLevel", "load_model"]
+__all__ = ["AAM", "AAMLevel", "START_REGRESSION"]
 
 
 @dataclass
@@ -47,17 +73,13 @@ class AAMLevel:
     reference_pose: np.ndarray
 
     @property
-    def reference_scale(self):
-        return float(np.hypot(self.reference_pose[0], self.reference_pose[1]))
+    def reference_scale(self) -> float:
+        """The scale of the similarity from the shape model's frame to this level's frame."""
+        return similarity_scale(self.reference_pose)
 
 
 def _shape_scale(model_mean, points):
-    a, b, _, _ = _fit_similarity(model_mean, points)
-    return float(np.hypot(a, b))
-
-
-def _map_points(points, f):
-    return (points + 0.5) * f - 0.5
+    return similarity_scale(fit_similarity(model_mean, points))
 
 
 class AAM:
@@ -81,19 +103,23 @@ class AAM:
 
     kind = "AAM"
 
-    def __init__(self, shape_model, levels, features="intensity", meta=None, start_regressor=None):
+    def __init__(self, shape_model: ShapeModel, levels, features: str = "igo", meta: dict | None = None,
+                 start_regressor: StartRegressor | None = None):
         self.shape_model = shape_model
         self.levels = list(levels)
+        n_channels(features)
         self.features = features
         self.meta = dict(meta or {})
         self.start_regressor = start_regressor
+        self._fitters = {}        # the fitters built by fitter(), by their settings
 
     # -- training ---------------------------------------------------------
     @classmethod
-    def train(cls, images, shapes, scales=(0.5, 1.0), frame_pixels=2500, n_shape_modes=None,
-              shape_variance=0.98, n_texture_modes=None, texture_variance=0.98, max_texture_modes=150,
-              appearance_variance=0.98, triangles=None, contours=None, features="igo",
-              detector=True, start_regression=True, progress=False):
+    def train(cls, images, shapes, *, scales=(0.5, 1.0), frame_pixels: float = 2500,
+              n_shape_modes: int | None = None, shape_variance: float = 0.98, n_texture_modes: int | None = None,
+              texture_variance: float = 0.98, max_texture_modes: int | None = 150, appearance_variance: float = 0.98,
+              triangles: ArrayLike | None = None, contours=None, features: str = "igo", detector: bool = True,
+              start_regression: bool | dict = True, progress: bool = False) -> AAM:
         """Train an AAM from images and their landmarks.
 
         Parameters
@@ -145,8 +171,8 @@ class AAM:
         start = time.perf_counter()
         images, shapes = check_training_set(images, shapes)
         scales = sorted(float(s) for s in scales)
-        if not scales or scales[0] <= 0 or scales[-1] > 1:
-            raise ValueError(f"scales: each must be in (0, 1], got {scales}")
+        if not scales or not scales[0] > 0 or not scales[-1] <= 1:
+            raise ParameterError(f"scales: each must be in (0, 1], got {scales}")
         n_channels(features)
         options = _start_options(start_regression)
         shape_model = ShapeModel.train(shapes, n_modes=n_shape_modes, variance=shape_variance,
@@ -168,7 +194,7 @@ class AAM:
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
         for scale in scales:
             warp = PiecewiseAffineWarp.from_shape(mean, n_pixels=frame_pixels * scale ** 2, triangles=tris)
-            ref_pose = _fit_similarity(mean, warp.reference_shape)
+            ref_pose = fit_similarity(mean, warp.reference_shape)
             ref_scale = float(np.hypot(ref_pose[0], ref_pose[1]))
             textures = []
             for g, s, size in zip(grays, shapes, sizes):
@@ -191,21 +217,21 @@ class AAM:
             "training_seconds": round(time.perf_counter() - start, 3),
             "mean_training_scale": float(np.median(sizes)),
             "box_init": {"landmarks": landmark_relation,
-                         "detector": _detector_relation(mean, grays, shapes) if detector else None},
+                         "detector": detector_relation(mean, grays, shapes) if detector else None},
         }
         return cls(shape_model, levels, features, meta, regressor)
 
     # -- properties -------------------------------------------------------
     @property
-    def n_points(self):
+    def n_points(self) -> int:
         return self.shape_model.n_points
 
     @property
-    def scales(self):
+    def scales(self) -> list[float]:
         return [lv.scale for lv in self.levels]
 
     @property
-    def contours(self):
+    def contours(self) -> list:
         return self.shape_model.contours
 
     def __repr__(self):
@@ -215,8 +241,8 @@ class AAM:
                 f"frame={finest.warp.frame_size}, pixels={finest.warp.n_pixels}, features={self.features!r})")
 
     # -- fitting ----------------------------------------------------------
-    def shape_from_box(self, box, kind="landmarks"):
-        """The mean shape placed in a box ``(x, y, w, h)`` as training learnt it.
+    def shape_from_box(self, box: ArrayLike, kind: str = "landmarks") -> np.ndarray:
+        """The mean shape placed in a box ``(x, y, w, h)`` as training learnt it (:mod:`aam.boxes`).
 
         Parameters
         ----------
@@ -224,55 +250,28 @@ class AAM:
         kind : {"landmarks", "detector"}
             Whether `box` is a landmark bounding box or a face detector's box.
         """
+        if kind not in BOX_KINDS:
+            raise ParameterError(f"kind: expected one of {', '.join(BOX_KINDS)}, got {kind!r}")
         relations = self.meta.get("box_init", {})
         if relations.get(kind) is None:
             raise AAMError(f"box: the model has no {kind!r} box relation"
                            + (" (no detections were found at training)" if kind == "detector" else ""))
         return shape_in_box(self.shape_model.mean, box, relations[kind])
 
-    def fitting_algorithms(self, method="poic", prior=True, n_shape=None, n_appearance=None):
-        """The per-level update rules of `method`, precomputed once and cached.
+    def fitter(self, *, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
+               levels=None) -> Fitter:
+        """The :class:`~aam.fitting.Fitter` of these settings, built once and kept by the model.
 
-        `n_shape` and `n_appearance` are an int (every level) or one value per
-        level, coarse to fine; each is capped at what the model has.
+        See :class:`aam.fitting.Fitter` for the parameters.
         """
-        from .fitting.algorithms import ALGORITHMS, LevelData
+        settings = fitter_settings(self, method, prior, n_shape, n_appearance, levels)
+        if settings not in self._fitters:
+            self._fitters[settings] = Fitter(self, **settings._asdict())
+        return self._fitters[settings]
 
-        if method not in ALGORITHMS:
-            raise ValueError(f"method: unknown {method!r}; choose one of {', '.join(ALGORITHMS)}")
-        n_levels = len(self.levels)
-        shape_default = [DEFAULT_FIT_SHAPE_MODES[0]] + [DEFAULT_FIT_SHAPE_MODES[1]] * (n_levels - 1)
-        shape_counts = _per_level(n_shape, n_levels, self.shape_model.n_modes, "n_shape", shape_default)
-        coarse, finer = DEFAULT_FIT_APPEARANCE_MODES[method]
-        # a one-level model's only level is also its finest: all its appearance modes
-        app_default = [coarse] + [finer] * (n_levels - 1) if n_levels > 1 else [finer]
-        app_counts = _per_level(n_appearance, n_levels, None, "n_appearance", app_default)
-        cache = self.__dict__.setdefault("_fitting_cache", {})
-        key = (method, bool(prior), tuple(shape_counts), tuple(app_counts))
-        if key not in cache:
-            algos = []
-            for lv, ks, m in zip(self.levels, shape_counts, app_counts):
-                m = min(m, lv.texture.n_modes)
-                data_key = ("data", id(lv), ks, m)
-                if data_key not in cache:
-                    cache[data_key] = LevelData(lv, self.shape_model, ks, m)
-                algos.append(ALGORITHMS[method](cache[data_key], prior=prior))
-            cache[key] = algos
-        return cache[key]
-
-    def start_level_data(self):
-        """The coarsest level's fitting data with the start regression's shape modes (cached)."""
-        from .fitting.algorithms import LevelData
-
-        n_shape = min(self.start_regressor.n_shape, self.shape_model.n_modes)
-        cache = self.__dict__.setdefault("_fitting_cache", {})
-        key = ("data", id(self.levels[0]), n_shape, 0)
-        if key not in cache:
-            cache[key] = LevelData(self.levels[0], self.shape_model, n_shape, 0)
-        return cache[key]
-
-    def fit(self, image, box=None, initial_shape=None, method="aic", criteria=None, prior=True,
-            n_shape=None, n_appearance=None, n_starts=None, regress=None, keep_history=True):
+    def fit(self, image: np.ndarray, *, box=None, initial_shape=None, method: str = "aic", criteria=None,
+            prior: bool = True, n_shape=None, n_appearance=None, n_starts: int | None = None,
+            regress: bool | None = None, keep_history: bool = True) -> FitResult:
         """Fit the model to an image, coarse to fine.
 
         Parameters
@@ -300,10 +299,10 @@ class AAM:
         n_starts : int, optional
             Starts tried together at the coarsest level (the given one and
             its neighbours in shift, scale and the first shape mode, see
-            :func:`aam.fitting.fitter.start_offsets`); the best third by
-            texture residual is kept every few iterations and the best goes
-            on to the finer levels. By default, after the start regression,
-            5 for aic and sic and 1 for poic; 45 without it (see
+            :func:`aam.fitting.start_offsets`); the best third by texture
+            residual is kept every few iterations and the best goes on to
+            the finer levels. By default, after the start regression, 5 for
+            aic and sic and 1 for poic; 45 without it (see
             :data:`aam.fitting.fitter.REGRESSED_STARTS`).
         regress : bool, optional
             Move the start with the model's start regression
@@ -316,14 +315,12 @@ class AAM:
         -------
         FitResult
         """
-        from .fitting.fitter import fit
-
-        return fit(self, image, box=box, initial_shape=initial_shape, method=method, criteria=criteria,
-                   prior=prior, n_shape=n_shape, n_appearance=n_appearance, n_starts=n_starts,
-                   regress=regress, keep_history=keep_history)
+        return self.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance).fit(
+            image, box=box, initial_shape=initial_shape, criteria=criteria, n_starts=n_starts, regress=regress,
+            keep_history=keep_history)
 
     # -- analysis / synthesis ---------------------------------------------
-    def default_pose(self, image_size=None):
+    def default_pose(self, image_size: tuple[int, int] | None = None) -> tuple[np.ndarray, tuple[int, int]]:
         """A pose putting the mean at the median training size, centred in `image_size`."""
         scale = self.meta.get("mean_training_scale", 100.0)
         mean = self.shape_model.mean
@@ -333,7 +330,9 @@ class AAM:
         centre = (np.asarray(image_size, dtype=np.float64) - 1) / 2
         return np.array([scale, 0.0, centre[0], centre[1]]), tuple(int(v) for v in image_size)
 
-    def synthesize(self, c=(), b=(), pose=None, image=None, image_size=None, level=-1):
+    def synthesize(self, c: ArrayLike = (), b: ArrayLike = (), pose: ArrayLike | None = None, *,
+                   image: np.ndarray | None = None, image_size: tuple[int, int] | None = None,
+                   level: int = -1) -> tuple[np.ndarray, np.ndarray]:
         """Render a model instance: the texture `b` on the mean, deformed to shape `c`.
 
         Parameters
@@ -369,7 +368,7 @@ class AAM:
         out, _ = lv.warp.render(texture, points, image=image, image_size=image_size)
         return out, points
 
-    def sample(self, image, points, level=-1):
+    def sample(self, image: np.ndarray, points: ArrayLike, *, level: int = -1) -> np.ndarray:
         """The raw shape-free texture of `image` at `points` on `level`'s frame."""
         lv = self.levels[level]
         points = as_points(points, n_points=self.n_points)
@@ -377,7 +376,8 @@ class AAM:
         size = _shape_scale(self.shape_model.mean, points)
         return _sample_texture(lv.warp, gray, points, lv.reference_scale / size, self.features)
 
-    def project(self, image, points, level=-1):
+    def project(self, image: np.ndarray, points: ArrayLike, *,
+                level: int = -1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Model coordinates of a landmarked image.
 
         Returns
@@ -389,11 +389,11 @@ class AAM:
         pose : (4,) ndarray
         """
         c, pose = self.shape_model.project(points)
-        b = self.levels[level].texture.project(self.sample(image, points, level))
+        b = self.levels[level].texture.project(self.sample(image, points, level=level))
         return c, b, pose
 
     # -- files ------------------------------------------------------------
-    def save(self, path):
+    def save(self, path: str | os.PathLike) -> None:
         """Write the model to `path` (``.npz``, no pickle); see :mod:`aam.model_file`."""
         arrays = dict(self.shape_model.to_arrays("shape_"))
         arrays["triangles"] = self.levels[0].warp.triangles
@@ -420,7 +420,16 @@ class AAM:
         write_model_file(path, self.kind, meta, arrays)
 
     @classmethod
-    def _from_file(cls, path, meta, arrays):
+    def load(cls, path: str | os.PathLike) -> AAM:
+        """Read a model written by :meth:`save`; raises `ModelFileError` naming the file."""
+        path = os.fspath(path)
+        meta, arrays = read_model_file(path, kind=cls.kind)
+        return cls.from_model_file(path, meta, arrays)
+
+    @classmethod
+    def from_model_file(cls, path: str, meta: dict, arrays: dict) -> AAM:
+        """The model held by a model file's `meta` and `arrays` (:func:`aam.model_file.read_model_file`),
+        checked for consistency; `path` names the file in errors."""
         try:
             n_points = int(meta["n_points"])
             contours = [(tuple(idx), bool(closed)) for idx, closed in meta.get("contours", [])]
@@ -458,19 +467,6 @@ class AAM:
         return cls(shape_model, levels, meta["features"], meta.get("training", {}), regressor)
 
 
-DEFAULT_FIT_SHAPE_MODES = (3, 15)          # coarsest level, the others
-# (coarsest level, the others) per method. For the appearance-aware rules, few
-# modes on the multi-start level: an appearance model that cannot explain a
-# misplaced face away ranks the starts better (cross-validation inside the
-# training sets, two draws of boxes: aic IMM 0.0404 / 0.0347 with 30 modes,
-# 0.0384 / 0.0333 with 5; LFPW 0.0409 / 0.0411 and 0.0371 / 0.0371; sic LFPW
-# 0.0432 -> 0.0384), and the search costs 20-25% less. Project-out gained
-# neither time nor failures there (LFPW fail 0.225 -> 0.255), so it keeps 30.
-# After the start regression, with its 5 starts, 5 modes still win (aic IMM
-# 0.0275 vs 0.0274 with 30, LFPW 0.0350 vs 0.0365).
-DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)}
-
-
 #: Defaults of the start regression (``AAM.train(start_regression=...)``).
 #: Starts are displaced like the evaluation protocol's boxes (log-normal scale,
 #: sigma 0.1; normal shift, sigma 0.05 of the box), times `perturbation`, and
@@ -495,26 +491,23 @@ def _start_options(value):
     options = dict(START_REGRESSION)
     if value is not True:
         if not isinstance(value, dict):
-            raise ValueError(f"start_regression: expected True, False or a dict, got {value!r}")
+            raise ParameterError(f"start_regression: expected True, False or a dict, got {value!r}")
         unknown = set(value) - set(options)
         if unknown:
-            raise ValueError(f"start_regression: unknown option(s) {', '.join(sorted(unknown))}; "
-                             f"known: {', '.join(options)}")
+            raise ParameterError(f"start_regression: unknown option(s) {', '.join(sorted(unknown))}; "
+                                 f"known: {', '.join(options)}")
         options.update(value)
     for key in ("n_stages", "n_samples"):
-        if int(options[key]) < 1:
-            raise ValueError(f"start_regression: {key} must be >= 1, got {options[key]!r}")
+        options[key] = as_count(options[key], f"start_regression: {key}", minimum=1)
     for key in ("ridge", "perturbation", "rotation"):
-        if not float(options[key]) >= 0:
-            raise ValueError(f"start_regression: {key} must be >= 0, got {options[key]!r}")
+        if not isinstance(options[key], (int, float, np.integer, np.floating)) or not float(options[key]) >= 0:
+            raise ParameterError(f"start_regression: {key} must be >= 0, got {options[key]!r}")
     return options
 
 
 def _train_start_regressor(levels, shape_model, features, grays, shapes, relation, options, update):
     """Displace starts on every training image and learn the start regression on them,
     each on the coarsest level's view that a fit from that start sees."""
-    from .fitting.algorithms import LevelData
-
     level = levels[0]
     data = LevelData(level, shape_model, min(int(options["n_shape"]), shape_model.n_modes), 0)
     rng = np.random.default_rng(options["seed"])
@@ -555,89 +548,13 @@ class _StartViews:
 
 
 def _start_view(gray, start, levels, mean, features):
-    """The coarsest level's view ``(view, offset, f)`` a fit from `start` makes (as :func:`aam.fitting.fitter.fit`)."""
-    from .fitting.fitter import _fit_region, _level_view
-
-    region, origin, block = _fit_region(gray, start, levels[-1].reference_scale, mean)
-    return _level_view(region, start, levels[0].reference_scale, mean, features, origin, block)
-
-
-def _per_level(value, n_levels, cap, name, default=None):
-    """Expand an int / per-level sequence / None into one count per level."""
-    if value is None:
-        counts = list(default) if default is not None else [cap] * n_levels
-    elif np.ndim(value) == 0:
-        counts = [int(value)] * n_levels
-    else:
-        counts = [int(v) for v in value]
-        if len(counts) != n_levels:
-            raise ValueError(f"{name}: expected one value per level ({n_levels}), got {len(counts)}")
-    if any(v < 0 for v in counts):
-        raise ValueError(f"{name}: counts must be >= 0, got {value!r}")
-    return [min(v, cap) if cap is not None else v for v in counts]
-
-
-def box_relation(mean, shapes, boxes):
-    """Learn how the mean sits in a box: ``[k, ox, oy]`` with scale ``k (w + h) / 2``
-    and centre ``(x + w/2 + ox w, y + h/2 + oy h)``, medians over the set."""
-    rel = []
-    for s, (x, y, w, h) in zip(shapes, boxes):
-        a, b, tx, ty = _fit_similarity(mean, s)
-        rel.append([np.hypot(a, b) / (0.5 * (w + h)), (tx - x - w / 2) / w, (ty - y - h / 2) / h])
-    return [float(v) for v in np.median(np.array(rel), axis=0)]
-
-
-def _detector_relation(mean, grays, shapes, min_matches=5):
-    """Box relation of the Haar detector's boxes, or None when it rarely finds the faces."""
-    from .detection import best_match, detect_faces
-
-    matched_shapes, matched_boxes = [], []
-    for g, s in zip(grays, shapes):
-        box = best_match(detect_faces(g), bounding_box(s))
-        if box is not None:
-            matched_shapes.append(s)
-            matched_boxes.append(box)
-    if len(matched_boxes) < min(min_matches, len(shapes)):
-        return None
-    return box_relation(mean, matched_shapes, matched_boxes)
-
-
-def shape_in_box(mean, box, relation):
-    """The mean shape (centred, as the shape model holds it) placed in `box` by `relation`."""
-    try:
-        x, y, w, h = (float(v) for v in box)
-    except (TypeError, ValueError):
-        raise ValueError(f"box: expected (x, y, w, h), got {box!r}") from None
-    if not (np.isfinite([x, y, w, h]).all() and w > 0 and h > 0):
-        raise ValueError(f"box: width and height must be positive and finite, got {box!r}")
-    k, ox, oy = relation
-    scale = k * 0.5 * (w + h)
-    centre = np.array([x + w / 2 + ox * w, y + h / 2 + oy * h])
-    return mean * scale + centre
+    """The coarsest level's view ``(view, offset, f)`` a fit from `start` makes (as :meth:`aam.fitting.Fitter.fit`)."""
+    region, origin, block = fit_region(gray, start, levels[-1].reference_scale, mean)
+    return level_view(region, start, levels[0].reference_scale, mean, features, origin, block)
 
 
 def _sample_texture(warp, gray, points, factor, features):
     """Texture of `gray` at `points` on `warp`'s frame, the image first
     downscaled by `factor` (when < 1) so the frame does not alias."""
     small, f = downscale(gray, min(1.0, factor))
-    return warp.sample(compute_features(small, features), _map_points(points, f))
-
-
-def load_model(path):
-    """Load a model written by ``save``: an :class:`AAM` or an :class:`aam.ASM`.
-
-    Raises
-    ------
-    ModelFileError
-        When the file is missing, truncated, of another format version,
-        holds pickled objects or is inconsistent.
-    """
-    meta, arrays = read_model_file(path)
-    kind = meta.get("kind")
-    if kind == AAM.kind:
-        return AAM._from_file(os.fspath(path), meta, arrays)
-    if kind == "ASM":
-        from .asm import ASM          # a higher layer, imported only when asked for
-
-        return ASM._from_file(os.fspath(path), meta, arrays)
-    raise ModelFileError(f"{path}: unknown model kind {kind!r}")
+    return warp.sample(compute_features(small, features), (points + 0.5) * f - 0.5)

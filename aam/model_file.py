@@ -14,7 +14,7 @@ import zipfile
 
 import numpy as np
 
-from .errors import ModelFileError
+from .errors import ModelFileError, ParameterTypeError
 
 __all__ = ["FORMAT_VERSION", "write_model_file", "read_model_file"]
 
@@ -30,7 +30,7 @@ def write_model_file(path, kind, meta, arrays):
     payload = {k: np.asarray(v) for k, v in arrays.items()}
     for key, value in payload.items():
         if value.dtype == object:
-            raise TypeError(f"array {key!r} has dtype object; model files hold plain arrays only")
+            raise ParameterTypeError(f"array {key!r} has dtype object; model files hold plain arrays only")
     payload[_META_KEY] = np.array(json.dumps(header))
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".npz")

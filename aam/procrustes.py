@@ -1,90 +1,26 @@
 """Similarity alignment and generalized Procrustes analysis.
 
-A similarity transform is held as four numbers ``(a, b, tx, ty)``::
-
-    x' = a x - b y + tx
-    y' = b x + a y + ty
-
-so ``a = s cos(theta)``, ``b = s sin(theta)``. It has no reflection, and the
-least-squares fit of one point set to another is linear in these numbers.
+Procrustes analysis divides translation, rotation and scale out of a set of
+shapes, so that what is left -- and what the shape model's PCA sees -- is
+shape. Similarities are ``(a, b, tx, ty)`` as :mod:`aam.geometry` holds them.
 """
+
+from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import ShapeError
+# apply / invert / compose are imported here too, where they were defined before aam.geometry
+from .geometry import apply_similarity, compose_similarity, fit_similarity, invert_similarity  # noqa: F401
 from .validation import as_points
 
-__all__ = [
-    "similarity_matrix",
-    "apply_similarity",
-    "invert_similarity",
-    "compose_similarity",
-    "align",
-    "generalized_procrustes",
-    "GPAResult",
-]
-
-IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+__all__ = ["align", "generalized_procrustes", "GPAResult"]
 
 
-def similarity_matrix(params):
-    """Return the 2x3 matrix (as ``cv2.warpAffine`` takes it) of ``(a, b, tx, ty)``."""
-    a, b, tx, ty = np.asarray(params, dtype=np.float64)
-    return np.array([[a, -b, tx], [b, a, ty]])
-
-
-def apply_similarity(points, params):
-    """Map ``(N, 2)`` points through the similarity ``(a, b, tx, ty)``."""
-    a, b, tx, ty = params
-    x, y = points[..., 0], points[..., 1]
-    return np.stack([a * x - b * y + tx, b * x + a * y + ty], axis=-1)
-
-
-def invert_similarity(params):
-    """Return the inverse of the similarity ``(a, b, tx, ty)``."""
-    a, b, tx, ty = params
-    d = a * a + b * b
-    if d <= 0:
-        raise ShapeError("similarity with zero scale cannot be inverted")
-    ia, ib = a / d, -b / d
-    return np.array([ia, ib, -(ia * tx - ib * ty), -(ib * tx + ia * ty)])
-
-
-def compose_similarity(first, then):
-    """Return the similarity that applies `first`, then `then`."""
-    a1, b1, tx1, ty1 = first
-    a2, b2, tx2, ty2 = then
-    return np.array([
-        a2 * a1 - b2 * b1,
-        b2 * a1 + a2 * b1,
-        a2 * tx1 - b2 * ty1 + tx2,
-        b2 * tx1 + a2 * ty1 + ty2,
-    ])
-
-
-def _fit_similarity(source, target, weights=None):
-    """Least-squares ``(a, b, tx, ty)`` taking `source` onto `target` (no checks)."""
-    if weights is None:
-        ms, mt = source.mean(axis=0), target.mean(axis=0)
-        s, t = source - ms, target - mt
-        w = 1.0
-    else:
-        w = weights[:, None] / weights.sum()
-        ms, mt = (w * source).sum(axis=0), (w * target).sum(axis=0)
-        s, t = source - ms, target - mt
-    norm = np.sum(w * s * s)
-    if norm <= 1e-300:
-        raise ShapeError("cannot align a degenerate shape (all points coincide)")
-    a = np.sum(w * (s * t)) / norm
-    b = np.sum(w * (s[:, 0:1] * t[:, 1:2] - s[:, 1:2] * t[:, 0:1])) / norm
-    tx = mt[0] - (a * ms[0] - b * ms[1])
-    ty = mt[1] - (b * ms[0] + a * ms[1])
-    return np.array([a, b, tx, ty])
-
-
-def align(source, target, weights=None):
+def align(source: ArrayLike, target: ArrayLike, weights: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares similarity (no reflection) taking `source` onto `target`.
 
     Parameters
@@ -99,7 +35,7 @@ def align(source, target, weights=None):
     aligned : (N, 2) ndarray
         `source` mapped onto `target`.
     params : (4,) ndarray
-        The similarity ``(a, b, tx, ty)``; see :func:`similarity_matrix`.
+        The similarity ``(a, b, tx, ty)``; see :mod:`aam.geometry`.
 
     Examples
     --------
@@ -117,7 +53,7 @@ def align(source, target, weights=None):
             raise ShapeError(f"weights: expected {len(source)} finite non-negative values")
         if weights.sum() <= 0:
             raise ShapeError("weights: all zero")
-    params = _fit_similarity(source, target, weights)
+    params = fit_similarity(source, target, weights)
     return apply_similarity(source, params), params
 
 
@@ -152,7 +88,7 @@ def _normalise(shape):
     return centred / norm
 
 
-def generalized_procrustes(shapes, max_iter=100, tol=1e-10):
+def generalized_procrustes(shapes, *, max_iter: int = 100, tol: float = 1e-10) -> GPAResult:
     """Align a set of shapes to their common mean (generalized Procrustes analysis).
 
     The mean is kept centred, of unit norm and in the orientation of the
@@ -187,16 +123,16 @@ def generalized_procrustes(shapes, max_iter=100, tol=1e-10):
     mean = reference
     converged = False
     for it in range(1, max_iter + 1):
-        transforms = np.array([_fit_similarity(s, mean) for s in stack])
+        transforms = np.array([fit_similarity(s, mean) for s in stack])
         aligned = np.stack([apply_similarity(s, t) for s, t in zip(stack, transforms)])
         new_mean = _normalise(aligned.mean(axis=0))
-        new_mean = apply_similarity(new_mean, _fit_similarity(new_mean, reference))
+        new_mean = apply_similarity(new_mean, fit_similarity(new_mean, reference))
         new_mean = _normalise(new_mean)
         change = np.linalg.norm(new_mean - mean)
         mean = new_mean
         if change < tol:
             converged = True
             break
-    transforms = np.array([_fit_similarity(s, mean) for s in stack])
+    transforms = np.array([fit_similarity(s, mean) for s in stack])
     aligned = np.stack([apply_similarity(s, t) for s, t in zip(stack, transforms)])
     return GPAResult(mean=mean, aligned=aligned, transforms=transforms, n_iter=it, converged=converged)

@@ -6,21 +6,34 @@ centred, unit norm) and its modes are exactly orthogonal to the four
 similarity directions at the mean, so pose and shape never compete.
 """
 
-import numpy as np
+from __future__ import annotations
 
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.special import gammaincinv
+
+from .geometry import apply_similarity, fit_similarity, invert_similarity
+from .jit import kernel
 from .pca import PCA
-from .procrustes import (
-    _fit_similarity,
-    apply_similarity,
-    generalized_procrustes,
-    invert_similarity,
-)
+from .procrustes import generalized_procrustes
 from .validation import as_points
 
-__all__ = ["ShapeModel", "similarity_basis"]
+__all__ = ["ShapeModel", "similarity_basis", "chi_bound", "project_shapes", "shapes_of"]
 
 
-def similarity_basis(shape):
+def chi_bound(quantile: float, k: int) -> float:
+    """``sqrt(chi2.ppf(quantile, k))``: the radius ``|c|`` holding `quantile` of the shapes of a
+    k-mode model (coordinates in sigma units are standard normal). 0 for ``k = 0``.
+
+    Examples
+    --------
+    >>> round(chi_bound(0.99, 1), 4)                 # 99% of a normal lies within 2.5758 sigmas
+    2.5758
+    """
+    return float(np.sqrt(2.0 * gammaincinv(0.5 * k, quantile))) if k > 0 else 0.0
+
+
+def similarity_basis(shape: ArrayLike) -> np.ndarray:
     """Orthonormal basis ``(4, 2N)`` of the similarity motions of `shape`.
 
     The rows are scale+rotation ``(x, y)``, ``(-y, x)`` about the centroid and
@@ -58,12 +71,13 @@ class ShapeModel:
         The model's contours ``(indices, closed)``, for drawing and normals.
     """
 
-    def __init__(self, pca, contours=None):
+    def __init__(self, pca: PCA, contours=None):
         self.pca = pca
         self.contours = [(tuple(int(i) for i in idx), bool(closed)) for idx, closed in (contours or [])]
+        self._projection = self._make_projection_arrays()
 
     @classmethod
-    def train(cls, shapes, n_modes=None, variance=0.98, contours=None):
+    def train(cls, shapes, *, n_modes: int | None = None, variance: float = 0.98, contours=None) -> ShapeModel:
         """Learn a shape model from landmarked shapes.
 
         Parameters
@@ -123,12 +137,12 @@ class ShapeModel:
     def explained_variance_ratio(self):
         return self.pca.explained_variance_ratio
 
-    def similarity_basis(self):
+    def similarity_basis(self) -> np.ndarray:
         """Orthonormal ``(4, 2N)`` similarity basis at the mean; see :func:`similarity_basis`."""
         return similarity_basis(self.mean)
 
     # -- model <-> points -------------------------------------------------
-    def instance(self, c=(), pose=None):
+    def instance(self, c: ArrayLike = (), pose: ArrayLike | None = None) -> np.ndarray:
         """Return the shape with coordinates `c` (sigma units), optionally posed.
 
         Parameters
@@ -143,7 +157,8 @@ class ShapeModel:
             shape = apply_similarity(shape, np.asarray(pose, dtype=np.float64))
         return shape
 
-    def project(self, points, n_iter=10, weights=None, start=None):
+    def project(self, points: ArrayLike, *, n_iter: int = 10, weights: ArrayLike | None = None,
+                start: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Return the model coordinates and pose that best explain `points`.
 
         Parameters
@@ -165,56 +180,52 @@ class ShapeModel:
             Similarity ``(a, b, tx, ty)`` from the model frame to `points`.
         """
         points = as_points(points, n_points=self.n_points, name="points", spread=True)
-        return self._project(points, n_iter, weights, start)
-
-    def _project(self, points, n_iter=10, weights=None, start=None):
-        """:meth:`project` of a checked ``(N, 2)`` float64 `points`."""
-        arrays = self._projection_arrays() if weights is None else None
+        arrays = self.projection_arrays() if weights is None else None
         c = np.zeros(self.n_modes)
         if start is not None:
             start = np.asarray(start, dtype=np.float64).ravel()[: self.n_modes]
             c[: len(start)] = start
         if arrays is not None:                  # the compiled alternation (same steps, no early stop)
-            from . import compiled
-
             c_out, pose = np.zeros((1, self.n_modes)), np.empty((1, 4))
-            compiled.project_shapes(points[None], c[None], *arrays, max(1, n_iter), c_out, pose)
+            project_shapes(points[None], c[None], *arrays, max(1, n_iter), c_out, pose)
             return c_out[0], pose[0]
         if weights is not None:
             weights = np.asarray(weights, dtype=np.float64)
         for _ in range(max(1, n_iter)):
-            pose = _fit_similarity(self.instance(c), points, weights)
+            pose = fit_similarity(self.instance(c), points, weights)
             local = apply_similarity(points, invert_similarity(pose))
             c_new = self.pca.project(local.ravel())
             if np.allclose(c_new, c, atol=1e-10, rtol=0):
                 c = c_new
                 break
             c = c_new
-        pose = _fit_similarity(self.instance(c), points, weights)
+        pose = fit_similarity(self.instance(c), points, weights)
         return c, pose
 
-    def _projection_arrays(self):
-        """``(mean_flat, scaled_modes, unscaled_modes)`` for :func:`aam.compiled.project_shapes`,
+    def projection_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(mean_flat, scaled_modes, unscaled_modes)`` for :func:`project_shapes`,
         or None for a model (say, from someone else's file) whose mean is not
         centred or whose modes are not orthogonal to the mean and the
         translations, which that kernel assumes."""
-        if "_projection" not in self.__dict__:
-            mean = self.pca.mean
-            comps, sigmas = self.pca.components, self.sigmas
-            sim = similarity_basis(self.mean)[[0, 2, 3]]               # the mean's direction, translations
-            ok = (np.abs(self.mean.mean(axis=0)).max() <= 1e-9 * max(np.abs(mean).max(), 1e-300)
-                  and (self.n_modes == 0 or np.abs(comps @ sim.T).max() <= 1e-8) and np.all(sigmas > 0))
-            self._projection = (np.ascontiguousarray(mean, dtype=np.float64),
-                                np.ascontiguousarray(comps * sigmas[:, None]),
-                                np.ascontiguousarray((comps / sigmas[:, None]).T)) if ok else None
         return self._projection
 
-    def mahalanobis(self, points):
+    def _make_projection_arrays(self):
+        mean = self.pca.mean
+        comps, sigmas = self.pca.components, self.sigmas
+        sim = similarity_basis(self.mean)[[0, 2, 3]]               # the mean's direction, translations
+        ok = (np.abs(self.mean.mean(axis=0)).max() <= 1e-9 * max(np.abs(mean).max(), 1e-300)
+              and (self.n_modes == 0 or np.abs(comps @ sim.T).max() <= 1e-8) and np.all(sigmas > 0))
+        if not ok:
+            return None
+        return (np.ascontiguousarray(mean, dtype=np.float64), np.ascontiguousarray(comps * sigmas[:, None]),
+                np.ascontiguousarray((comps / sigmas[:, None]).T))
+
+    def mahalanobis(self, points: ArrayLike) -> float:
         """Mahalanobis distance ``sqrt(sum c_k**2)`` of `points` in the model."""
         c, _ = self.project(points)
         return float(np.sqrt(np.sum(c ** 2)))
 
-    def plausibility(self, points):
+    def plausibility(self, points: ArrayLike) -> tuple[float, float]:
         """Return ``(mahalanobis, residual)`` of `points`.
 
         `residual` is the RMS distance, in the units of `points`, between the
@@ -227,9 +238,97 @@ class ShapeModel:
         return float(np.sqrt(np.sum(c ** 2))), residual
 
     # -- serialisation ----------------------------------------------------
-    def to_arrays(self, prefix="shape_"):
+    def to_arrays(self, prefix: str = "shape_") -> dict:
+        """The model's arrays, keyed ``prefix + name`` (for a model file)."""
         return self.pca.to_arrays(prefix)
 
     @classmethod
-    def from_arrays(cls, arrays, prefix="shape_", contours=None):
+    def from_arrays(cls, arrays: dict, prefix: str = "shape_", contours=None) -> ShapeModel:
+        """The model written by :meth:`to_arrays`."""
         return cls(PCA.from_arrays(arrays, prefix), contours)
+
+
+# -- compiled kernels: the projection every fitting step makes ----------------------
+
+@kernel(error_model="numpy")   # a collapsed shape gives NaN
+def project_shapes(shapes, c0, mean_flat, scaled_modes, unscaled_modes, n_iter, c_out, pose_out):
+    """Shape coordinates and similarity nearest to each of K shapes.
+
+    The mean is centred and the modes are orthogonal to translation, so the
+    translation is the shape's centroid; then `n_iter` alternations, from
+    `c0`, of the least-squares rotation-scale ``(a, b)`` taking the instance
+    ``mean + c scaled_modes`` onto the centred shape ``u``, and of the
+    coordinates ``c = R(a, b)^-1 u unscaled_modes``; a last ``(a, b)`` ends it.
+
+    Parameters
+    ----------
+    shapes : (K, N, 2) float64
+    c0 : (K, n) float64
+    mean_flat : (2N,) float64
+    scaled_modes : (n, 2N) float64
+        ``c -> offsets``.
+    unscaled_modes : (2N, n) float64
+        ``offsets -> c``.
+    n_iter : int
+    c_out : (K, n) float64, output
+    pose_out : (K, 4) float64, output
+        ``(a, b, tx, ty)``.
+    """
+    n_shapes, n_points = shapes.shape[0], shapes.shape[1]
+    n, dim = c0.shape[1], 2 * n_points
+    u = np.empty(dim)
+    v = np.empty(dim)
+    inst = np.empty(dim)
+    local = np.empty(dim)
+    for k in range(n_shapes):
+        tx, ty = 0.0, 0.0
+        for i in range(n_points):
+            tx += shapes[k, i, 0]
+            ty += shapes[k, i, 1]
+        tx, ty = tx / n_points, ty / n_points
+        for i in range(n_points):
+            ux, uy = shapes[k, i, 0] - tx, shapes[k, i, 1] - ty
+            u[2 * i], u[2 * i + 1] = ux, uy
+            v[2 * i], v[2 * i + 1] = uy, -ux          # u turned by -90 degrees
+        for j in range(n):
+            c_out[k, j] = c0[k, j]
+        a, b = 0.0, 0.0
+        for it in range(n_iter + 1):
+            for i in range(dim):
+                inst[i] = mean_flat[i]
+            for j in range(n):
+                cj = c_out[k, j]
+                for i in range(dim):
+                    inst[i] += cj * scaled_modes[j, i]
+            su, sv, ss = 0.0, 0.0, 0.0
+            for i in range(dim):
+                su += inst[i] * u[i]
+                sv += inst[i] * v[i]
+                ss += inst[i] * inst[i]
+            a, b = su / ss, sv / ss
+            if it == n_iter:
+                break
+            r = a * a + b * b
+            for i in range(dim):
+                local[i] = (a * u[i] + b * v[i]) / r
+            for j in range(n):
+                acc = 0.0
+                for i in range(dim):
+                    acc += local[i] * unscaled_modes[i, j]
+                c_out[k, j] = acc
+        pose_out[k, 0], pose_out[k, 1], pose_out[k, 2], pose_out[k, 3] = a, b, tx, ty
+
+
+@kernel
+def shapes_of(c, pose, mean_flat, scaled_modes, out):
+    """The shapes ``(K, N, 2)`` with coordinates `c` (K, n) under `pose` (K, 4), into `out`."""
+    n_points = out.shape[1]
+    for k in range(c.shape[0]):
+        a, b, tx, ty = pose[k, 0], pose[k, 1], pose[k, 2], pose[k, 3]
+        for i in range(n_points):
+            x, y = mean_flat[2 * i], mean_flat[2 * i + 1]
+            for j in range(c.shape[1]):
+                x += c[k, j] * scaled_modes[j, 2 * i]
+                y += c[k, j] * scaled_modes[j, 2 * i + 1]
+            out[k, i, 0] = a * x - b * y + tx
+            out[k, i, 1] = b * x + a * y + ty

@@ -16,13 +16,28 @@ how large or how turned the face is. After each stage the shape is projected
 onto the first shape modes.
 """
 
+from __future__ import annotations
+
+from typing import NamedTuple
+
 import numpy as np
 
 from .errors import ModelFileError
-from .procrustes import apply_similarity, invert_similarity
-from .shape_model import similarity_basis
+from .geometry import apply_similarity, invert_similarity
+from .jit import kernel
+from .shape_model import project_shapes, shapes_of, similarity_basis
+from .texture_model import normalise_rows
+from .warp.sampling import sample_texture
 
-__all__ = ["StartRegressor"]
+__all__ = ["StartRegressor", "RegressionForm", "regress_start"]
+
+
+class RegressionForm(NamedTuple):
+    """A start regression as the compiled loops apply it (:meth:`StartRegressor.compiled_form`)."""
+
+    stages: np.ndarray      # (S, D + 1, r) float32: each stage's map on the kept directions, bias last
+    basis: np.ndarray       # (2N, r) float64: the kept displacement directions
+    geometry: tuple         # (mean_flat, scaled_modes, unscaled_modes) of the level's shape modes
 
 
 class StartRegressor:
@@ -39,7 +54,6 @@ class StartRegressor:
     def __init__(self, stages, n_shape):
         self.stages = [np.ascontiguousarray(R, dtype=np.float32) for R in stages]
         self.n_shape = int(n_shape)
-        self._reduced = None         # (data, compiled_form(data))
 
     @property
     def n_stages(self):
@@ -87,35 +101,39 @@ class StartRegressor:
             c, pose = data.project_shape(np.stack([apply_similarity(m, p) for m, p in zip(moved, pose)]), c)
         return cls(stages, data.n_shape)
 
-    def refine(self, data, view, shape):
+    def refine(self, data, view: np.ndarray, shape: np.ndarray, form: RegressionForm | None = None) -> np.ndarray:
         """The start `shape` (in `view`'s coordinates) after every stage.
 
         Parameters
         ----------
         data : aam.fitting.algorithms.LevelData
-            The coarsest level with :attr:`n_shape` shape modes
-            (:meth:`aam.AAM.start_level_data`).
+            The coarsest level with :attr:`n_shape` shape modes.
         view : ndarray
             The feature image of that level.
         shape : (N, 2) ndarray
+        form : RegressionForm, optional
+            ``compiled_form(data)``, when the caller keeps it.
         """
-        from . import compiled
-
-        stages, basis, geometry = self.compiled_form(data)
+        stages, basis, geometry = self.compiled_form(data) if form is None else form
         c, pose = data.project_shape(shape[None], np.zeros((1, data.n_shape)))
         view = view if view.ndim == 3 else view[:, :, None]
-        compiled.regress_start(np.ascontiguousarray(view, dtype=np.float32), data.warp._pixel_vertices,
-                               data.warp._pixel_weights, data.template, stages, basis, geometry, c, pose)
+        regress_start(np.ascontiguousarray(view, dtype=np.float32), data.warp.pixel_vertices,
+                      data.warp.barycentric, data.template, stages, basis, geometry, c, pose)
         return data.shape_of(c, pose)[0]
 
-    def compiled_form(self, data):
-        """``(stages (S, D + 1, r), basis (2N, r), geometry)`` for :func:`aam.compiled.regress_start`:
-        each stage applied on :func:`_kept_directions` of `data`, computed once."""
-        if self._reduced is None or self._reduced[0] is not data:
-            basis = _kept_directions(data)
-            stages = np.ascontiguousarray(np.stack([R @ basis for R in self.stages]), dtype=np.float32)
-            self._reduced = (data, (stages, basis, (data.mean_flat, data.scaled_modes, data.unscaled_modes)))
-        return self._reduced[1]
+    def compiled_form(self, data) -> RegressionForm:
+        """The cascade as :func:`regress_start` applies it on the level `data`: each stage's map
+        reduced to the displacement directions a stage's projection keeps (:func:`_kept_directions`)."""
+        basis = _kept_directions(data)
+        stages = np.ascontiguousarray(np.stack([R @ basis for R in self.stages]), dtype=np.float32)
+        return RegressionForm(stages, basis, (data.mean_flat, data.scaled_modes, data.unscaled_modes))
+
+    @staticmethod
+    def no_regression(data) -> RegressionForm:
+        """A :class:`RegressionForm` of no stage (for a fit that does not regress its start)."""
+        return RegressionForm(np.zeros((0, data.template.size + 1, 1), np.float32),
+                              np.zeros((data.mean_flat.size, 1)),
+                              (data.mean_flat, data.scaled_modes, data.unscaled_modes))
 
     # -- files ------------------------------------------------------------
     def to_arrays(self, prefix):
@@ -141,13 +159,11 @@ class StartRegressor:
 
 def _features(data, view, shape):
     """The normalised texture at `shape` less the mean texture (float32, (D,))."""
-    from . import compiled
-
     view = view if view.ndim == 3 else view[:, :, None]
     raw = np.empty((1, data.template.size), np.float32)
-    compiled.sample_texture(np.ascontiguousarray(view, dtype=np.float32), data.warp._pixel_vertices,
-                            data.warp._pixel_weights, shape, raw[0])
-    compiled.normalise_rows(raw, raw)
+    sample_texture(np.ascontiguousarray(view, dtype=np.float32), data.warp.pixel_vertices, data.warp.barycentric,
+                   shape, raw[0])
+    normalise_rows(raw, raw)
     return raw[0] - data.template
 
 
@@ -166,3 +182,57 @@ def _kept_directions(data):
 def _instances(data, c):
     """Model-frame shapes ``(K, N, 2)`` of coordinates `c`."""
     return (data.mean_flat + c @ data.scaled_modes).reshape(len(c), -1, 2)
+
+
+@kernel(error_model="numpy")
+def regress_start(view, vertices, weights, template, stages, basis, geometry, c, pose):
+    """A start moved by every stage of a start regression (:class:`StartRegressor`).
+
+    Each stage samples the normalised texture at the shape of `c` under
+    `pose` (:func:`sample_texture`, :func:`normalise_rows`), less
+    `template`; maps it to the landmarks' displacement in the model frame,
+    as coordinates on `basis` (``x R[:-1] + R[-1]``); moves the model-frame
+    instance by it, back under `pose`; and projects the result
+    (:func:`project_shapes`, two alternations from the current `c`) to give
+    the next `c` and `pose`.
+
+    Parameters
+    ----------
+    view : (H, W, C) float32
+    vertices, weights : (P, 3)
+    template : (D,) float32
+    stages : (S, D + 1, r) float32
+    basis : (2N, r) float64
+        The displacement directions the stages' outputs are coordinates on.
+    geometry : tuple
+        ``(mean_flat (2N,), scaled_modes (n, 2N), unscaled_modes (2N, n))`` float64.
+    c, pose : (1, n), (1, 4) float64, updated in place
+    """
+    mean_flat, scaled_modes, unscaled_modes = geometry
+    dim, n_points, rank = template.shape[0], mean_flat.shape[0] // 2, basis.shape[1]
+    shape = np.empty((1, n_points, 2))
+    raw = np.empty((1, dim), np.float32)
+    x = np.empty(dim, np.float32)
+    c_new = np.empty_like(c)
+    for k in range(stages.shape[0]):
+        R = stages[k]
+        shapes_of(c, pose, mean_flat, scaled_modes, shape)
+        sample_texture(view, vertices, weights, shape[0], raw[0])
+        normalise_rows(raw, raw)
+        for i in range(dim):
+            x[i] = raw[0, i] - template[i]
+        move = np.dot(x, R[:dim])
+        a, b, tx, ty = pose[0, 0], pose[0, 1], pose[0, 2], pose[0, 3]
+        for i in range(n_points):
+            px, py = mean_flat[2 * i], mean_flat[2 * i + 1]
+            for j in range(c.shape[1]):
+                px += c[0, j] * scaled_modes[j, 2 * i]
+                py += c[0, j] * scaled_modes[j, 2 * i + 1]
+            for r in range(rank):
+                step = np.float64(move[r] + R[dim, r])
+                px += basis[2 * i, r] * step
+                py += basis[2 * i + 1, r] * step
+            shape[0, i, 0] = a * px - b * py + tx
+            shape[0, i, 1] = b * px + a * py + ty
+        project_shapes(shape, c, mean_flat, scaled_modes, unscaled_modes, 2, c_new, pose)
+        c[:] = c_new

@@ -5,15 +5,19 @@ deviation over its pixels), which removes global gain and bias of the
 lighting. Then ``t(b) = t_mean + sum_k b_k tau_k a_k`` with `b` in sigma units.
 """
 
+from __future__ import annotations
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import ShapeError
+from .jit import kernel
 from .pca import PCA
 
-__all__ = ["TextureModel", "normalise_texture"]
+__all__ = ["TextureModel", "normalise_texture", "normalise_textures", "normalise_rows"]
 
 
-def normalise_texture(texture):
+def normalise_texture(texture: ArrayLike) -> tuple[np.ndarray, tuple[float, float]]:
     """Return `texture` with zero mean and unit standard deviation, and ``(mean, std)``.
 
     A flat texture (std 0) is only centred.
@@ -26,6 +30,39 @@ def normalise_texture(texture):
     if std < 1e-12:
         return t - mean, (float(mean), 1.0)
     return (t - mean) / std, (float(mean), float(std))
+
+
+def normalise_textures(textures: np.ndarray) -> np.ndarray:
+    """Each of K textures (rows of a ``(K, ...)`` array) to zero mean and unit standard deviation,
+    as a new float32 ``(K, D)`` array (:func:`normalise_rows`, compiled): the fits' photometric
+    normalisation."""
+    flat = np.ascontiguousarray(textures.reshape(len(textures), -1), dtype=np.float32)
+    out = np.empty_like(flat)
+    normalise_rows(flat, out)
+    return out
+
+
+@kernel
+def normalise_rows(textures, out):
+    """Each row of `textures` (K, D) to zero mean and unit standard deviation, into `out`.
+
+    A constant row (standard deviation <= 1e-12) is only centred. `out` may
+    be `textures` itself.
+    """
+    n_rows, dim = textures.shape
+    for k in range(n_rows):
+        total = 0.0
+        for i in range(dim):
+            total += textures[k, i]
+        mu = total / dim
+        sq = 0.0
+        for i in range(dim):
+            d = textures[k, i] - mu
+            sq += d * d
+        sd = np.sqrt(sq / dim)
+        inv = 1.0 / sd if sd > 1e-12 else 1.0
+        for i in range(dim):
+            out[k, i] = (textures[k, i] - mu) * inv
 
 
 class TextureModel:
@@ -43,13 +80,15 @@ class TextureModel:
         normalised texture back into gray levels.
     """
 
-    def __init__(self, pca, texture_shape, intensity=(0.0, 1.0)):
+    def __init__(self, pca: PCA, texture_shape: tuple[int, ...], intensity: ArrayLike = (0.0, 1.0)):
         self.pca = pca
         self.texture_shape = tuple(int(v) for v in texture_shape)
         self.intensity = np.asarray(intensity, dtype=np.float64)
+        self._pinv = None           # the photometric projection's pseudo-inverse, made when first needed
 
     @classmethod
-    def train(cls, textures, n_modes=None, variance=0.98, max_modes=150):
+    def train(cls, textures: ArrayLike, *, n_modes: int | None = None, variance: float = 0.98,
+              max_modes: int | None = 150) -> TextureModel:
         """Learn the model from raw sampled textures.
 
         Parameters
@@ -96,15 +135,15 @@ class TextureModel:
     def explained_variance_ratio(self):
         return self.pca.explained_variance_ratio
 
-    def instance(self, b=()):
+    def instance(self, b: ArrayLike = ()) -> np.ndarray:
         """Normalised texture with coordinates `b` (sigma units)."""
         return self.pca.instance(np.asarray(b, dtype=np.float64)).reshape(self.texture_shape)
 
-    def to_intensity(self, texture):
+    def to_intensity(self, texture: ArrayLike) -> np.ndarray:
         """Map a normalised texture to gray levels with the training average gain and bias."""
         return np.asarray(texture) * self.intensity[1] + self.intensity[0]
 
-    def project(self, texture, return_photometric=False):
+    def project(self, texture: ArrayLike, *, return_photometric: bool = False):
         """Coordinates `b` (sigma units) of a raw texture.
 
         Gain and bias are estimated together with `b`, by least squares of
@@ -130,16 +169,18 @@ class TextureModel:
         return (b, (float(gain), float(bias))) if return_photometric else b
 
     def _photometric_pinv(self):
-        if getattr(self, "_pinv", None) is None:
+        if self._pinv is None:
             basis = np.vstack([np.ones(self.pca.mean.size), self.pca.mean, self.pca.components])
             self._pinv = np.linalg.pinv(basis.T)
         return self._pinv
 
-    def to_arrays(self, prefix):
+    def to_arrays(self, prefix: str) -> dict:
+        """The model's arrays, keyed ``prefix + name`` (for a model file)."""
         arrays = self.pca.to_arrays(prefix)
         arrays[f"{prefix}intensity"] = self.intensity
         return arrays
 
     @classmethod
-    def from_arrays(cls, arrays, prefix, texture_shape):
+    def from_arrays(cls, arrays: dict, prefix: str, texture_shape: tuple[int, ...]) -> TextureModel:
+        """The model written by :meth:`to_arrays`."""
         return cls(PCA.from_arrays(arrays, prefix), texture_shape, arrays[f"{prefix}intensity"])

@@ -38,8 +38,13 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .errors import ImageError, VideoError
-from .validation import as_gray, as_points, check_image
+from .detection import detect_faces
+from .errors import ImageError, ParameterTypeError, VideoError
+from .fitting.criteria import parse_criteria
+from .fitting.fitter import fitter_settings
+from .fitting.protocol import MODEL_KINDS, LandmarkModel
+from .shape_model import chi_bound
+from .validation import as_count, as_gray, as_points, check_image
 
 __all__ = [
     "TrackResult",
@@ -301,84 +306,38 @@ def _face_scale(points):
 # ---------------------------------------------------------------------------
 # the model seen by the tracker
 
-def _is_aam(model):
-    return hasattr(model, "levels") and hasattr(model, "fitting_algorithms")
-
-
+#: The frame-to-frame fit of an AAM uses, by default, its finest level of at
+#: most this many frame pixels (the finest of the default models, the middle
+#: one of 10,000-pixel three-level models): on synthetic faces and LFPW it
+#: tracks as accurately as a 10,000-pixel frame at a quarter of the work.
 TRACKING_FRAME_PIXELS = 4000
 
 
-def _normalise_levels(model, levels):
-    if not _is_aam(model):
-        return None
-    n = len(model.levels)
-    if levels is None:
-        # the finest level of at most 4,000 frame pixels (the finest of the
-        # default models, the middle one of 10,000-pixel three-level models):
-        # on synthetic faces and LFPW it tracks as accurately as a
-        # 10,000-pixel frame at a quarter of the work
-        small = [i for i, lv in enumerate(model.levels) if lv.warp.n_pixels <= TRACKING_FRAME_PIXELS]
-        levels = (small[-1] if small else 0,)
-    if isinstance(levels, (int, np.integer)):
-        levels = (levels,)
-    out = []
-    for v in levels:
-        try:
-            i = int(v)
-        except (TypeError, ValueError):
-            raise ValueError(f"levels: expected level indices, got {levels!r}") from None
-        if not -n <= i < n:
-            raise ValueError(f"levels: index {i} out of range for a model of {n} levels")
-        out.append(i % n)
-    if not out or sorted(set(out)) != out:
-        raise ValueError(f"levels: expected increasing distinct indices, got {levels!r}")
-    return tuple(out)
+def default_track_levels(model) -> tuple:
+    """The levels of an AAM the frame-to-frame fit uses by default (see :data:`TRACKING_FRAME_PIXELS`)."""
+    small = [i for i, lv in enumerate(model.levels) if lv.warp.n_pixels <= TRACKING_FRAME_PIXELS]
+    return (small[-1] if small else 0,)
 
 
-def _tracking_view(model, levels):
-    """An AAM over a subset of `model`'s levels (cached on the model: its fitting data is reused)."""
-    if levels is None or levels == tuple(range(len(model.levels))):
-        return model
-    cache = model.__dict__.setdefault("_tracking_views", {})
-    if levels not in cache:
-        cache[levels] = type(model)(model.shape_model, [model.levels[i] for i in levels], model.features,
-                                    model.meta)
-    return cache[levels]
-
-
-def _config_key(model, levels, method, n_shape, n_appearance, criteria):
+def _config_key(levels, method, n_shape, n_appearance, criteria):
     return {"levels": None if levels is None else list(levels), "method": method,
             "n_shape": None if n_shape is None else int(n_shape),
             "n_appearance": None if n_appearance is None else int(n_appearance),
             "max_iter": int(criteria[1])}
 
 
-def _default_thresholds(model, view, method, n_shape, n_appearance):
+def _default_thresholds(model, fitter):
     """Thresholds from the model alone, when no calibration is stored.
 
-    AAM: the residual of a good fit is about the in-sample noise level of
-    the texture PCA (``sqrt(noise_var)``), that of a texture unrelated to
-    the model about ``sqrt(1 + mean(template**2))`` (textures are
-    normalised to unit RMS); the threshold lies 60 % of the way from the
-    first to the second. Mahalanobis: 1.5 times the 99.9 % chi bound.
+    Residual: 60 % of the way from a good fit's typical residual to that of
+    a texture unrelated to the model (:meth:`aam.fitting.Fitter.residual_range`;
+    infinite for an ASM, whose residual has no such scale). Mahalanobis: 1.5
+    times the 99.9 % chi bound.
     """
-    n_modes = int(model.shape_model.n_modes)
-    maha = 1.5 * _chi_bound(0.999, n_modes)
-    if _is_aam(model):
-        algos = view.fitting_algorithms(method, n_shape=n_shape, n_appearance=n_appearance)
-        d = algos[-1].d
-        good = float(np.sqrt(d.noise_var))
-        bad = float(np.sqrt(1.0 + np.mean(d.template.astype(np.float64) ** 2)))
-        return {"residual": good + 0.6 * (bad - good), "residual_typical": good, "mahalanobis": maha,
-                "source": "default"}
-    return {"residual": float("inf"), "residual_typical": 0.0, "mahalanobis": maha, "source": "default"}
-
-
-def _chi_bound(quantile, k):
-    """``sqrt(chi2.ppf(quantile, k))``."""
-    from scipy.special import gammaincinv
-
-    return float(np.sqrt(2.0 * gammaincinv(0.5 * k, quantile))) if k > 0 else 0.0
+    maha = 1.5 * chi_bound(0.999, int(model.shape_model.n_modes))
+    good, bad = fitter.residual_range()
+    threshold = good + 0.6 * (bad - good) if np.isfinite(bad) else float("inf")
+    return {"residual": threshold, "residual_typical": good, "mahalanobis": maha, "source": "default"}
 
 
 # ---------------------------------------------------------------------------
@@ -437,36 +396,33 @@ class Tracker:
     >>> results = [tracker.update(f) for f in frames]    # doctest: +SKIP
     """
 
-    def __init__(self, model, method="poic", detector=None, smoothing=None, criteria=DEFAULT_TRACK_CRITERIA,
+    def __init__(self, model, *, method="poic", detector=None, smoothing=None, criteria=DEFAULT_TRACK_CRITERIA,
                  levels=None, n_shape=15, n_appearance=10, thresholds=None, motion=1.0,
                  reacquire_method="aic", reacquire_starts=45, redetect_every=1, box_kind="detector",
                  fps=25.0, max_candidates=3):
-        if not hasattr(model, "fit") or not hasattr(model, "shape_from_box"):
-            raise ValueError(f"model: expected an aam.AAM or aam.ASM, got {type(model).__name__}")
-        from .fitting.fitter import parse_criteria
-
+        if not isinstance(model, LandmarkModel) or getattr(model, "kind", None) not in MODEL_KINDS:
+            raise ParameterTypeError(f"model: expected an aam.AAM or aam.ASM, got {type(model).__name__}")
         parse_criteria(criteria)
         self.model = model
-        self.is_aam = _is_aam(model)
-        self.method = method if self.is_aam else "asm"
-        self.reacquire_method = reacquire_method if self.is_aam else "asm"
-        if self.is_aam:
-            from .fitting.algorithms import ALGORITHMS
-
-            for name, m in (("method", method), ("reacquire_method", reacquire_method)):
-                if m not in ALGORITHMS:
-                    raise ValueError(f"{name}: unknown {m!r}; choose one of {', '.join(ALGORITHMS)}")
+        self.is_aam = model.kind == "AAM"
         self.criteria = tuple(criteria)
-        self.levels = _normalise_levels(model, levels)
-        self.view = _tracking_view(model, self.levels) if self.is_aam else model
-        self.n_shape = None if n_shape is None else int(n_shape)
-        self.n_appearance = None if n_appearance is None else int(n_appearance)
+        self.n_shape = None if n_shape is None else as_count(n_shape, "n_shape")
+        self.n_appearance = None if n_appearance is None else as_count(n_appearance, "n_appearance")
+        if self.is_aam:
+            self.method, self.reacquire_method = method, reacquire_method
+            self.levels = fitter_settings(model, method, levels=default_track_levels(model) if levels is None
+                                          else levels).levels
+            self.track_fitter = model.fitter(method=method, levels=self.levels, n_shape=self.n_shape,
+                                             n_appearance=self.n_appearance)
+            self.full_fitter = model.fitter(method=reacquire_method)
+        else:
+            self.method = self.reacquire_method = "asm"
+            self.levels = None
+            self.track_fitter = self.full_fitter = model.fitter()
         if detector is None:
-            from .detection import detect_faces
-
             detector = detect_faces
         if not callable(detector):
-            raise ValueError(f"detector: expected a callable frame -> boxes, got {type(detector).__name__}")
+            raise ParameterTypeError(f"detector: expected a callable frame -> boxes, got {type(detector).__name__}")
         self.detector = detector
         self.smoother = _make_smoother(smoothing, fps)
         if not 0.0 <= float(motion) <= 1.5:
@@ -489,7 +445,7 @@ class Tracker:
         """The settings that the plausibility thresholds depend on (as stored by calibration)."""
         n_shape = self.n_shape if self.is_aam else None
         n_app = self.n_appearance if self.is_aam else None
-        return _config_key(self.model, self.levels, self.method, n_shape, n_app, self.criteria)
+        return _config_key(self.levels, self.method, n_shape, n_app, self.criteria)
 
     def _thresholds(self, given):
         if given is not None:
@@ -506,7 +462,7 @@ class Tracker:
                 if entry.get("config") == self.config():
                     return {"residual": float(entry["residual"]), "mahalanobis": float(entry["mahalanobis"]),
                             "residual_typical": float(entry["residual_typical"]), "source": "calibrated"}
-        return _default_thresholds(self.model, self.view, self.method, self.n_shape, self.n_appearance)
+        return _default_thresholds(self.model, self.track_fitter)
 
     # -- state ------------------------------------------------------------
     def reset(self):
@@ -552,18 +508,15 @@ class Tracker:
         return None
 
     # -- fitting ----------------------------------------------------------
-    def _fit_track(self, image, start):
-        if self.is_aam:
-            return self.view.fit(image, initial_shape=start, method=self.method, criteria=self.criteria,
-                                 n_starts=1, regress=False, n_shape=self.n_shape,
-                                 n_appearance=self.n_appearance, keep_history=False)
-        return self.model.fit(image, initial_shape=start, criteria=self.criteria, keep_history=False)
+    def fit_frame(self, image, start):
+        """The frame-to-frame fit from `start`: one start, no regression, the tracker's levels and criteria."""
+        return self.track_fitter.fit(image, initial_shape=start, criteria=self.criteria, n_starts=1, regress=False,
+                                     keep_history=False)
 
     def _fit_full(self, image, start, n_starts):
         if self.is_aam:
-            return self.model.fit(image, initial_shape=start, method=self.reacquire_method, n_starts=n_starts,
-                                  keep_history=False)
-        return self.model.fit(image, initial_shape=start, keep_history=False)
+            return self.full_fitter.fit(image, initial_shape=start, n_starts=n_starts, keep_history=False)
+        return self.full_fitter.fit(image, initial_shape=start, keep_history=False)
 
     def plausible(self, result, image_shape):
         """Whether a fit looks like a face: residual and Mahalanobis within the thresholds,
@@ -600,7 +553,7 @@ class Tracker:
             full = self._fit_full(frame, start, self.reacquire_starts)
             if full.status == "diverged":
                 continue
-            check = self._fit_track(frame, full.points)
+            check = self.fit_frame(frame, full.points)
             if self.plausible(check, frame.shape[:2]) and (best is None or check.residual < best.residual):
                 best = check
         return best
@@ -644,7 +597,7 @@ class Tracker:
             if kind == "box":
                 result = self._acquire(frame, [start])
             else:
-                r = self._fit_track(frame, start)
+                r = self.fit_frame(frame, start)
                 result = r if self.plausible(r, frame.shape[:2]) else self._acquire(frame, [start])
             fit_ms += 1e3 * (time.perf_counter() - tf)
             state = "reacquired" if result is not None else "lost"
@@ -655,7 +608,7 @@ class Tracker:
             else:
                 start = prev
             tf = time.perf_counter()
-            r = self._fit_track(frame, start)
+            r = self.fit_frame(frame, start)
             fit_ms += 1e3 * (time.perf_counter() - tf)
             if self.plausible(r, frame.shape[:2]):
                 result, state = r, "tracking"
@@ -761,11 +714,11 @@ def calibrate_tracking(model, images, shapes, tracker=None, n_images=200, pertur
         c, size = truth.mean(axis=0), face_size(truth)
         a = np.exp(rng.normal(0.0, perturbation)) * np.exp(1j * np.deg2rad(rng.normal(0.0, 100 * perturbation)))
         start = _apply_complex(truth, a, complex(*c), complex(*(c + rng.normal(0.0, perturbation, 2) * size)))
-        r = tracker._fit_track(gray, start)
+        r = tracker.fit_frame(gray, start)
         pos_r.append(r.residual)
         pos_m.append(r.mahalanobis)
         rolled = np.roll(gray, (gray.shape[0] // 2, gray.shape[1] // 2), axis=(0, 1))
-        neg_r.append(tracker._fit_track(rolled, start).residual)
+        neg_r.append(tracker.fit_frame(rolled, start).residual)
     pos_r, pos_m, neg_r = np.array(pos_r), np.array(pos_m), np.array(neg_r)
     p_hi = float(np.percentile(pos_r, quantile))
     n_lo = float(np.percentile(neg_r, 100.0 - quantile))

@@ -1,16 +1,33 @@
-"""Input checks and conversions at the public boundary of the library."""
+"""Input checks and conversions at the public boundary of the library.
+
+Examples
+--------
+>>> as_points([[1, 2], [3, 4]]).dtype
+dtype('float64')
+>>> as_points([[1, 2, 3]], name="initial_shape")
+Traceback (most recent call last):
+aam.errors.ShapeError: initial_shape: expected an (N, 2) array of (x, y), got shape (1, 3)
+>>> per_level_counts(15, 2, cap=10, name="n_shape")
+[10, 10]
+"""
+
+from __future__ import annotations
 
 import os
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .errors import ImageError, ShapeError
+from .errors import ImageError, ParameterError, ShapeError
+from .features.resize import block_average
 
-__all__ = ["as_points", "as_gray", "as_gray_region", "read_image", "check_training_set"]
+__all__ = ["as_points", "check_image", "as_gray", "as_gray_region", "read_image", "check_training_set",
+           "per_level_counts", "as_count"]
 
 
-def as_points(points, n_points=None, name="points", spread=False):
+def as_points(points: ArrayLike, n_points: int | None = None, name: str = "points",
+              spread: bool = False) -> np.ndarray:
     """Return `points` as a finite float64 ``(N, 2)`` array or raise `ShapeError`.
 
     Parameters
@@ -41,7 +58,7 @@ def as_points(points, n_points=None, name="points", spread=False):
     return arr
 
 
-def check_image(image, name="image"):
+def check_image(image: np.ndarray, name: str = "image") -> tuple[int, int]:
     """Check that `image` is an image as OpenCV holds one; return its ``(H, W)``.
 
     Raises `ImageError` naming `name` for anything but a non-empty integer
@@ -58,7 +75,7 @@ def check_image(image, name="image"):
     return image.shape[:2]
 
 
-def as_gray(image, name="image"):
+def as_gray(image: np.ndarray, name: str = "image") -> np.ndarray:
     """Return `image` as a float32 gray array in [0, 255] scale.
 
     Accepts what OpenCV returns: ``uint8``/``uint16``/float, ``(H, W)`` gray,
@@ -76,7 +93,8 @@ def as_gray(image, name="image"):
     return out
 
 
-def as_gray_region(image, box, block=1, name="image"):
+def as_gray_region(image: np.ndarray, box: tuple[int, int, int, int], block: int = 1,
+                   name: str = "image") -> np.ndarray:
     """The part ``box = (x0, y0, x1, y1)`` of `image` as :func:`as_gray` gives it,
     averaged over `block` x `block` pixel blocks.
 
@@ -84,8 +102,6 @@ def as_gray_region(image, box, block=1, name="image"):
     from the image's own dtype, without a full-size float copy; it drops
     the last ``(y1 - y0) % block`` rows and ``(x1 - x0) % block`` columns.
     """
-    from . import compiled
-
     check_image(image, name)
     x0, y0, x1, y1 = (int(v) for v in box)
     block = int(block)
@@ -93,7 +109,7 @@ def as_gray_region(image, box, block=1, name="image"):
         return as_gray(image[y0:y1, x0:x1], name)
     height, width = (y1 - y0) // block, (x1 - x0) // block
     if height < 1 or width < 1:
-        raise ValueError(f"{name}: region {box} is smaller than one {block} x {block} block")
+        raise ImageError(f"{name}: region {box} is smaller than one {block} x {block} block")
     if image.ndim == 3 and image.shape[2] != 1:
         rows, x0 = _gray_channel(image[y0:y1, x0:x1], name), 0        # colour: only the crop to gray
     else:
@@ -101,7 +117,7 @@ def as_gray_region(image, box, block=1, name="image"):
         if not rows.flags.c_contiguous:
             rows, x0 = np.ascontiguousarray(rows[:, x0:x1]), 0
     out = np.empty((height, width), np.float32)
-    compiled.block_average(rows, x0, block, 1.0 / 257.0 if rows.dtype == np.uint16 else 1.0, out)
+    block_average(rows, x0, block, 1.0 / 257.0 if rows.dtype == np.uint16 else 1.0, out)
     _check_finite(image, out, name)
     return out
 
@@ -125,7 +141,7 @@ def _check_finite(image, gray, name):
         raise ImageError(f"{name}: contains NaN or inf")
 
 
-def read_image(path):
+def read_image(path: str | os.PathLike) -> np.ndarray:
     """Read an image file as OpenCV does, raising `ImageError` naming the file."""
     path = os.fspath(path)
     if not os.path.isfile(path):
@@ -137,7 +153,7 @@ def read_image(path):
     return image
 
 
-def check_training_set(images, shapes):
+def check_training_set(images, shapes) -> tuple[list, list]:
     """Training images and their landmarks as lists, checked to pair up.
 
     Raises `ShapeError` unless there are at least 2 images, as many shapes
@@ -154,3 +170,48 @@ def check_training_set(images, shapes):
         if len(s) != n:
             raise ShapeError(f"shapes[{i}]: expected {n} points (as shapes[0]), got {len(s)}")
     return images, shapes
+
+
+def per_level_counts(value, n_levels: int, cap: int | None = None, name: str = "n_shape",
+                     default=None) -> list[int]:
+    """A mode count per level, from an int (every level), one value per level, or None.
+
+    Parameters
+    ----------
+    value : int, sequence of int or None
+    n_levels : int
+    cap : int, optional
+        Counts above it are lowered to it (the modes a model has).
+    name : str
+        The argument, for error messages.
+    default : sequence of int, optional
+        The counts for None (else `cap` on every level).
+
+    Raises
+    ------
+    ParameterError
+        For a negative or non-integer count, or a sequence of the wrong length.
+    """
+    if value is None:
+        counts = list(default) if default is not None else [cap] * n_levels
+    else:
+        values = [value] * n_levels if np.ndim(value) == 0 else list(np.ravel(value))
+        if len(values) != n_levels:
+            raise ParameterError(f"{name}: expected one value per level ({n_levels}), got {len(values)}")
+        counts = [as_count(v, name) for v in values]
+    return [min(v, cap) if cap is not None else v for v in counts]
+
+
+def as_count(value, name: str, minimum: int = 0) -> int:
+    """`value` as an int of at least `minimum`, or `ParameterError` naming `name`.
+
+    Integers (Python's or numpy's) and floats with an integer value pass;
+    booleans, strings, fractions and non-finite numbers do not.
+    """
+    ok = isinstance(value, (int, np.integer)) or (isinstance(value, (float, np.floating)) and np.isfinite(value)
+                                                   and float(value).is_integer())
+    if isinstance(value, (bool, np.bool_)) or not ok:
+        raise ParameterError(f"{name}: expected an integer, got {value!r}")
+    if int(value) < minimum:
+        raise ParameterError(f"{name}: must be >= {minimum}, got {value!r}")
+    return int(value)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import aam
-from aam.asm import ASM, _profiles, load_asm, normalised_profiles, profile_rows
+from aam.asm import ASM, load_asm, normalised_profiles, profile_rows, sample_profiles
+from aam.asm.search import fit_shape, search
 from aam.evaluation import normalised_error, perturbed_box
 from aam.model_file import write_model_file
 
@@ -68,8 +69,8 @@ def test_profile_model_of_a_step_edge():
     rows = profile_rows(asm.contours, 9)
     # the contour runs down the image, so the normal (tangent turned by +90 degrees) points to -x:
     # bright to dark, a negative derivative
-    _, normals = _profiles(images[0].astype(np.float32), shapes[0][:, 0] + 1j * shapes[0][:, 1], 1.0, rows, 0, L)
-    np.testing.assert_allclose(normals, -1.0, atol=1e-12)
+    _, normals = sample_profiles(images[0].astype(np.float32), shapes[0], np.array([1.0, 0.0]), rows, 0, L)
+    np.testing.assert_allclose(normals, [[-1.0, 0.0]] * 9, atol=1e-12)
     for mean in asm.profile_means:
         assert mean.shape == (9, L)
         assert np.all(np.argmax(np.abs(mean), axis=1) == L // 2)    # peaks at the landmark
@@ -80,8 +81,7 @@ def test_profile_model_of_a_step_edge():
     assert np.all(asm.profile_means[0][:, L // 2] < -0.6)
     np.testing.assert_allclose(asm.profile_means[0], asm.profile_means[0][:, ::-1], atol=0.1)
     # every single profile sampled is normalised
-    z = shapes[1][:, 0] + 1j * shapes[1][:, 1]
-    g, _ = _profiles(images[1].astype(np.float32), z, 1.0, rows, 3, L)
+    g, _ = sample_profiles(images[1].astype(np.float32), shapes[1], np.array([1.0, 0.0]), rows, 3, L)
     np.testing.assert_allclose(np.abs(g).sum(axis=2), 1.0, atol=1e-9)
     # the search finds the edge again from a shifted start
     start = shapes[2] + [4.0, 0.0]
@@ -104,9 +104,7 @@ def test_isolated_points_get_two_axis_profiles(synthetic):
 
 
 def test_compiled_search_matches_the_numpy_definition(synthetic):
-    """profile_search.search against _profiles + the Mahalanobis cost, rows with isolated points."""
-    from aam import profile_search
-
+    """aam.asm.search.search against sample_profiles + the Mahalanobis cost, rows with isolated points."""
     _, test = synthetic
     image, truth = test[0]
     gray = aam.validation.as_gray(image)
@@ -117,9 +115,9 @@ def test_compiled_search_matches_the_numpy_definition(synthetic):
     mean = rng.normal(0, 0.1, (n_rows, L))
     a = rng.normal(size=(n_rows, L, L))
     icov = np.einsum("rij,rkj->rik", a, a) + np.eye(L)
-    z = truth[:, 0] + 1j * truth[:, 1] + rng.normal(0, 2, 68) + 1j * rng.normal(0, 2, 68)
-    rot = np.exp(0.3j)
-    prof, normals = _profiles(gray, z, rot, rows, k, L)
+    points = truth + rng.normal(0, 2, (68, 2))
+    rot = np.array([np.cos(0.3), np.sin(0.3)])
+    prof, normals = sample_profiles(gray, points, rot, rows, k, L)
     diff = prof - mean[:, None]
     cost = np.einsum("rdi,rij,rdj->rd", diff, icov, diff)
     best = cost.argmin(axis=1)
@@ -128,13 +126,13 @@ def test_compiled_search_matches_the_numpy_definition(synthetic):
     fm, f0, fp = cost[r, inner - 1], cost[r, inner], cost[r, inner + 1]
     ok = (best == inner) & (fm - 2 * f0 + fp > 1e-9)
     delta = np.where(ok, np.clip(0.5 * (fm - fp) / np.where(ok, fm - 2 * f0 + fp, 1), -0.5, 0.5), 0)
-    want_move = np.zeros(68, complex)
-    np.add.at(want_move, rows["point"], (best - k + delta) * normals)
+    want_move = np.zeros((68, 2))
+    np.add.at(want_move, rows["point"], (best - k + delta)[:, None] * normals)
     want_weight = np.bincount(rows["point"], 1 / (1 + cost[r, best] / L), 68) / np.bincount(rows["point"], None, 68)
 
-    move, weight = np.empty(68, complex), np.empty(68)
-    center, far = profile_search.search(gray, z, rot, rows["point"], rows["prev"], rows["next"],
-                                        len(rows["isolated"]), k, mean, icov, move, weight)
+    move, weight = np.empty((68, 2)), np.empty(68)
+    center, far = search(gray, points, rot, rows["point"], rows["prev"], rows["next"], len(rows["isolated"]), k,
+                         mean, icov, move, weight)
     np.testing.assert_allclose(move, want_move, atol=1e-9)
     np.testing.assert_allclose(weight, want_weight, rtol=1e-9)
     assert center == pytest.approx(np.sqrt(cost[:, k]).mean())
@@ -185,9 +183,10 @@ def test_shape_coordinates_within_chi_square_bound(asm, synthetic):
     np.testing.assert_allclose(result.points, asm.shape_model.instance(c, result.params["pose"]), atol=1e-8)
     # the clamp itself: a target far outside the model is pulled onto the ball
     d = 500 * asm.shape_model.sigmas[0] * asm.shape_model.modes[0]
-    z = asm._mean_c + d[:, 0] + 1j * d[:, 1]
+    sm = asm.shape_model
     w = np.full(68, 1 / 68)
-    c_fit, *_ = asm._fit_shape(z, np.zeros(K), w, 1 / asm.shape_model.sigmas, n_alt=3)
+    c_fit, *_ = fit_shape(sm.mean + d, w, np.zeros(K), sm.mean, sm.pca.components.astype(np.float64), sm.sigmas,
+                          1 / sm.sigmas, asm.shape_bound, 3)
     assert np.sqrt(c_fit @ c_fit) == pytest.approx(asm.shape_bound)
 
 

@@ -7,6 +7,8 @@ import pytest
 
 import aam
 from aam.evaluation import bounding_box, perturbed_box
+from aam.fitting.views import fit_region, level_view
+from aam.geometry import fitted_scale
 
 
 @pytest.fixture(scope="module")
@@ -171,20 +173,17 @@ def test_a_fit_reads_only_the_region_around_its_start(model, test_set):
 def test_each_level_sees_the_face_at_its_frame_scale(model, test_set, enlarge):
     """Whatever block size the fit's region is averaged over, every level's view holds the face
     at the scale of that level's frame (to the rounding of the reduction's sizes)."""
-    from aam.compiled import similarity_scale
-    from aam.fitting.fitter import _fit_region, _level_view
-
     image, truth = test_set[0]
     image = cv2.resize(image, None, fx=enlarge, fy=enlarge) if enlarge > 1 else image
     truth = (truth + 0.5) * enlarge - 0.5
     mean = model.shape_model.mean
-    region, origin, block = _fit_region(image, truth, model.levels[-1].reference_scale, mean)
-    assert block == max(1, int(similarity_scale(mean, truth) / model.levels[-1].reference_scale))
+    region, origin, block = fit_region(image, truth, model.levels[-1].reference_scale, mean)
+    assert block == max(1, int(fitted_scale(mean, truth) / model.levels[-1].reference_scale))
     for level in model.levels:
-        view, offset, f = _level_view(region, truth, level.reference_scale, mean, model.features, origin, block)
+        view, offset, f = level_view(region, truth, level.reference_scale, mean, model.features, origin, block)
         in_view = (truth - offset + 0.5) * f - 0.5
-        expected = min(level.reference_scale, similarity_scale(mean, truth))
-        assert similarity_scale(mean, in_view) == pytest.approx(expected, rel=0.03)
+        expected = min(level.reference_scale, fitted_scale(mean, truth))
+        assert fitted_scale(mean, in_view) == pytest.approx(expected, rel=0.03)
         assert (in_view.min(axis=0) > 0).all() and (in_view.max(axis=0) < view.shape[1::-1]).all()
 
 

@@ -7,7 +7,7 @@ import pytest
 import aam
 import aam.features
 from aam.model_file import FORMAT_VERSION, read_model_file, write_model_file
-from aam.procrustes import apply_similarity
+from aam.geometry import apply_similarity
 
 
 def toy_dataset(n=30, seed=0, size=200):

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import aam
-from aam.procrustes import (align, apply_similarity, compose_similarity, generalized_procrustes,
-                            invert_similarity, similarity_matrix)
+from aam.geometry import apply_similarity, compose_similarity, invert_similarity, similarity_matrix
+from aam.procrustes import align, generalized_procrustes
 
 
 def random_similarity(rng):

@@ -5,7 +5,7 @@ import pytest
 
 import aam
 from aam.shape_model import ShapeModel, similarity_basis
-from aam.procrustes import apply_similarity
+from aam.geometry import apply_similarity
 from conftest import imm_person
 
 
@@ -40,20 +40,21 @@ def test_project_instance_round_trip():
 
 def test_compiled_projection_matches_the_alternation():
     """project() runs a compiled loop where the model allows it; the Python
-    alternation it replaced gives the same answer, and a model whose mean is
+    alternation it replaced (taken with per-point weights; uniform weights
+    change nothing) gives the same answer, and a model whose mean is
     off-centre (a stranger's file) takes the Python path."""
     model = ShapeModel.train(toy_shapes(), n_modes=3)
-    assert model._projection_arrays() is not None
+    assert model.projection_arrays() is not None
     rng = np.random.default_rng(2)
     points = model.instance(rng.normal(0, 1, model.n_modes), [50, 10, 90, 70]) + rng.normal(0, 0.5, (16, 2))
     c, pose = model.project(points)
-    model.__dict__["_projection"] = None                        # force the Python alternation
-    c_ref, pose_ref = model.project(points)
+    c_ref, pose_ref = model.project(points, weights=np.ones(len(points)))
     np.testing.assert_allclose(c, c_ref, atol=1e-9)
     np.testing.assert_allclose(pose, pose_ref, atol=1e-9)
-    shifted = ShapeModel(copy.deepcopy(model.pca))
-    shifted.pca.mean = shifted.pca.mean + 0.01
-    assert shifted._projection_arrays() is None
+    off_centre = copy.deepcopy(model.pca)
+    off_centre.mean = off_centre.mean + 0.01
+    shifted = ShapeModel(off_centre)
+    assert shifted.projection_arrays() is None
     assert np.isfinite(shifted.project(points)[0]).all()
 
 

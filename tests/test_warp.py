@@ -93,7 +93,10 @@ def test_gradient_of_linear_texture_is_exact(warp):
     x, y = warp.pixels.T
     g = warp.gradient(3.0 * x - 2.0 * y + 5)
     # exact everywhere but on isolated pixels with no neighbour along an axis (gradient 0 there)
-    alone = warp._inv_steps == 0
+    # pixels whose both neighbours along an axis lie outside the mask
+    padded = np.pad(warp.mask, 1)
+    px, py = warp.pixels.astype(int).T + 1
+    alone = np.stack([~padded[py, px - 1] & ~padded[py, px + 1], ~padded[py - 1, px] & ~padded[py + 1, px]], axis=1)
     assert alone.mean() < 0.01
     np.testing.assert_allclose(g[:, 0][~alone[:, 0]], 3.0, atol=1e-9)
     np.testing.assert_allclose(g[:, 1][~alone[:, 1]], -2.0, atol=1e-9)

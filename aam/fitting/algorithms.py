@@ -31,12 +31,30 @@ shape coordinates ``(K, n)``), so a multi-start search costs one call per
 iteration rather than one per start.
 """
 
+from __future__ import annotations
+
+from typing import NamedTuple
+
 import numpy as np
-import scipy.sparse
 
-from ..shape_model import similarity_basis
+from ..jit import kernel
+from ..shape_model import project_shapes, shapes_of, similarity_basis
+from ..warp.composition import compose_warps, vertex_affine_csc, vertex_affine_map
 
-__all__ = ["LevelData", "ProjectOut", "Simultaneous", "Alternating", "ALGORITHMS"]
+__all__ = ["LevelData", "StepGeometry", "ProjectOut", "Simultaneous", "Alternating", "ALGORITHMS", "rms",
+           "channel_products", "row_rms", "schur_steps"]
+
+
+class StepGeometry(NamedTuple):
+    """What the compiled step needs to compose a warp and project it on the level's shape modes."""
+
+    basis: np.ndarray            # (n_p, 2N): similarity then shape increments, in frame pixels
+    affine_ptr: np.ndarray       # the vertex affine map (aam.warp.composition), column-compressed
+    affine_rows: np.ndarray
+    affine_values: np.ndarray
+    mean_flat: np.ndarray        # (2N,) the shape model's mean
+    scaled_modes: np.ndarray     # (n, 2N) c -> offsets
+    unscaled_modes: np.ndarray   # (2N, n) offsets -> c
 
 
 class LevelData:
@@ -79,10 +97,8 @@ class LevelData:
         self.gradients = np.stack([warp.gradient(t) for t in textures.reshape(-1, P, self.channels)])
         # Matthews-Baker composition: every vertex's average of its triangles'
         # affine maps is linear in the shape, so it is one precomputed matrix
-        self.vertex_affine_map = _vertex_affine_map(s0, warp.triangles)                # (2N, 4N)
-        csc = scipy.sparse.csc_matrix(self.vertex_affine_map)                           # ~5% non-zero
-        self._vertex_affine_csc = (csc.indptr.astype(np.int64), csc.indices.astype(np.int64),
-                                   csc.data.astype(np.float64))
+        self.vertex_affine_map = vertex_affine_map(s0, warp.triangles)                 # (2N, 4N)
+        vertex_affine = vertex_affine_csc(self.vertex_affine_map)                      # ~5% non-zero
         self.prior = np.zeros(self.n_params)
         self.prior[4:] = 1.0
         # shape projection (model frame)
@@ -92,9 +108,9 @@ class LevelData:
         self.sigmas = shape_model.sigmas[: self.n_shape]
         self.scaled_modes = np.ascontiguousarray(self.modes * self.sigmas[:, None])     # c -> offsets
         self.unscaled_modes = np.ascontiguousarray((self.modes / self.sigmas[:, None]).T)   # offsets -> c
-        # what the compiled step rule needs to compose and project (aam.compiled.advance_hypotheses)
-        self.geometry = (self.basis, *self._vertex_affine_csc, self.mean_flat, self.scaled_modes,
-                         self.unscaled_modes)
+        # what the compiled step rule needs to compose and project (aam.fitting.hypotheses)
+        self.geometry = StepGeometry(self.basis, *vertex_affine, self.mean_flat, self.scaled_modes,
+                                     self.unscaled_modes)
 
     def steepest_descent(self, gradient):
         """``(D, n_p)`` steepest-descent images of a ``(P, C, 2)`` gradient."""
@@ -106,12 +122,11 @@ class LevelData:
         """Shapes of ``W(shape) o W(delta)^-1`` (Matthews & Baker's vertex rule):
         the reference vertices moved by ``-basis delta``, mapped through each
         current warp with every vertex's average of its triangles' affines."""
-        from .. import compiled
-
         shapes = np.ascontiguousarray(shapes, dtype=np.float64)
         out = np.empty_like(shapes)
-        compiled.compose_warps(shapes, np.ascontiguousarray(delta, dtype=np.float64), self.basis,
-                               *self._vertex_affine_csc, out)
+        g = self.geometry
+        compose_warps(shapes, np.ascontiguousarray(delta, dtype=np.float64), g.basis, g.affine_ptr, g.affine_rows,
+                      g.affine_values, out)
         return out
 
     def project_shape(self, shapes, c, n_iter=2):
@@ -127,46 +142,19 @@ class LevelData:
         c : (K, n) ndarray
         pose : (K, 4) ndarray
         """
-        from .. import compiled
-
         c = np.ascontiguousarray(_fit_length(c, self.n_shape), dtype=np.float64)
         shapes = np.ascontiguousarray(shapes, dtype=np.float64)
         c_out, pose = np.empty_like(c), np.empty((len(shapes), 4))
-        compiled.project_shapes(shapes, c, self.mean_flat, self.scaled_modes, self.unscaled_modes, n_iter,
+        project_shapes(shapes, c, self.mean_flat, self.scaled_modes, self.unscaled_modes, n_iter,
                                 c_out, pose)
         return c_out, pose
 
     def shape_of(self, c, pose):
         """The shapes ``(K, N, 2)`` with coordinates `c` under `pose`."""
-        from .. import compiled
-
         out = np.empty((len(c), len(self.mean), 2))
-        compiled.shapes_of(np.ascontiguousarray(c, dtype=np.float64), np.ascontiguousarray(pose, dtype=np.float64),
+        shapes_of(np.ascontiguousarray(c, dtype=np.float64), np.ascontiguousarray(pose, dtype=np.float64),
                            self.mean_flat, self.scaled_modes, out)
         return out
-
-
-def _vertex_affine_map(reference, triangles):
-    """``(2N, 4N)`` matrix taking a flattened shape to every vertex's mean affine.
-
-    The linear part of the affine map of triangle ``t`` from the reference
-    to a shape is ``E_t(shape) E_t(reference)^-1`` with ``E`` the matrix of
-    the triangle's two edge vectors; it is linear in the shape, and so is
-    its average over the triangles around each vertex.
-    """
-    n = len(reference)
-    tri = triangles
-    e0 = np.stack([reference[tri[:, 1]] - reference[tri[:, 0]], reference[tri[:, 2]] - reference[tri[:, 0]]], axis=2)
-    edge_inv = np.linalg.inv(e0)                                                          # (T, 2, 2)
-    counts = np.bincount(tri.ravel(), minlength=n).astype(float)
-    average = np.zeros((n, len(tri)))
-    for k in range(3):
-        average[tri[:, k], np.arange(len(tri))] += 1.0
-    average /= np.maximum(counts, 1)[:, None]                                             # (N, T)
-    unit = np.eye(2 * n).reshape(2 * n, n, 2)                                             # each coordinate alone
-    a, b, c = unit[:, tri[:, 0]], unit[:, tri[:, 1]], unit[:, tri[:, 2]]
-    affine = np.stack([b - a, c - a], axis=3) @ edge_inv                                  # (2N, T, 2, 2)
-    return (average @ affine.reshape(2 * n, len(tri), 4)).reshape(2 * n, 4 * n)
 
 
 def _fit_length(c, n):
@@ -180,12 +168,10 @@ def _fit_length(c, n):
     return out
 
 
-def _rms(r):
-    """Root mean square of each row of `r` (K, D)."""
-    from .. import compiled
-
+def rms(r: np.ndarray) -> np.ndarray:
+    """Root mean square of each row of `r` (K, D) (:func:`row_rms`, float64 sums)."""
     out = np.empty(len(r))
-    compiled.row_rms(np.ascontiguousarray(r), out)
+    row_rms(np.ascontiguousarray(r), out)
     return out
 
 
@@ -215,7 +201,7 @@ class ProjectOut:
         out = e @ self.update_and_appearance.T
         delta = out[:, :n_p] + c @ self.pull.T
         ae = out[:, n_p:]
-        cost = np.sqrt(np.maximum(_rms(e) ** 2 - np.sum(ae * ae, axis=1, dtype=np.float64) / e.shape[1], 0))
+        cost = np.sqrt(np.maximum(rms(e) ** 2 - np.sum(ae * ae, axis=1, dtype=np.float64) / e.shape[1], 0))
         return delta.astype(np.float64), cost, state
 
     def appearance(self, textures, state):
@@ -245,8 +231,6 @@ class _AppearanceAware:
 
     def _systems(self, b, r):
         """``SD^T SD`` (K, n_p, n_p), ``A SD`` (K, m, n_p) and ``SD^T r`` (K, n_p) at appearances `b`."""
-        from .. import compiled
-
         d = self.d
         k, m, n_p = len(b), d.n_appearance, d.n_params
         beta = np.hstack([np.ones((k, 1)), b])                                        # (K, m+1)
@@ -256,16 +240,14 @@ class _AppearanceAware:
         asd = (beta @ self.cross).reshape(k, m, n_p)
         grad = self.grad_template + beta32[:, 1:] @ self.grad_modes                    # (K, P*C*2)
         weighted = np.empty((k, 2 * d.warp.n_pixels), np.float32)                     # (K, P*2)
-        compiled.channel_products(grad, np.ascontiguousarray(r, dtype=np.float32), weighted)
+        channel_products(grad, np.ascontiguousarray(r, dtype=np.float32), weighted)
         sdtr = (weighted @ self.jacobian).astype(np.float64)
         return sdtsd, asd, sdtr
 
     def _solve(self, sdtsd, asd, weights, vector, c, sdtr):
-        """The shape step of the Schur-complement system (see :func:`aam.compiled.schur_steps`)."""
-        from .. import compiled
-
+        """The shape step of the Schur-complement system (see :func:`schur_steps`)."""
         delta = np.empty_like(sdtr)
-        compiled.schur_steps(sdtsd, np.ascontiguousarray(asd), weights, np.ascontiguousarray(vector),
+        schur_steps(sdtsd, np.ascontiguousarray(asd), weights, np.ascontiguousarray(vector),
                              self.shape_weight, np.ascontiguousarray(c, dtype=np.float64), sdtr, delta)
         return delta
 
@@ -290,7 +272,7 @@ class Alternating(_AppearanceAware):
         sdtsd, asd, sdtr = self._systems(b, r)
         ar = ae - b                                                # A r, as A A^T = I
         delta = self._solve(sdtsd, asd, self._unit_weights, ar, c, sdtr)
-        return delta, _rms(r), b
+        return delta, rms(r), b
 
 
 class Simultaneous(_AppearanceAware):
@@ -311,10 +293,113 @@ class Simultaneous(_AppearanceAware):
         g = ar - self.app_weight * b                               # appearance gradient (raw units)
         delta = self._solve(sdtsd, asd, self.app_scale, g, c, sdtr)
         b = b + self.app_scale * (g - (asd @ delta[..., None])[..., 0])
-        return delta, _rms(r), b
+        return delta, rms(r), b
 
     def appearance(self, textures, state):
         return state if state is not None else super().appearance(textures, None)
 
 
 ALGORITHMS = {"poic": ProjectOut, "sic": Simultaneous, "aic": Alternating}
+
+
+# -- compiled kernels of the update rules -------------------------------------------
+
+@kernel
+def channel_products(gradients, residuals, out):
+    """The gradient of an appearance instance weighted by the residual.
+
+    ``out[k, 2 p + d]`` = sum over channels ``c`` of
+    ``gradients[k, (p C + c) 2 + d] residuals[k, p C + c]``: rows of
+    ``(P, C, 2)`` gradients and ``(P, C)`` residuals, flattened, to ``(P, 2)``.
+
+    Parameters
+    ----------
+    gradients : (K, 2 P C) float32
+    residuals : (K, P C) float32
+    out : (K, 2 P) float32, output
+    """
+    n_pix = out.shape[1] // 2
+    n_ch = residuals.shape[1] // n_pix
+    for k in range(gradients.shape[0]):
+        g, r, o = gradients[k], residuals[k], out[k]
+        for p in range(n_pix):
+            gx, gy = np.float32(0.0), np.float32(0.0)
+            for c in range(n_ch):
+                i = p * n_ch + c
+                gx += g[2 * i] * r[i]
+                gy += g[2 * i + 1] * r[i]
+            o[2 * p], o[2 * p + 1] = gx, gy
+
+
+@kernel
+def row_rms(a, out):
+    """``out[k]`` = root mean square of row ``a[k]`` of a (K, D) array (float64 sums)."""
+    for k in range(a.shape[0]):
+        total = 0.0
+        for i in range(a.shape[1]):
+            total += np.float64(a[k, i]) * a[k, i]
+        out[k] = np.sqrt(total / a.shape[1])
+
+
+@kernel(error_model="numpy")   # 1 / 0 is inf, not an exception
+def schur_steps(sdtsd, asd, weights, vector, shape_weight, c, sdtr, delta):
+    """Gauss-Newton steps with the appearance block eliminated, for K hypotheses.
+
+    Solves ``H delta = g`` with ``H = SD^T SD + diag(shape_weight) -
+    (A SD)^T diag(weights) (A SD)`` and ``g = SD^T r - (A SD)^T (weights
+    vector) + shape_weight c`` (the last on the shape coordinates, after the
+    4 similarity ones), by Gaussian elimination with partial pivoting. A
+    singular ``H`` gives a non-finite step (the fit then stops as diverged).
+
+    Parameters
+    ----------
+    sdtsd : (K, n_p, n_p) float64
+    asd : (K, m, n_p) float64
+    weights : (m,) float64
+    vector : (K, m) float64
+    shape_weight : (n_p,) float64
+    c : (K, n_p - 4) float64
+    sdtr : (K, n_p) float64
+    delta : (K, n_p) float64, output
+    """
+    n_hyp, m, n_p = asd.shape
+    h = np.empty((n_p, n_p))
+    g = np.empty(n_p)
+    for k in range(n_hyp):
+        for i in range(n_p):
+            for j in range(n_p):
+                h[i, j] = sdtsd[k, i, j]
+            h[i, i] += shape_weight[i]
+            g[i] = sdtr[k, i]
+        for q in range(m):
+            wq = weights[q]
+            vq = wq * vector[k, q]
+            for i in range(n_p):
+                a = asd[k, q, i]
+                g[i] -= a * vq
+                wa = wq * a
+                for j in range(n_p):
+                    h[i, j] -= wa * asd[k, q, j]
+        for i in range(4, n_p):
+            g[i] += shape_weight[i] * c[k, i - 4]
+        for col in range(n_p):                       # elimination with partial pivoting
+            piv = col
+            for i in range(col + 1, n_p):
+                if abs(h[i, col]) > abs(h[piv, col]):
+                    piv = i
+            if piv != col:
+                for j in range(n_p):
+                    h[col, j], h[piv, j] = h[piv, j], h[col, j]
+                g[col], g[piv] = g[piv], g[col]
+            inv = 1.0 / h[col, col]
+            for i in range(col + 1, n_p):
+                f = h[i, col] * inv
+                if f != 0.0:
+                    for j in range(col + 1, n_p):
+                        h[i, j] -= f * h[col, j]
+                    g[i] -= f * g[col]
+        for i in range(n_p - 1, -1, -1):
+            acc = g[i]
+            for j in range(i + 1, n_p):
+                acc -= h[i, j] * delta[k, j]
+            delta[k, i] = acc / h[i, i]

@@ -1,119 +1,62 @@
-"""Coarse-to-fine fitting of an AAM to an image."""
+"""The AAM fitter: an update rule precomputed on a model's levels, fitted coarse to fine.
+
+``Fitter(model, method="aic")`` builds, once, everything a fit with those
+settings needs: per level, the rule's matrices on that level's frame
+(:class:`~aam.fitting.algorithms.LevelData` and the rule), and the start
+regression reduced to the coarsest level. :meth:`Fitter.fit` then reads
+the image region around the start (:mod:`.views`), moves the start by the
+regression, runs a batch of starts at the coarsest level and the best on
+the finer levels (:func:`fit_levels`, or one compiled call for a single
+project-out start, :mod:`.project_out`), and returns a
+:class:`~aam.fitting.result.FitResult`.
+
+:meth:`aam.AAM.fit` keeps one fitter per setting it was asked for
+(:meth:`aam.AAM.fitter`), so a loop of fits precomputes once.
+
+Examples
+--------
+>>> data = aam.load_dataset("data/synthetic/train")
+>>> model = aam.AAM.train(data.images[:20], data.shapes[:20], detector=False,
+...                       start_regression={"n_samples": 2})
+>>> fitter = Fitter(model, method="poic")
+>>> image, truth = data[0]
+>>> result = fitter.fit(image, box=aam.evaluation.bounding_box(truth))
+>>> result.points.shape, result.method
+((68, 2), 'poic')
+"""
+
+from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
-import cv2
 import numpy as np
 
-from ..errors import AAMError, ImageError
-from ..validation import as_gray_region, as_points, check_image
-from .algorithms import ALGORITHMS, _rms
+from ..errors import AAMError, ParameterError
+from ..start_regression import StartRegressor
+from ..validation import as_count, as_points, check_image, per_level_counts
+from .algorithms import ALGORITHMS, LevelData
+from .criteria import parse_criteria
+from .hypotheses import STATUS_NAMES, Hypotheses
+from .project_out import fit_single_start
 from .result import FitResult
+from .views import fit_region, level_view
 
-__all__ = ["fit", "parse_criteria", "DEFAULT_CRITERIA"]
+__all__ = ["Fitter", "FitterSettings", "fitter_settings", "fit", "fit_levels", "run_level", "start_offsets",
+           "REGRESSED_STARTS", "SEARCH_STARTS", "DEFAULT_FIT_SHAPE_MODES", "DEFAULT_FIT_APPEARANCE_MODES"]
 
-BACKTRACK_TOLERANCE = 0.01   # a step may raise the cost by 1% (appearance re-estimation) before it is taken back
-#: A level also stops, on its best point, after STALL_PATIENCE costs in a row
-#: none of which is STALL_GAIN (relative) below the best: it circles its minimum.
-STALL_GAIN = 1e-3
-STALL_PATIENCE = 3
-#: Per level: at most 30 iterations, stop when the landmarks move less than 0.2
-#: frame pixels (~0.3% of the face). Cross-validation inside the training
-#: sets, eps 0.1 / 0.2 / 0.3: aic IMM 0.0274 / 0.0274 / 0.0273, LFPW 0.0360 /
-#: 0.0359 / 0.0363; poic IMM 0.0290 / 0.0289 / 0.0288, LFPW 0.0491 / 0.0492 /
-#: 0.0494; a poic fit takes 0.87x the time at 0.2 and 0.81x at 0.3.
-DEFAULT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.2)
-
-
-def parse_criteria(criteria):
-    """``(max_iter, eps)`` from an OpenCV criteria tuple ``(type, max_iter, eps)``.
-
-    `eps` is the mean landmark motion, in pixels of each level's reference
-    frame, below which that level stops: coarse levels, whose pixels are
-    larger, stop sooner in image terms.
-    """
-    if criteria is None:
-        criteria = DEFAULT_CRITERIA
-    try:
-        kind, max_iter, eps = criteria
-        kind, max_iter, eps = int(kind), int(max_iter), float(eps)
-    except (TypeError, ValueError):
-        raise ValueError(f"criteria: expected (type, max_iter, eps), got {criteria!r}") from None
-    use_count = bool(kind & cv2.TERM_CRITERIA_COUNT)
-    use_eps = bool(kind & cv2.TERM_CRITERIA_EPS)
-    if not (use_count or use_eps):
-        raise ValueError("criteria: type must include TERM_CRITERIA_COUNT and/or TERM_CRITERIA_EPS")
-    if use_count and max_iter < 0:
-        raise ValueError(f"criteria: max_iter must be >= 0, got {max_iter}")
-    if use_eps and not eps > 0:
-        raise ValueError(f"criteria: eps must be > 0, got {eps}")
-    return (max_iter if use_count else 1000), (eps if use_eps else 0.0)
-
-
-#: Margin of a level's view around the shape, in face sizes (plus 8 pixels).
-VIEW_PAD = 0.6
-#: How far, in face sizes, a fit may move beyond the start's views: the part
-#: of the image converted to gray (once per fit) is the start's box with
-#: ``VIEW_PAD + FIT_SLACK`` face sizes around it.
-FIT_SLACK = 0.5
-
-
-def _fit_region(image, shape, fine_scale, model_mean):
-    """The part of `image` a fit from `shape` reads, as float gray, its origin and block size.
-
-    Only that part is converted and checked (a face in a large video frame is
-    a small part of it); the whole image when the shape lies (almost) off it.
-    It is averaged once over blocks of ``k`` x ``k`` pixels, ``k`` the whole
-    part of the reduction the finest level needs at this start (at
-    `fine_scale`), so each level's view only finishes the reduction on a
-    small image. `image` has passed :func:`~aam.validation.check_image`.
-
-    Returns
-    -------
-    region : (h, w) float32
-    origin : (2,) ndarray
-        The image position of the region's first block's corner pixel.
-    k : int
-        The block size: image point ``p`` is ``(p - origin + 0.5) / k - 0.5`` in the region.
-    """
-    from .. import compiled
-
-    box = compiled.crop_box(shape, VIEW_PAD + FIT_SLACK, 16.0, image.shape[1], image.shape[0])
-    k = int(np.floor(compiled.similarity_scale(model_mean, shape) / fine_scale + 1e-9))
-    k = max(1, min(k, (box[2] - box[0]) // 2, (box[3] - box[1]) // 2))
-    region = as_gray_region(image, box, k)
-    if min(region.shape) < 2:                   # the kernels read 2 x 2 neighbourhoods
-        raise ImageError(f"image: {region.shape[1]} x {region.shape[0]} pixels is too small to fit a model to")
-    return region, np.array(box[:2], float), k
-
-
-def _level_view(gray, shape, ref_scale, model_mean, features, origin=(0.0, 0.0), block=1):
-    """Crop around `shape` and downscale so the face matches the frame's resolution
-    (:func:`aam.compiled.level_view`).
-
-    `gray` is the part of the image whose top-left pixel is at `origin`,
-    averaged over `block` x `block` pixel blocks (:func:`_fit_region`, which
-    also checks it is at least 2 x 2).
-    Returns the feature image and the map ``p_level = (p - offset + 0.5) * f - 0.5``.
-    """
-    from .. import compiled
-
-    local = (shape - origin + 0.5) / block - 0.5
-    view, x0, y0, fx, fy = compiled.level_view(gray, local, model_mean, ref_scale, VIEW_PAD, 8.0 / block,
-                                               features == "igo")
-    offset = np.array([x0 * block + origin[0], y0 * block + origin[1]])
-    return (view if features == "igo" else view[:, :, 0]), offset, np.array([fx / block, fy / block])
-
-
-def _normalise_rows(textures):
-    """Each texture (row) to zero mean and unit standard deviation (float32, (K, D))."""
-    from .. import compiled
-
-    flat = np.ascontiguousarray(textures.reshape(len(textures), -1), dtype=np.float32)
-    out = np.empty_like(flat)
-    compiled.normalise_rows(flat, out)
-    return out
-
+#: Shape modes fitted by default: (coarsest level, the others).
+DEFAULT_FIT_SHAPE_MODES = (3, 15)
+#: Appearance modes fitted by default, (coarsest level, the others) per method.
+#: For the appearance-aware rules, few modes on the multi-start level: an
+#: appearance model that cannot explain a misplaced face away ranks the starts
+#: better (cross-validation inside the training sets, two draws of boxes: aic
+#: IMM 0.0404 / 0.0347 with 30 modes, 0.0384 / 0.0333 with 5; LFPW 0.0409 /
+#: 0.0411 and 0.0371 / 0.0371; sic LFPW 0.0432 -> 0.0384), and the search costs
+#: 20-25% less. Project-out gained neither time nor failures there (LFPW fail
+#: 0.225 -> 0.255), so it keeps 30. After the start regression, with its 5
+#: starts, 5 modes still win (aic IMM 0.0275 vs 0.0274 with 30, LFPW 0.0350 vs 0.0365).
+DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)}
 
 #: Starts at the coarsest level by default: after the start regression, the
 #: regressed start and its 4 diagonal neighbours for the appearance-aware
@@ -126,128 +69,237 @@ def _normalise_rows(textures):
 REGRESSED_STARTS = {"aic": 5, "sic": 5, "poic": 1}
 SEARCH_STARTS = 45
 
-#: Hypothesis states, as the compiled step writes them (codes 0, 1, 2).
-STATUS_NAMES = ("max_iter", "converged", "diverged")
-DIVERGED = 2
-MAX_COORDINATE = 10.0    # a step taking a shape coordinate beyond this many sigmas diverged
-CLIP_COORDINATE = 4.0    # coordinates are clipped to +-this many sigmas
+
+class FitterSettings(NamedTuple):
+    """A fitter's settings, checked and expanded to one value per level (:func:`fitter_settings`)."""
+
+    method: str
+    prior: bool
+    levels: tuple          # indices of the model's levels used, coarse to fine
+    n_shape: tuple         # shape modes per used level
+    n_appearance: tuple    # appearance modes per used level
 
 
-def _limits(eps, d):
-    """The step rule's limits (:func:`aam.compiled.advance_hypotheses`) on level `d`."""
-    return (BACKTRACK_TOLERANCE, float(eps), float(d.ref_scale), MAX_COORDINATE, CLIP_COORDINATE, STALL_GAIN,
-            float(STALL_PATIENCE))
+def fitter_settings(model, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
+                    levels=None) -> FitterSettings:
+    """The settings of :class:`Fitter` checked against `model` and expanded per level.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown method, a bad level index or a bad mode count.
+    """
+    if not isinstance(method, str) or method not in ALGORITHMS:
+        raise ParameterError(f"method: unknown {method!r}; choose one of {', '.join(ALGORITHMS)}")
+    n_model = len(model.levels)
+    if levels is None:
+        indices = tuple(range(n_model))
+    else:
+        values = [levels] if np.ndim(levels) == 0 else list(np.ravel(levels))
+        indices = []
+        for v in values:
+            i = as_count(v, "levels", minimum=-n_model)
+            if i >= n_model:
+                raise ParameterError(f"levels: index {i} out of range for a model of {n_model} levels")
+            indices.append(i % n_model)
+        if not indices or sorted(set(indices)) != indices:
+            raise ParameterError(f"levels: expected increasing distinct indices, got {levels!r}")
+        indices = tuple(indices)
+    n = len(indices)
+    shape_default = [DEFAULT_FIT_SHAPE_MODES[0]] + [DEFAULT_FIT_SHAPE_MODES[1]] * (n - 1)
+    shape_counts = per_level_counts(n_shape, n, model.shape_model.n_modes, "n_shape", shape_default)
+    coarse, finer = DEFAULT_FIT_APPEARANCE_MODES[method]
+    # a one-level fit's only level is also its finest: all its appearance modes
+    app_default = [coarse] + [finer] * (n - 1) if n > 1 else [finer]
+    app_counts = per_level_counts(n_appearance, n, None, "n_appearance", app_default)
+    return FitterSettings(method, bool(prior), indices, tuple(shape_counts), tuple(app_counts))
 
 
-class _Hypotheses:
-    """K fits running together on one level: shapes, coordinates, states.
+class Fitter:
+    """Fits an AAM to images with one update rule, coarse to fine.
 
-    Each step is a Gauss-Newton step of the update rule; a step after which
-    the cost went up is taken back and retried at half the length (a simple
-    backtracking line search), so a fit never walks away from a better point.
-    The bookkeeping of a step is one compiled call
-    (:func:`aam.compiled.advance_hypotheses`) on the arrays kept here.
+    The rule's matrices are precomputed for every level used, once; a fit
+    is then only the image's work. In the manner of menpofit's
+    ``LucasKanadeAAMFitter(aam, algorithm_cls, n_shape, n_appearance)``.
+
+    Parameters
+    ----------
+    model : aam.AAM
+    method : {"aic", "sic", "poic"}
+        Alternating, simultaneous or project-out inverse compositional
+        (:mod:`aam.fitting.algorithms`).
+    prior : bool
+        Use the shape prior (and the appearance prior for sic / aic).
+    n_shape, n_appearance : int or sequence of int, optional
+        At most this many shape / appearance modes, for every level or per
+        level (coarse to fine). By default the coarsest level (start
+        regression and search) fits pose and 3 shape modes with 5
+        appearance modes (aic, sic) or 30 (poic), the others 15 shape and
+        30 appearance modes (:data:`DEFAULT_FIT_SHAPE_MODES`,
+        :data:`DEFAULT_FIT_APPEARANCE_MODES`).
+    levels : int or sequence of int, optional
+        Which of the model's levels to fit, coarse to fine (default: all).
+        The start regression, learnt on the model's coarsest level, is
+        available only when that level is among them.
+
+    Attributes
+    ----------
+    model : aam.AAM
+    settings : FitterSettings
+    algorithms : tuple
+        The update rule of each level used, coarse to fine.
+    reference_scales : tuple of float
+        The scale of each level's frame.
     """
 
-    def __init__(self, algo, feat, shapes, c, max_iter=0):
-        d = algo.d
-        self.algo, self.feat = algo, feat
-        self.c, self.pose = d.project_shape(shapes, c)
-        self.shapes = d.shape_of(self.c, self.pose)
-        self.textures = _normalise_rows(d.warp.sample(feat, self.shapes))
-        self.fresh = np.ones(len(shapes), bool)          # textures[k] is what shapes[k] samples
-        start = algo.start(self.textures)
-        self.stateful = start is not None
-        k = len(shapes)
-        # a stateless rule gets an empty state, so the compiled step has one form
-        self.state = np.ascontiguousarray(start, dtype=np.float64) if self.stateful else np.zeros((k, 0))
-        self.active = np.ones(k, bool)
-        self.status = np.zeros(k, np.int64)
-        self.n_iter = np.zeros(k, np.int64)
-        self.cost_table = np.zeros((k, max(max_iter, 1)))
-        self.updated = np.zeros(k, bool)
-        self.history = [[] for _ in range(k)]
-        # the lowest-cost point, and the last accepted point with the step taken from it
-        self.best_cost = np.full(k, np.inf)
-        self.best = (self.shapes.copy(), self.c.copy(), self.pose.copy(), self.state.copy())
-        self.base = (self.shapes.copy(), self.c.copy(), self.pose.copy(), self.state.copy())
-        self.last_delta = np.zeros((k, d.n_params))
-        self.step_length = np.ones(k)
-        self.stalled = np.zeros(k, np.int64)
+    def __init__(self, model, *, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
+                 levels=None):
+        self.model = model
+        self.settings = s = fitter_settings(model, method, prior, n_shape, n_appearance, levels)
+        shape_model = model.shape_model
+        used = [model.levels[i] for i in s.levels]
+        self.algorithms = tuple(
+            ALGORITHMS[s.method](LevelData(lv, shape_model, ks, min(m, lv.texture.n_modes)), prior=s.prior)
+            for lv, ks, m in zip(used, s.n_shape, s.n_appearance))
+        self.reference_scales = tuple(lv.reference_scale for lv in used)
+        regressor = model.start_regressor if s.levels[0] == 0 else None
+        self._regressor = regressor
+        if regressor is not None:       # the regression's own view of the coarsest level
+            data = LevelData(model.levels[0], shape_model, min(regressor.n_shape, shape_model.n_modes), 0)
+            self._regression_data = data
+            self._regression = regressor.compiled_form(data)
+        self._no_regression = StartRegressor.no_regression(self.algorithms[0].d)
 
     @property
-    def costs(self):
-        """Each hypothesis' cost per iteration so far."""
-        return [list(row[:n]) for row, n in zip(self.cost_table, self.n_iter)]
+    def method(self) -> str:
+        return self.settings.method
 
-    def is_diverged(self):
-        return self.status == DIVERGED
+    @property
+    def has_start_regression(self) -> bool:
+        """Whether fits can move their start by the model's start regression."""
+        return self._regressor is not None
 
-    def step(self, eps, to_image):
-        """One iteration of every active hypothesis; `eps` in this level's frame pixels."""
-        from .. import compiled
+    def __repr__(self):
+        s = self.settings
+        return (f"Fitter(method={s.method!r}, prior={s.prior}, levels={list(s.levels)}, "
+                f"n_shape={list(s.n_shape)}, n_appearance={list(s.n_appearance)})")
 
-        algo, d = self.algo, self.algo.d
-        idx = np.flatnonzero(self.active)
-        every = len(idx) == len(self.active)
-        textures = self.textures if every else self.textures[idx]
-        c = self.c if every else self.c[idx]
-        state = (self.state if every else self.state[idx]) if self.stateful else None
-        delta, cost, state = algo.step(textures, c, state)
-        new_state = np.ascontiguousarray(state, dtype=np.float64) if self.stateful else self.state[:len(idx)]
-        track = (self.best_cost, self.last_delta, self.step_length, self.status, self.active, self.n_iter,
-                 self.cost_table, self.updated, self.stalled)
-        limits = _limits(eps, d)
-        compiled.advance_hypotheses(idx, np.ascontiguousarray(cost, dtype=np.float64),
-                                    np.ascontiguousarray(delta, dtype=np.float64), new_state, limits,
-                                    (self.shapes, self.c, self.pose, self.state), self.best, self.base, track,
-                                    d.geometry)
-        if to_image is not None:
-            for i in idx[self.updated[idx]]:
-                self.history[i].append(to_image(self.shapes[i]))
-        self.fresh[idx] = False
-        self._resample(np.flatnonzero(self.active))
+    def residual_range(self) -> tuple[float, float]:
+        """Typical RMS texture residuals at the finest level: ``(good, unrelated)``.
 
-    def _resample(self, which):
-        """Sample the textures of hypotheses `which` (indices) at their shapes."""
-        d = self.algo.d
-        if len(which) == len(self.shapes):
-            self.textures = _normalise_rows(d.warp.sample(self.feat, self.shapes))
-        elif len(which):
-            self.textures[which] = _normalise_rows(d.warp.sample(self.feat, self.shapes[which]))
-        self.fresh[which] = True
+        A good fit's residual is about the in-sample noise level of the
+        texture PCA (``sqrt(noise_var)``), that of a texture unrelated to the
+        model about ``sqrt(1 + mean(template**2))`` (textures are normalised
+        to unit RMS). The tracker places its loss threshold between them
+        when none was calibrated.
+        """
+        d = self.algorithms[-1].d
+        return float(np.sqrt(d.noise_var)), float(np.sqrt(1.0 + np.mean(d.template.astype(np.float64) ** 2)))
 
-    def settle(self):
-        """End the level on each hypothesis' lowest-cost point (the last step is not yet evaluated)."""
-        cost, _ = self.residuals()
-        back = np.flatnonzero(cost > self.best_cost)
-        if len(back):
-            for now, best in zip((self.shapes, self.c, self.pose, self.state), self.best):
-                now[back] = best[back]
-            self.fresh[back] = False
-        return np.minimum(cost, self.best_cost)
+    def fit(self, image: np.ndarray, *, box=None, initial_shape=None, criteria=None, n_starts: int | None = None,
+            regress: bool | None = None, keep_history: bool = True) -> FitResult:
+        """Fit the model to `image`, coarse to fine.
 
-    def residuals(self):
-        """RMS residual of each hypothesis after the appearance model's best fit, and that appearance."""
-        d = self.algo.d
-        self._resample(np.flatnonzero(~self.fresh))
-        tex = self.textures
-        b = self.algo.appearance(tex, self.state if self.stateful else None)
-        r = tex - d.template - b.astype(np.float32) @ d.A
-        return _rms(r), b
+        Parameters
+        ----------
+        image : ndarray
+            Gray or BGR, as OpenCV loads it.
+        box : (x, y, w, h), optional
+            Landmark-box-like face box; the mean shape is placed in it as
+            training learnt.
+        initial_shape : (N, 2) array_like, optional
+            Start from these landmarks instead.
+        criteria : (type, max_iter, eps), optional
+            OpenCV-style termination per level; `eps` in reference-frame
+            pixels of mean landmark motion. Default ``(COUNT|EPS, 30, 0.2)``.
+        n_starts : int, optional
+            Starts tried together at the coarsest level (the given one and
+            its neighbours in shift, scale and the first shape mode, see
+            :func:`start_offsets`); the best third by texture residual is
+            kept every few iterations and the best goes on to the finer
+            levels. By default, after the start regression, 5 for aic and
+            sic and 1 for poic; 45 without it (:data:`REGRESSED_STARTS`).
+        regress : bool, optional
+            Move the start with the model's start regression
+            (:mod:`aam.start_regression`) before fitting. By default, when
+            the fitter has one (:attr:`has_start_regression`).
+        keep_history : bool
+            Record the landmarks after every iteration.
 
-    def keep(self, which):
-        """Drop every hypothesis but `which` (indices)."""
-        which = np.asarray(which)
-        for name in ("c", "pose", "shapes", "textures", "fresh", "state", "active", "status", "n_iter",
-                     "cost_table", "updated", "best_cost", "last_delta", "step_length", "stalled"):
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[which]))
-        self.base = tuple(np.ascontiguousarray(b[which]) for b in self.base)
-        self.best = tuple(np.ascontiguousarray(b[which]) for b in self.best)
-        self.history = [self.history[i] for i in which]
+        Returns
+        -------
+        FitResult
+        """
+        t_start = time.perf_counter()
+        model, method = self.model, self.settings.method
+        max_iter, eps = parse_criteria(criteria)
+        check_image(image)
+        if initial_shape is not None:
+            start = as_points(initial_shape, n_points=model.n_points, name="initial_shape", spread=True)
+        elif box is not None:
+            start = model.shape_from_box(box)
+        else:
+            raise ParameterError("fit: give a box=(x, y, w, h) or an initial_shape")
+        mean = model.shape_model.mean
+        gray, origin, block = fit_region(image, start, self.reference_scales[-1], mean)
+        if regress is None:
+            regress = self._regressor is not None
+        elif regress and self._regressor is None:
+            raise AAMError("regress: the model has no start regression (trained without it, or by an older "
+                           "version, or its coarsest level is not fitted); retrain it, or fit with regress=False")
+        n_starts = (REGRESSED_STARTS[method] if regress else SEARCH_STARTS) if n_starts is None \
+            else as_count(n_starts, "n_starts", minimum=1)
+
+        algos = self.algorithms
+        if method == "poic" and n_starts == 1:
+            shape, history, costs, n_iter, status, c, settled = fit_single_start(
+                algos, self.reference_scales, self._regression if regress else self._no_regression, mean,
+                model.features, gray, origin, block, start, max_iter, eps, keep_history)
+        else:
+            refine = None
+            if regress:
+                data, form, regressor = self._regression_data, self._regression, self._regressor
+
+                def refine(view, shape):
+                    return regressor.refine(data, view, shape, form)
+            shape, history, costs, n_iter, status, c, settled = fit_levels(
+                algos, self.reference_scales, refine, model.features, gray, origin, block, start, max_iter, eps,
+                n_starts, keep_history)
+
+        # plausibility: texture residual after the best appearance at the finest level
+        algo = algos[-1]
+        if settled is None:              # the fit stopped (diverged) before the finest level
+            feat, offset, f = level_view(gray, shape, self.reference_scales[-1], algo.d.mean, model.features,
+                                         origin, block)
+            settled = Hypotheses(algo, feat, ((shape - offset + 0.5) * f - 0.5)[None], c).residuals()
+        residual, b = settled
+        # the fit's shape is (to the view's per-axis rounding) an instance of its first modes: a warm start
+        c_full, pose_full = model.shape_model.project(shape, n_iter=2, start=c)
+        return FitResult(
+            points=shape,
+            initial_points=start,
+            history=history,
+            costs=np.array(costs),
+            params={"shape": c_full, "appearance": b[0] / algo.d.tau, "pose": pose_full},
+            n_iter=n_iter,
+            converged=status == "converged",
+            status=str(status),
+            time_ms=1e3 * (time.perf_counter() - t_start),
+            mahalanobis=float(np.sqrt(np.sum(c_full ** 2))),
+            residual=float(residual[0]),
+            method=method,
+            regressed=bool(regress),
+        )
 
 
-def start_offsets(n_starts):
+def fit(model, image: np.ndarray, *, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
+        **fit_options) -> FitResult:
+    """Fit `model` to `image`: :meth:`aam.AAM.fit` (the model's :class:`Fitter` for these settings)."""
+    return model.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance).fit(
+        image, **fit_options)
+
+
+def start_offsets(n_starts: int) -> list[tuple[float, float, float, float]]:
     """Offsets ``(dx, dy, scale, c1)`` of a multi-start search.
 
     Shifts are in face sizes, `c1` is added to the first shape coordinate
@@ -256,22 +308,24 @@ def start_offsets(n_starts):
     of the face size, at scales 1, 0.9 and 1.1, at first-mode offsets 0,
     -1.5 and +1.5; fewer starts take the first `n_starts` of it (5: shifts
     only, 15: shifts and scales). The given start comes first.
+
+    Examples
+    --------
+    >>> start_offsets(2)
+    [(0.0, 0.0, 1.0, 0.0), (-0.08, -0.08, 1.0, 0.0)]
+    >>> len(start_offsets(100))
+    45
     """
     shifts = [(0.0, 0.0), (-0.08, -0.08), (0.08, -0.08), (-0.08, 0.08), (0.08, 0.08)]
     offsets = [(dx, dy, s, m) for m in (0.0, -1.5, 1.5) for s in (1.0, 0.9, 1.1) for dx, dy in shifts]
     return offsets[:max(1, n_starts)]
 
 
-#: Run a single project-out start's whole fit as one compiled call
-#: (:func:`aam.compiled.fit_project_out`); the tests switch it off to compare
-#: with the Python levels (:func:`_fit_levels`).
-COMPILED_PROJECT_OUT = True
-
-
-def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
+def run_level(algo, feat: np.ndarray, shapes: np.ndarray, c: np.ndarray, max_iter: int, eps: float,
+              to_image=None) -> Hypotheses:
     """Fit K hypotheses on one level; with several, keep the best third by
     texture residual every few iterations until one is left."""
-    hyp = _Hypotheses(algo, feat, shapes, c, max_iter)
+    hyp = Hypotheses(algo, feat, shapes, c, max_iter)
     it = 0
     round_len = max(2, max_iter // 6)
     while it < max_iter and hyp.active.any():
@@ -290,75 +344,32 @@ def _run_level(algo, feat, shapes, c, max_iter, eps, to_image):
     return hyp
 
 
-def fit(model, image, box=None, initial_shape=None, method="aic", criteria=None, prior=True,
-        n_shape=None, n_appearance=None, n_starts=None, regress=None, keep_history=True):
-    """Fit `model` to `image` by inverse-compositional alignment, coarse to fine.
+def fit_levels(algos, ref_scales, refine, features: str, gray: np.ndarray, origin: np.ndarray, block: int,
+               start: np.ndarray, max_iter: int, eps: float, n_starts: int, keep_history: bool):
+    """The levels of a fit, coarse to fine, from `start` (image coordinates), for any update rule.
 
-    See :meth:`aam.AAM.fit` for the parameters.
-    """
-    t_start = time.perf_counter()
-    if method not in ALGORITHMS:
-        raise ValueError(f"method: unknown {method!r}; choose one of {', '.join(ALGORITHMS)}")
-    max_iter, eps = parse_criteria(criteria)
-    check_image(image)
-    if initial_shape is not None:
-        start = as_points(initial_shape, n_points=model.n_points, name="initial_shape", spread=True)
-    elif box is not None:
-        start = model.shape_from_box(box)
-    else:
-        raise ValueError("fit: give a box=(x, y, w, h) or an initial_shape")
-    gray, origin, block = _fit_region(image, start, model.levels[-1].reference_scale, model.shape_model.mean)
-    algos = model.fitting_algorithms(method, prior=prior, n_shape=n_shape, n_appearance=n_appearance)
-    regressor = getattr(model, "start_regressor", None)
-    if regress is None:
-        regress = regressor is not None
-    elif regress and regressor is None:
-        raise AAMError("regress: the model has no start regression (trained without it, or by an older "
-                       "version); retrain it, or fit with regress=False")
-    if n_starts is None:
-        n_starts = REGRESSED_STARTS[method] if regress else SEARCH_STARTS
-
-    if method == "poic" and n_starts == 1 and COMPILED_PROJECT_OUT:
-        shape, history, costs, n_iter, status, c, settled = _fit_project_out(
-            model, algos, regressor if regress else None, gray, origin, block, start, max_iter, eps, keep_history)
-    else:
-        shape, history, costs, n_iter, status, c, settled = _fit_levels(
-            model, algos, regressor if regress else None, gray, origin, block, start, max_iter, eps, n_starts,
-            keep_history)
-
-    # plausibility: texture residual after the best appearance at the finest level
-    lv, algo = model.levels[-1], algos[-1]
-    if settled is None:              # the fit stopped (diverged) before the finest level
-        feat, offset, f = _level_view(gray, shape, lv.reference_scale, algo.d.mean, model.features, origin,
-                                       block)
-        settled = _Hypotheses(algo, feat, ((shape - offset + 0.5) * f - 0.5)[None], c).residuals()
-    residual, b = settled
-    # the fit's shape is (to the view's per-axis rounding) an instance of its first modes: a warm start
-    c_full, pose_full = model.shape_model._project(shape, n_iter=2, start=c)
-    return FitResult(
-        points=shape,
-        initial_points=start,
-        history=history,
-        costs=np.array(costs),
-        params={"shape": c_full, "appearance": b[0] / algo.d.tau, "pose": pose_full},
-        n_iter=n_iter,
-        converged=status == "converged",
-        status=str(status),
-        time_ms=1e3 * (time.perf_counter() - t_start),
-        mahalanobis=float(np.sqrt(np.sum(c_full ** 2))),
-        residual=float(residual[0]),
-        method=method,
-        regressed=bool(regress),
-    )
-
-
-def _fit_levels(model, algos, regressor, gray, origin, block, start, max_iter, eps, n_starts, keep_history):
-    """The levels of a fit, coarse to fine, from `start` (image coordinates).
+    Parameters
+    ----------
+    algos : sequence
+        The update rule of each level, coarse to fine.
+    ref_scales : sequence of float
+        Each level's frame scale.
+    refine : callable or None
+        ``refine(view, shape) -> shape``: the start regression on the
+        coarsest level's view (None: no regression).
+    features : str
+    gray, origin, block
+        The fit's region (:func:`aam.fitting.views.fit_region`).
+    start : (N, 2) ndarray
+    max_iter, eps : int, float
+    n_starts : int
+        Starts at the coarsest level (:func:`start_offsets`).
+    keep_history : bool
 
     Returns
     -------
     shape, history, costs, n_iter, status, c
-        As :class:`FitResult` holds them; `c` the last level's coordinates (1, n).
+        As :class:`~aam.fitting.result.FitResult` holds them; `c` the last level's coordinates (1, n).
     settled : tuple or None
         ``(residuals, appearance)`` at the finest level, or None when the fit
         stopped before it.
@@ -369,13 +380,13 @@ def _fit_levels(model, algos, regressor, gray, origin, block, start, max_iter, e
     status = "max_iter"
     c = np.zeros((1, algos[0].d.n_shape))
     hyp = None
-    for i, (lv, algo) in enumerate(zip(model.levels, algos)):
+    for i, (scale, algo) in enumerate(zip(ref_scales, algos)):
         d = algo.d
-        feat, offset, f = _level_view(gray, shape, lv.reference_scale, d.mean, model.features, origin, block)
+        feat, offset, f = level_view(gray, shape, scale, d.mean, features, origin, block)
         to_image = (lambda p, f=f, offset=offset: (p + 0.5) / f - 0.5 + offset) if keep_history else None
         s0 = (shape - offset + 0.5) * f - 0.5
-        if i == 0 and regressor is not None:
-            s0 = regressor.refine(model.start_level_data(), feat, s0)
+        if i == 0 and refine is not None:
+            s0 = refine(feat, s0)
             if keep_history:
                 history.append(to_image(s0))
         if i == 0 and n_starts > 1:
@@ -388,9 +399,9 @@ def _fit_levels(model, algos, regressor, gray, origin, block, start, max_iter, e
             if d.n_shape:
                 c0[:, 0] += offsets[:, 3]
                 starts = d.shape_of(c0, pose0)
-            hyp = _run_level(algo, feat, starts, c0, max_iter, eps, to_image)
+            hyp = run_level(algo, feat, starts, c0, max_iter, eps, to_image)
         else:
-            hyp = _run_level(algo, feat, s0[None], c, max_iter, eps, to_image)
+            hyp = run_level(algo, feat, s0[None], c, max_iter, eps, to_image)
         c = hyp.c
         costs += hyp.costs[0]
         history += hyp.history[0]
@@ -401,40 +412,5 @@ def _fit_levels(model, algos, regressor, gray, origin, block, start, max_iter, e
         status = STATUS_NAMES[hyp.status[0]]
         if status == "diverged":
             break
-    settled = hyp.residuals() if len(n_iter) == len(model.levels) else None
+    settled = hyp.residuals() if len(n_iter) == len(algos) else None
     return shape, history, costs, n_iter, status, c, settled
-
-
-def _fit_project_out(model, algos, regressor, gray, origin, block, start, max_iter, eps, keep_history):
-    """:func:`_fit_levels` for one project-out start: every level in one compiled call
-    (:func:`aam.compiled.fit_project_out`), in the region's pixels."""
-    from .. import compiled
-
-    levels = tuple((lv.reference_scale, a.d.warp._pixel_vertices, a.d.warp._pixel_weights, a.d.template,
-                    a.update_and_appearance, a.pull, a.d.geometry, _limits(eps, a.d))
-                   for lv, a in zip(model.levels, algos))
-    if regressor is not None:
-        regression = regressor.compiled_form(model.start_level_data())
-    else:
-        d = algos[0].d
-        regression = (np.zeros((0, d.template.size + 1, 1), np.float32), np.zeros((2 * model.n_points, 1)),
-                      (d.mean_flat, d.scaled_modes, d.unscaled_modes))
-    n_levels, n = len(levels), model.n_points
-    outputs = (np.empty((n, 2)), np.empty((n, 2)), np.zeros(algos[-1].d.n_shape), np.zeros(n_levels, np.int64),
-               np.zeros(n_levels, np.int64), np.zeros((n_levels, max_iter)),
-               np.empty((n_levels, max(max_iter, 1), n, 2)), np.zeros(n_levels, np.int64), np.empty(1),
-               np.empty(algos[-1].d.n_appearance, np.float32))
-    local = (start - origin + 0.5) / block - 0.5
-    n_run = compiled.fit_project_out(gray, local, model.shape_model.mean, (VIEW_PAD, 8.0 / block),
-                                     model.features == "igo", levels, regression, max_iter, outputs)
-    shape, regressed, c, n_iter, status, costs, trails, n_trail, cost, appearance = outputs
-    to_image = (lambda p: (p + 0.5) * block - 0.5 + origin)
-    history = []
-    if keep_history:
-        history = [start.copy()] + ([to_image(regressed)] if regressor is not None else [])
-        for level in range(n_run):
-            history += [to_image(p) for p in trails[level, :n_trail[level]]]
-    costs = [v for level in range(n_run) for v in costs[level, :n_iter[level]]]
-    status_name = STATUS_NAMES[status[n_run - 1]]
-    settled = (cost, appearance[None].astype(np.float64)) if n_run == n_levels else None
-    return to_image(shape), history, costs, [int(k) for k in n_iter[:n_run]], status_name, c[None], settled

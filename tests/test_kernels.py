@@ -1,12 +1,19 @@
-"""The compiled loops of aam.compiled against their numpy definitions."""
+"""The compiled loops (each beside its concept, compiled by aam.jit) against their numpy definitions."""
 
 import cv2
 import numpy as np
 import pytest
 
 import aam
-from aam import compiled
-from aam.fitting.algorithms import LevelData
+from aam.features.resize import area_resize, block_average
+from aam.fitting.algorithms import LevelData, channel_products, row_rms, schur_steps
+from aam.fitting.fitter import fit_levels
+from aam.fitting.hypotheses import Point, Progress, Search, advance_hypotheses, mean_distances, step_limits
+from aam.fitting.project_out import fit_single_start
+from aam.fitting.views import fit_region, level_view
+from aam.geometry import apply_similarity, fit_similarity, fitted_scale
+from aam.texture_model import normalise_rows
+from aam.warp.sampling import sample_texture, warp_maps
 
 from conftest import SYNTHETIC
 
@@ -15,7 +22,7 @@ from conftest import SYNTHETIC
 
 def warp_positions_numpy(warp, shapes):
     """(K, P, 2) positions of the frame's pixels on each shape, via the sparse barycentric matrix."""
-    return np.stack([warp._bary_matrix @ s for s in shapes])
+    return np.stack([warp.image_coordinates(s) for s in shapes])
 
 
 def normalise_rows_numpy(textures):
@@ -53,9 +60,7 @@ def compose_numpy(d, shapes, delta):
 
 
 def regress_start_numpy(regressor, data, view, shape):
-    """The start regression's stages as numpy steps (what aam.compiled.regress_start replaced)."""
-    from aam.procrustes import apply_similarity
-
+    """The start regression's stages as numpy steps (what aam.start_regression.regress_start replaced)."""
     c, pose = data.project_shape(shape[None], np.zeros((1, data.n_shape)))
     for R in regressor.stages:
         s = data.shape_of(c, pose)[0]
@@ -88,7 +93,7 @@ def test_warp_maps_match_the_barycentric_matrix(level_data, rng):
     shapes = random_shapes(level_data, 3, rng)
     n = warp.n_pixels
     out = np.empty((3 * n + 7, 2), np.float32)
-    compiled.warp_maps(warp._pixel_vertices, warp._pixel_weights, shapes, out)
+    warp_maps(warp.pixel_vertices, warp.barycentric, shapes, out)
     np.testing.assert_allclose(out[:3 * n].reshape(3, n, 2), warp_positions_numpy(warp, shapes), atol=1e-4)
     assert np.all(out[3 * n:] == -10)                                   # padding lands outside any image
     # and sample() reads the image there: a linear ramp gives back the x coordinate
@@ -100,7 +105,7 @@ def test_normalise_rows(rng):
     textures = rng.normal(3, 2, (4, 500)).astype(np.float32)
     textures[2] = 7.0                                                   # a constant row is only centred
     out = np.empty_like(textures)
-    compiled.normalise_rows(textures, out)
+    normalise_rows(textures, out)
     np.testing.assert_allclose(out, normalise_rows_numpy(textures.astype(np.float64)), atol=1e-5)
     assert np.all(out[2] == 0)
     np.testing.assert_allclose(out[[0, 1, 3]].mean(axis=1), 0, atol=1e-5)
@@ -136,7 +141,7 @@ def test_compose_matches_the_dense_vertex_affine_map(level_data, rng):
 def test_mean_distances(rng):
     a, b = rng.normal(size=(4, 9, 2)), rng.normal(size=(4, 9, 2))
     out = np.empty(4)
-    compiled.mean_distances(a, b, out)
+    mean_distances(a, b, out)
     np.testing.assert_allclose(out, np.linalg.norm(a - b, axis=2).mean(axis=1), rtol=1e-12)
 
 
@@ -145,14 +150,14 @@ def test_channel_products(rng):
         grad = rng.normal(size=(3, 50, n_ch, 2)).astype(np.float32)
         r = rng.normal(size=(3, 50, n_ch)).astype(np.float32)
         out = np.empty((3, 100), np.float32)
-        compiled.channel_products(grad.reshape(3, -1), r.reshape(3, -1), out)
+        channel_products(grad.reshape(3, -1), r.reshape(3, -1), out)
         np.testing.assert_allclose(out.reshape(3, 50, 2), np.einsum("kpcd,kpc->kpd", grad, r), rtol=1e-5, atol=1e-6)
 
 
 def test_row_rms(rng):
     a = rng.normal(2, 3, (4, 700)).astype(np.float32)
     out = np.empty(4)
-    compiled.row_rms(a, out)
+    row_rms(a, out)
     np.testing.assert_allclose(out, np.sqrt(np.mean(a.astype(np.float64) ** 2, axis=1)), rtol=1e-6)
 
 
@@ -166,33 +171,33 @@ def test_advance_hypotheses_backtracks_converges_and_diverges(level_data, rng):
     c, pose = d.project_shape(d.shape_of(c0, pose0), c0)
     shapes = d.shape_of(c, pose)
     state = np.zeros((k, 0))
-    point = (shapes, c, pose, state)
-    best = tuple(a.copy() for a in point)
-    base = tuple(a.copy() for a in point)
-    base[0][1] += 1.5                                            # hypothesis 1's last accepted point differs
+    point = Point(shapes, c, pose, state)
+    best = Point(*(a.copy() for a in point))
+    base = Point(*(a.copy() for a in point))
+    base.shapes[1] += 1.5                                        # hypothesis 1's last accepted point differs
     best_cost = np.array([1.0, 1.0, 1.0, 1.0])
     step_length = np.array([0.5, 1.0, 1.0, 1.0])
     last_delta = np.zeros((k, d.n_params))
     last_delta[1, 4] = 0.4                                       # the step that led hypothesis 1 astray
-    track = (best_cost, last_delta, step_length, np.zeros(k, np.int64), np.ones(k, bool),
-             np.zeros(k, np.int64), np.zeros((k, 5)), np.zeros(k, bool), np.zeros(k, np.int64))
+    track = Progress(best_cost, last_delta, step_length, np.zeros(k, np.int64), np.ones(k, bool),
+                     np.zeros(k, np.int64), np.zeros((k, 5)), np.zeros(k, bool), np.zeros(k, np.int64))
     delta = np.zeros((k, d.n_params))
     delta[0, 4] = 0.2                                            # a small shape step
     delta[1, 4] = 0.2
     delta[3, 0] = 1e3                                            # a huge similarity step
     cost = np.array([0.5, 2.0, 0.9, 0.8])                        # hypothesis 1 got worse
     before = shapes.copy()
-    compiled.advance_hypotheses(np.arange(k), cost, delta, state, (0.01, 1e-3, d.ref_scale, 10.0, 4.0, 1e-3, 3.0),
-                                point, best, base, track, d.geometry)
+    advance_hypotheses(np.arange(k), cost, delta, state, Search(point, best, base, track),
+                       step_limits(1e-3, d.ref_scale), d.geometry)
     best_cost, last_delta, step_length, status, active, n_iter, costs, updated, stalled = track
     # accepted: the best and the base are the evaluated point, the step length doubles, the step is composed
-    np.testing.assert_allclose(best[0][0], before[0])
+    np.testing.assert_allclose(best.shapes[0], before[0])
     assert best_cost[0] == 0.5 and step_length[0] == 1.0 and status[0] == 0 and active[0]
-    c_ref, pose_ref = d.project_shape(d.compose(before[:1], delta[:1]), best[1][:1])
+    c_ref, pose_ref = d.project_shape(d.compose(before[:1], delta[:1]), best.c[:1])
     np.testing.assert_allclose(shapes[0], d.shape_of(np.clip(c_ref, -4, 4), pose_ref)[0], atol=1e-9)
     # rejected: back to the base, half the step, the best cost kept
     assert best_cost[1] == 1.0 and step_length[1] == 0.5 and active[1]
-    c_ref, pose_ref = d.project_shape(d.compose(base[0][1:2], 0.5 * last_delta[1:2]), base[1][1:2])
+    c_ref, pose_ref = d.project_shape(d.compose(base.shapes[1:2], 0.5 * last_delta[1:2]), base.c[1:2])
     np.testing.assert_allclose(shapes[1], d.shape_of(np.clip(c_ref, -4, 4), pose_ref)[0], atol=1e-9)
     # a zero step: converged where it stands
     assert status[2] == 1 and not active[2]
@@ -213,20 +218,20 @@ def test_advance_hypotheses_stops_a_fit_that_circles_its_minimum(level_data, rng
     c = np.zeros((k, d.n_shape))
     pose = np.tile([d.ref_scale, 0.0, 60.0, 60.0], (k, 1))
     shapes = d.shape_of(c, pose)
-    point = (shapes, c, pose, np.zeros((k, 0)))
-    best = tuple(a.copy() for a in point)
-    best[0][:] += 0.5                                            # the best point lies elsewhere
-    base = tuple(a.copy() for a in point)
-    track = (np.array([1.0, 1.0]), np.zeros((k, d.n_params)), np.ones(k), np.zeros(k, np.int64), np.ones(k, bool),
-             np.zeros(k, np.int64), np.zeros((k, 5)), np.zeros(k, bool), np.array([2, 2]))
+    point = Point(shapes, c, pose, np.zeros((k, 0)))
+    best = Point(*(a.copy() for a in point))
+    best.shapes[:] += 0.5                                        # the best point lies elsewhere
+    base = Point(*(a.copy() for a in point))
+    track = Progress(np.array([1.0, 1.0]), np.zeros((k, d.n_params)), np.ones(k), np.zeros(k, np.int64),
+                     np.ones(k, bool), np.zeros(k, np.int64), np.zeros((k, 5)), np.zeros(k, bool), np.array([2, 2]))
     delta = np.zeros((k, d.n_params))
     delta[:, 4] = 0.3                                            # steps that would move on
     cost = np.array([0.9995, 0.99])                             # 0.05% and 1% below the best
-    compiled.advance_hypotheses(np.arange(k), cost, delta, point[3], (0.01, 1e-3, d.ref_scale, 10.0, 4.0, 1e-3, 3.0),
-                                point, best, base, track, d.geometry)
-    status, active, stalled = track[3], track[4], track[8]
+    advance_hypotheses(np.arange(k), cost, delta, point.state, Search(point, best, base, track),
+                       step_limits(1e-3, d.ref_scale), d.geometry)
+    status, active, stalled = track.status, track.active, track.stalled
     assert status[0] == 1 and not active[0] and stalled[0] == 3
-    np.testing.assert_allclose(shapes[0], best[0][0])            # back on the best (now the evaluated) point
+    np.testing.assert_allclose(shapes[0], best.shapes[0])            # back on the best (now the evaluated) point
     assert status[1] == 0 and active[1] and stalled[1] == 0
 
 
@@ -265,14 +270,14 @@ def test_schur_steps_match_numpy_solve(rng):
     c = rng.normal(size=(k, n_p - 4))
     sdtr = rng.normal(size=(k, n_p))
     delta = np.empty((k, n_p))
-    compiled.schur_steps(sdtsd, asd, weights, vector, shape_weight, c, sdtr, delta)
+    schur_steps(sdtsd, asd, weights, vector, shape_weight, c, sdtr, delta)
     asd_t = asd.transpose(0, 2, 1)
     hessian = sdtsd + np.diag(shape_weight) - asd_t @ (asd * weights[:, None])
     rhs = sdtr - (asd_t @ (weights * vector)[..., None])[..., 0]
     rhs[:, 4:] += shape_weight[4:] * c
     np.testing.assert_allclose(delta, np.linalg.solve(hessian, rhs[..., None])[..., 0], rtol=1e-9, atol=1e-12)
     # a singular system gives a non-finite step, not an exception
-    compiled.schur_steps(np.zeros_like(sdtsd), np.zeros_like(asd), weights, vector, np.zeros(n_p), c, sdtr, delta)
+    schur_steps(np.zeros_like(sdtsd), np.zeros_like(asd), weights, vector, np.zeros(n_p), c, sdtr, delta)
     assert not np.isfinite(delta).all()
 
 
@@ -302,58 +307,82 @@ def test_sample_texture_is_bilinear_like_remap(level_data, rng, channels):
     for shift in (40.0, -25.0, 70.0, 500.0):             # inside, off the top-left, off the bottom-right, off
         shape = warp.reference_shape * rng.uniform(0.8, 1.1) + rng.normal(0, 1.5, warp.reference_shape.shape) + shift
         out = np.empty(warp.n_pixels * channels, np.float32)
-        compiled.sample_texture(image, warp._pixel_vertices, warp._pixel_weights, shape, out)
+        sample_texture(image, warp.pixel_vertices, warp.barycentric, shape, out)
         np.testing.assert_allclose(out, bilinear_numpy(image, warp_positions_numpy(warp, shape[None])[0]), atol=1e-5)
         np.testing.assert_allclose(out, warp.sample(view, shape).ravel(), atol=0.01)
 
 
 @pytest.mark.parametrize("regression", [False, True])
-def test_project_out_level_matches_the_python_loop(monkeypatch, regression):
-    """The compiled project-out fit (views, levels) takes the path of the Python levels with the
-    rule's step and the compiled bookkeeping, given the same samples (the Python loop here samples
-    with the compiled sampler)."""
-    import aam.fitting.fitter as fitter
-
+def test_compiled_project_out_takes_the_python_path(monkeypatch, regression):
+    """The compiled single-start project-out fit (views, regression, levels:
+    aam.fitting.project_out.fit_single_start) takes the path of the general loop
+    (aam.fitting.fitter.fit_levels) with the same rule and the compiled bookkeeping,
+    given the same samples (the general loop here samples with the compiled sampler
+    instead of cv2.remap)."""
     train = aam.load_dataset(SYNTHETIC / "train")
     test = list(aam.load_dataset(SYNTHETIC / "test"))[:6]
     model = aam.AAM.train(train.images, train.shapes, detector=False,
                           start_regression={"n_samples": 5} if regression else False)
+    fitter = model.fitter(method="poic")
+    algos, scales, mean = fitter.algorithms, fitter.reference_scales, model.shape_model.mean
+    box_rng = np.random.default_rng(5)
+    starts = [model.shape_from_box(aam.evaluation.perturbed_box(truth, box_rng)) for _, truth in test]
+    if regression:
+        data = LevelData(model.levels[0], model.shape_model, model.start_regressor.n_shape, 0)
+        form = model.start_regressor.compiled_form(data)
 
-    def fit_all():
-        box_rng = np.random.default_rng(5)
-        return [model.fit(image, box=aam.evaluation.perturbed_box(truth, box_rng), method="poic", n_starts=1)
-                for image, truth in test]
+        def refine(view, shape):
+            return model.start_regressor.refine(data, view, shape, form)
+    else:
+        form = aam.start_regression.StartRegressor.no_regression(algos[0].d)
+        refine = None
 
-    fast = fit_all()
-    monkeypatch.setattr(fitter, "COMPILED_PROJECT_OUT", False)
-    with_remap = fit_all()                                  # the Python loop, cv2.remap sampling
+    def run(general):
+        out = []
+        for (image, _), start in zip(test, starts):
+            region = fit_region(image, start, scales[-1], mean)
+            if general:
+                out.append(fit_levels(algos, scales, refine, model.features, *region, start, 30, 0.2, 1, True))
+            else:
+                out.append(fit_single_start(algos, scales, form, mean, model.features, *region, start, 30, 0.2,
+                                            True))
+        return out
+
+    fast = run(general=False)
+    with_remap = run(general=True)                        # the general loop, cv2.remap sampling
 
     def exact_sample(warp, image, shape, interpolation=None):
         view = image if image.ndim == 3 else image[:, :, None]
         shapes = np.asarray(shape, dtype=np.float64).reshape(-1, warp.n_points, 2)
         out = np.empty((len(shapes), warp.n_pixels * view.shape[2]), np.float32)
         for k, s in enumerate(shapes):
-            compiled.sample_texture(np.ascontiguousarray(view, dtype=np.float32), warp._pixel_vertices,
-                                    warp._pixel_weights, s, out[k])
+            sample_texture(np.ascontiguousarray(view, dtype=np.float32), warp.pixel_vertices, warp.barycentric, s,
+                           out[k])
         out = out.reshape((len(shapes), warp.n_pixels) + image.shape[2:])
         return out[0] if np.ndim(shape) == 2 else out
 
     monkeypatch.setattr(aam.PiecewiseAffineWarp, "sample", exact_sample)
-    slow = fit_all()
+    slow = run(general=True)
     for a, b in zip(fast, slow):
-        assert a.n_iter == b.n_iter and a.status == b.status
-        np.testing.assert_allclose(a.points, b.points, atol=0.01)        # float32 sums in another order
-        np.testing.assert_allclose(a.costs, b.costs, rtol=1e-4)
+        shape_a, history_a, costs_a, n_iter_a, status_a, _, (residual_a, appearance_a) = a
+        shape_b, history_b, costs_b, n_iter_b, status_b, _, (residual_b, appearance_b) = b
+        assert n_iter_a == n_iter_b and status_a == status_b
+        np.testing.assert_allclose(shape_a, shape_b, atol=0.01)          # float32 sums in another order
+        np.testing.assert_allclose(costs_a, costs_b, rtol=1e-4)
         # the compiled level ends on its best point and knows its residual and appearance there
-        assert a.residual == pytest.approx(b.residual, rel=1e-4)
-        np.testing.assert_allclose(a.params["appearance"], b.params["appearance"], atol=1e-3)
-        assert len(a.history) == len(b.history) == 1 + regression + sum(a.n_iter)
-        for p, q in zip(a.history, b.history):                          # the start, regressed start, steps
+        assert residual_a[0] == pytest.approx(residual_b[0], rel=1e-4)
+        np.testing.assert_allclose(appearance_a, appearance_b, atol=1e-3)
+        assert len(history_a) == len(history_b) == 1 + regression + sum(n_iter_a)
+        for p, q in zip(history_a, history_b):                          # the start, regressed start, steps
             np.testing.assert_allclose(p, q, atol=0.01)
-        np.testing.assert_allclose(a.history[-1], a.points)
+        np.testing.assert_allclose(history_a[-1], shape_a)
     # and the samplers' 1/32-pixel difference leaves the accuracy where it was
-    errors = [np.mean([r.error(t) for r, (_, t) in zip(runs, test)]) for runs in (fast, with_remap)]
+    errors = [np.mean([aam.evaluation.normalised_error(r[0], t) for r, (_, t) in zip(runs, test)])
+              for runs in (fast, with_remap)]
     assert abs(errors[0] - errors[1]) < 0.003, errors
+    # and a poic fit from a start is the compiled path
+    result = model.fit(test[0][0], initial_shape=starts[0], method="poic", n_starts=1)
+    np.testing.assert_array_equal(result.points, fast[0][0])
 
 
 @pytest.mark.parametrize("k", [2, 3, 4, 5, 7])
@@ -362,7 +391,7 @@ def test_block_average_is_inter_area(rng, k, dtype):
     image = rng.uniform(0, 250, (61, 83)).astype(dtype)
     x0, y0, height, width = 5, 3, (61 - 3) // k, (83 - 5 - 2) // k
     out = np.empty((height, width), np.float32)
-    compiled.block_average(image[y0:], x0, k, 0.5, out)
+    block_average(image[y0:], x0, k, 0.5, out)
     crop = image[y0:y0 + height * k, x0:x0 + width * k].astype(np.float32)
     ref = cv2.resize(crop, (width, height), interpolation=cv2.INTER_AREA)
     np.testing.assert_allclose(out, 0.5 * ref, rtol=1e-5, atol=1e-3)
@@ -372,31 +401,32 @@ def test_block_average_is_inter_area(rng, k, dtype):
 def test_area_resize_is_inter_area(rng, size):
     src = rng.uniform(0, 255, (60, 64)).astype(np.float32)
     out = np.empty(size, np.float32)
-    compiled.area_resize(src, out)
+    area_resize(src, out)
     ref = cv2.resize(src, size[::-1], interpolation=cv2.INTER_AREA)
     np.testing.assert_allclose(out, ref, atol=1e-3)
 
 
-def test_similarity_scale(rng):
-    from aam.procrustes import _fit_similarity
-
+def test_fitted_scale_and_weighted_similarity(rng):
     source = rng.normal(size=(30, 2))
     target = source @ np.array([[0.3, 1.9], [-1.9, 0.3]]) + 40 + rng.normal(0, 0.05, (30, 2))
-    a, b, _, _ = _fit_similarity(source, target)
-    assert compiled.similarity_scale(source, target) == pytest.approx(np.hypot(a, b), rel=1e-12)
+    a, b, _, _ = fit_similarity(source, target)
+    assert fitted_scale(source, target) == pytest.approx(np.hypot(a, b), rel=1e-12)
+    weights = rng.uniform(0.1, 2.0, 30)
+    np.testing.assert_allclose(aam.geometry.fit_weighted_similarity(source, target, weights),
+                               fit_similarity(source, target, weights), rtol=1e-12, atol=1e-12)
+    a, b, tx, ty = aam.geometry.fit_weighted_similarity(np.ones((30, 2)), target, weights)   # degenerate
+    assert np.isnan(a) and np.isnan(b) and np.isfinite([tx, ty]).all()
 
 
 def test_regress_start_matches_the_numpy_stages(rng):
-    from aam.fitting.fitter import _fit_region, _level_view
-
     train = aam.load_dataset(SYNTHETIC / "train")
     model = aam.AAM.train(train.images[:30], train.shapes[:30], detector=False,
                           start_regression={"n_samples": 4})
-    data = model.start_level_data()
+    data = LevelData(model.levels[0], model.shape_model, model.start_regressor.n_shape, 0)
     for image, truth in list(train)[:3]:
         start = model.shape_from_box(aam.evaluation.perturbed_box(truth, rng, 0.1, 0.05))
-        region, origin, block = _fit_region(image, start, model.levels[-1].reference_scale, data.mean)
-        view, offset, f = _level_view(region, start, model.levels[0].reference_scale, data.mean, model.features,
+        region, origin, block = fit_region(image, start, model.levels[-1].reference_scale, data.mean)
+        view, offset, f = level_view(region, start, model.levels[0].reference_scale, data.mean, model.features,
                                       origin, block)
         s0 = (start - offset + 0.5) * f - 0.5
         fast = model.start_regressor.refine(data, view, s0)

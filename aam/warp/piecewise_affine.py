@@ -1,4 +1,4 @@
-"""Piecewise-affine warp between a reference frame and shapes in images.
+"""The piecewise-affine warp between a reference frame and shapes in images.
 
 The reference frame is the mean shape drawn at a chosen resolution. Every
 pixel of its mask lies in one triangle of the mean's triangulation with fixed
@@ -8,25 +8,29 @@ shape is a fixed sparse linear map of the shape's vertices::
     x_image(pixel) = sum_j  beta[pixel, j] * shape[j]
 
 That map, the triangle of each pixel and the neighbours used for gradients
-are precomputed once; sampling an image is one sparse product and one
-``cv2.remap``.
+are precomputed once; sampling an image is one compiled pass that computes
+the positions (:func:`aam.warp.sampling.warp_maps`) and one ``cv2.remap``.
 """
+
+from __future__ import annotations
 
 import cv2
 import numpy as np
 import scipy.ndimage
 import scipy.sparse
 import scipy.spatial
+from numpy.typing import ArrayLike
 
-from .errors import ImageError, ShapeError
-from .validation import as_points
+from ..errors import ImageError, ShapeError
+from ..validation import as_points
+from .sampling import warp_maps
 
 __all__ = ["PiecewiseAffineWarp", "triangulate"]
 
 _REMAP_WIDTH = 1024  # samples are laid out as rows of this width for cv2.remap
 
 
-def triangulate(points):
+def triangulate(points: ArrayLike) -> np.ndarray:
     """Delaunay triangulation of `points`: ``(T, 3)`` vertex indices."""
     points = as_points(points, name="points")
     if len(points) < 3:
@@ -71,8 +75,11 @@ class PiecewiseAffineWarp:
         vectors over these pixels.
     pixel_triangle : (P,) ndarray
         Triangle index of each mask pixel.
-    barycentric : (P, 3) ndarray
+    barycentric : (P, 3) float64 ndarray
         Weights of the triangle's vertices at each mask pixel.
+    pixel_vertices : (P, 3) int64 ndarray
+        The vertices of each mask pixel's triangle (what :attr:`barycentric`
+        weighs): pixel ``p`` lands at ``barycentric[p] @ shape[pixel_vertices[p]]``.
 
     Examples
     --------
@@ -84,7 +91,8 @@ class PiecewiseAffineWarp:
     True
     """
 
-    def __init__(self, reference_shape, triangles=None, frame_size=None):
+    def __init__(self, reference_shape: ArrayLike, triangles: ArrayLike | None = None,
+                 frame_size: tuple[int, int] | None = None):
         ref = as_points(reference_shape, name="reference_shape")
         tris = triangulate(ref) if triangles is None else np.asarray(triangles, dtype=np.int32)
         if tris.ndim != 2 or tris.shape[1] != 3 or tris.size == 0:
@@ -105,7 +113,8 @@ class PiecewiseAffineWarp:
         self._precompute_gradient_stencil()
 
     @classmethod
-    def from_shape(cls, shape, n_pixels=None, scale=1.0, triangles=None, margin=2):
+    def from_shape(cls, shape: ArrayLike, *, n_pixels: float | None = None, scale: float = 1.0,
+                   triangles: ArrayLike | None = None, margin: int = 2) -> PiecewiseAffineWarp:
         """Place `shape` in a fresh frame, scaled to about `n_pixels` mask pixels.
 
         Parameters
@@ -161,15 +170,14 @@ class PiecewiseAffineWarp:
         ys, xs = np.nonzero(self.mask)
         self.pixels = np.stack([xs, ys], axis=1).astype(np.float64)
         self.pixel_triangle = owner[ys, xs]
-        self.barycentric = bary[ys, xs]
+        self.barycentric = np.ascontiguousarray(bary[ys, xs], dtype=np.float64)
         n = self.n_pixels
         rows = np.repeat(np.arange(n), 3)
         cols = tris[self.pixel_triangle].ravel()
         self._bary_matrix = scipy.sparse.csr_matrix(
             (self.barycentric.ravel(), (rows, cols)), shape=(n, len(ref)))
-        # the same, for the compiled sampler: each pixel's three corners and weights
-        self._pixel_vertices = np.ascontiguousarray(tris[self.pixel_triangle], dtype=np.int64)
-        self._pixel_weights = np.ascontiguousarray(self.barycentric, dtype=np.float64)
+        # the same, for the compiled sampler: each pixel's three corners (weighted by barycentric)
+        self.pixel_vertices = np.ascontiguousarray(tris[self.pixel_triangle], dtype=np.int64)
 
     def _precompute_gradient_stencil(self):
         """Neighbour indices for the gradient: central differences inside the
@@ -195,12 +203,13 @@ class PiecewiseAffineWarp:
 
     # -- properties -------------------------------------------------------
     @property
-    def n_pixels(self):
+    def n_pixels(self) -> int:
         """Number of pixels in the mask (the length of a texture)."""
         return len(self.pixels)
 
     @property
-    def n_points(self):
+    def n_points(self) -> int:
+        """Number of vertices (landmarks) of the reference shape."""
         return len(self.reference_shape)
 
     # -- warping ----------------------------------------------------------
@@ -212,11 +221,11 @@ class PiecewiseAffineWarp:
             raise ShapeError("shape: contains NaN or inf")
         return shape
 
-    def image_coordinates(self, shape):
+    def image_coordinates(self, shape: ArrayLike) -> np.ndarray:
         """``(P, 2)`` image positions of the mask pixels when warped onto `shape`."""
         return self._bary_matrix @ self._check_shape(shape)
 
-    def sample(self, image, shape, interpolation=cv2.INTER_LINEAR):
+    def sample(self, image: np.ndarray, shape: ArrayLike, *, interpolation: int = cv2.INTER_LINEAR) -> np.ndarray:
         """Sample `image` at `shape`: the shape-free texture in the reference frame.
 
         Parameters
@@ -241,20 +250,18 @@ class PiecewiseAffineWarp:
             raise ShapeError(f"shape: expected ({self.n_points}, 2) points, got {shape.shape}")
         if not np.isfinite(shapes).all():
             raise ShapeError("shape: contains NaN or inf")
-        from . import compiled
-
         k, n = len(shapes), self.n_pixels
         total = k * n
         rows = -(-total // _REMAP_WIDTH)
         maps = np.empty((rows * _REMAP_WIDTH, 2), dtype=np.float32)
-        compiled.warp_maps(self._pixel_vertices, self._pixel_weights, np.ascontiguousarray(shapes), maps)
+        warp_maps(self.pixel_vertices, self.barycentric, np.ascontiguousarray(shapes), maps)
         out = cv2.remap(image, maps.reshape(rows, _REMAP_WIDTH, 2), None, interpolation,
                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         out = out.reshape((rows * _REMAP_WIDTH,) + image.shape[2:])[:total]
         out = out.reshape((k, n) + image.shape[2:]).astype(np.float32, copy=False)
         return out[0] if single else out
 
-    def to_frame(self, texture, fill=0.0):
+    def to_frame(self, texture: ArrayLike, fill: float = 0.0) -> np.ndarray:
         """Lay a texture ``(P,)`` / ``(P, C)`` out as an image of the frame."""
         texture = np.asarray(texture)
         if texture.shape[0] != self.n_pixels:
@@ -264,14 +271,14 @@ class PiecewiseAffineWarp:
         frame[self.mask] = texture
         return frame
 
-    def from_frame(self, frame):
+    def from_frame(self, frame: ArrayLike) -> np.ndarray:
         """The texture vector of a frame-sized image (its mask pixels)."""
         frame = np.asarray(frame)
         if frame.shape[:2] != self.mask.shape:
             raise ShapeError(f"frame: expected size {self.mask.shape}, got {frame.shape[:2]}")
         return frame[self.mask]
 
-    def gradient(self, texture):
+    def gradient(self, texture: ArrayLike) -> np.ndarray:
         """Gradient of a texture over the frame.
 
         Central differences inside the mask, one-sided differences at its
@@ -289,7 +296,7 @@ class PiecewiseAffineWarp:
         gy = (texture[s[:, 2]] - texture[s[:, 3]]) * inv[:, 1][extra]
         return np.stack([gx, gy], axis=-1)
 
-    def jacobian(self, basis):
+    def jacobian(self, basis: ArrayLike) -> np.ndarray:
         """Derivative of the warped pixel positions with respect to shape vectors.
 
         Parameters
@@ -308,7 +315,9 @@ class PiecewiseAffineWarp:
         jy = self._bary_matrix @ basis[:, :, 1].T
         return np.stack([jx, jy], axis=1)
 
-    def render(self, texture, shape, image=None, image_size=None, interpolation=cv2.INTER_LINEAR):
+    def render(self, texture: ArrayLike, shape: ArrayLike, *, image: np.ndarray | None = None,
+               image_size: tuple[int, int] | None = None,
+               interpolation: int = cv2.INTER_LINEAR) -> tuple[np.ndarray, np.ndarray]:
         """Paint a reference-frame texture onto `shape` in an image.
 
         Parameters

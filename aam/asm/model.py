@@ -1,0 +1,383 @@
+"""The Active Shape Model: a point distribution model plus gray-level profile models.
+
+The classical recipe of Cootes, Taylor, Cooper and Graham (CVIU 1995), as
+refined in Cootes & Taylor's technical report:
+
+- a point distribution model (:class:`~aam.shape_model.ShapeModel`);
+- at every level of a Gaussian pyramid (:mod:`.pyramid`) and every
+  landmark, a statistical model of the image *profile* across the boundary
+  (:mod:`.profiles`): the derivative of the gray levels sampled along the
+  landmark's normal, divided by the sum of its absolute values (so lighting
+  gain and offset drop out), with its mean ``g_mean`` and the inverse of its
+  regularised covariance ``S^-1``;
+- search (:mod:`.search`): every landmark moves to where its profile
+  matches the model best along its normal, then the shape model explains
+  the moved points within its plausible region, coarse to fine.
+
+Faces are brought to a fixed reference scale first (a face size of 150
+pixels by default); profiles are sampled with a spacing of one pixel of
+their level, so coarse levels see larger structures and search a range
+``2**l`` times wider.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..boxes import BOX_KINDS, box_relation, shape_in_box
+from ..errors import AAMError, ModelFileError, ParameterError
+from ..evaluation import bounding_box
+from ..evaluation import face_size as face_size_of
+from ..fitting.result import FitResult
+from ..geometry import fit_similarity, similarity_scale
+from ..landmarks import default_contours, validate_contours
+from ..model_file import read_model_file, write_model_file
+from ..shape_model import ShapeModel, chi_bound
+from ..validation import as_count, as_gray, check_training_set
+from .profiles import TINY, profile_rows, sample_profiles
+from .pyramid import crop_pyramid
+from .search import DEFAULT_ASM_CRITERIA, FIRST_MODE_STARTS, ASMFitter
+
+__all__ = ["ASM", "load_asm"]
+
+
+class ASM:
+    """Active Shape Model: a shape model plus per-level profile models.
+
+    Build one with :meth:`ASM.train`, fit it with :meth:`fit`, keep it with
+    :meth:`save` / :func:`load_asm`.
+
+    Attributes
+    ----------
+    shape_model : ShapeModel
+    profile_means : list of (R, L) ndarray
+        Mean normalised derivative profile of every row, finest level first.
+    profile_icovs : list of (R, L, L) ndarray
+        Inverse of each row's regularised profile covariance.
+    profile_length : int
+        ``L``, derivatives per profile (odd).
+    search_length : int
+        ``k``: offsets ``-k..k`` (pixels of each level) are tried.
+    reference_scale : float
+        Scale (of the similarity from the normalised mean) the image is brought to.
+    meta : dict
+        Training information, the box relation and the shape bound quantile.
+
+    shape_bound : float
+        Fitted shapes are kept within ``sum c**2 <= shape_bound**2``.
+    noise : float
+        The landmark noise variance (pixels^2 of each level) of the search's shape prior.
+
+    Examples
+    --------
+    >>> data = aam.load_dataset("data/synthetic/train")
+    >>> asm = ASM.train(data.images[:20], data.shapes[:20])
+    >>> image, truth = data[0]
+    >>> result = asm.fit(image, box=aam.evaluation.bounding_box(truth))
+    >>> result.points.shape, bool(result.error(truth) < 0.05)
+    ((68, 2), True)
+    """
+
+    kind = "ASM"
+
+    def __init__(self, shape_model: ShapeModel, profile_means, profile_icovs, profile_length: int,
+                 search_length: int, reference_scale: float, meta: dict | None = None):
+        self.shape_model = shape_model
+        self.profile_means = [np.ascontiguousarray(m, dtype=np.float64) for m in profile_means]
+        self.profile_icovs = [np.ascontiguousarray(s, dtype=np.float64) for s in profile_icovs]
+        self.profile_length = int(profile_length)
+        self.search_length = int(search_length)
+        self.reference_scale = float(reference_scale)
+        self.meta = dict(meta or {})
+        sm = shape_model
+        # the box hypotheses' shapes, centred with a landmark box of unit width + height
+        self._mode_starts = []
+        for value in FIRST_MODE_STARTS:
+            c = np.zeros(sm.n_modes)
+            c[:1] = value
+            shape = sm.instance(c)
+            lo, hi = shape.min(axis=0), shape.max(axis=0)
+            self._mode_starts.append((shape - 0.5 * (lo + hi)) / max(np.sum(hi - lo), TINY))
+        self.shape_bound = chi_bound(float(self.meta.get("shape_quantile", 0.99)), sm.n_modes)
+        self.noise = float(self.meta.get("noise", 1.0))
+        self._fitters = {}        # the fitters built by fitter(), by their settings
+
+    # -- training ---------------------------------------------------------
+    @classmethod
+    def train(cls, images, shapes, *, levels: int = 4, profile_length: int = 13, search_length: int = 3,
+              contours=None, n_shape_modes: int | None = None, shape_variance: float = 0.98,
+              face_size: float | None = 150.0, regularisation: float = 0.05, shape_quantile: float = 0.99,
+              noise: float = 8.0) -> ASM:
+        """Train an ASM from images and their landmarks.
+
+        Parameters
+        ----------
+        images : sequence of ndarray
+            As OpenCV loads them (gray or BGR, uint8 or float).
+        shapes : sequence of (N, 2) array_like
+            Landmarks of each image, in pixels.
+        levels : int
+            Pyramid levels (each half the resolution of the one below).
+        profile_length : int
+            Derivatives per profile, odd (``2m + 1``, centred on the landmark).
+        search_length : int
+            Offsets ``-k..k`` (pixels of the level) searched per iteration.
+        contours : list of (indices, closed), optional
+            Give the normals; `default_contours` (iBUG 68 for 68 points) if omitted.
+        n_shape_modes, shape_variance
+            Modes of the shape model (a count overrides the variance fraction).
+        face_size : float or None
+            Face size (mean of the landmark box's width and height), in
+            pixels, the finest level works at: every image is cropped and
+            scaled to it once. None keeps the median training size.
+            Cross-validated inside the training sets (3 folds, three
+            hypotheses): IMM 0.0369 at 100 px, 0.0348 at 125, 0.0309 at 150,
+            0.0303 at 175; LFPW 0.0715, 0.0615, 0.0497, 0.0502 (0.0496 at 200).
+        regularisation : float
+            Each profile covariance gets ``regularisation * trace / L`` added
+            to its diagonal before it is inverted.
+        shape_quantile : float
+            Fitted shapes are kept within ``sum c**2 <= chi2.ppf(shape_quantile, K)``.
+        noise : float
+            Variance, in squared pixels of each level, assumed for the
+            landmark positions the profile search proposes: the weight of
+            the Gaussian shape prior (0: plain least squares).
+
+        Returns
+        -------
+        ASM
+        """
+        start = time.perf_counter()
+        images, shapes = check_training_set(images, shapes)
+        n = len(shapes[0])
+        levels = as_count(levels, "levels", minimum=1)
+        profile_length = as_count(profile_length, "profile_length", minimum=1)
+        if profile_length % 2 == 0:
+            raise ParameterError(f"profile_length: must be a positive odd number, got {profile_length}")
+        search_length = as_count(search_length, "search_length", minimum=1)
+        if not regularisation >= 0:
+            raise ParameterError(f"regularisation: must be >= 0, got {regularisation}")
+        if not 0 < shape_quantile < 1:
+            raise ParameterError(f"shape_quantile: must be in (0, 1), got {shape_quantile}")
+        contours = validate_contours(default_contours(n) if contours is None else contours, n)
+        shape_model = ShapeModel.train(shapes, n_modes=n_shape_modes, variance=shape_variance,
+                                       contours=contours)
+        mean = shape_model.mean
+        grays = [as_gray(im, name=f"images[{i}]") for i, im in enumerate(images)]
+        scales = np.array([similarity_scale(fit_similarity(mean, s)) for s in shapes])
+        if face_size is None:
+            reference_scale = float(np.median(scales))
+        elif face_size > 0:
+            sizes = np.array([face_size_of(s) for s in shapes])
+            reference_scale = float(face_size * np.median(scales / np.maximum(sizes, TINY)))
+        else:
+            raise ParameterError(f"face_size: must be > 0 or None, got {face_size}")
+        rows = profile_rows(contours, n)
+        half = (profile_length + 1) // 2                  # samples either side
+        pad_ref = (half + 2) * 2 ** (levels - 1)
+
+        profiles = [[] for _ in range(levels)]
+        for g, s, scale in zip(grays, shapes, scales):
+            f = reference_scale / scale
+            pyramid, f, shift = crop_pyramid(g, s, f, pad_ref / f, levels)
+            a, b, _, _ = fit_similarity(mean, s)
+            rotation = np.array([a, b]) / np.hypot(a, b)
+            x = s * f + shift
+            for lv in range(levels):
+                g_lv, _ = sample_profiles(pyramid[lv], x / 2 ** lv, rotation, rows, 0, profile_length)
+                profiles[lv].append(g_lv[:, 0])
+        means, icovs = [], []
+        eye = np.eye(profile_length)
+        for lv in range(levels):
+            p = np.stack(profiles[lv], axis=1)            # (R, M, L)
+            m = p.mean(axis=1)
+            d = p - m[:, None]
+            cov = np.einsum("rmi,rmj->rij", d, d) / max(1, p.shape[1] - 1)
+            lam = regularisation * np.trace(cov, axis1=1, axis2=2) / profile_length + 1e-6
+            icovs.append(np.linalg.inv(cov + lam[:, None, None] * eye))
+            means.append(m)
+        meta = {
+            "n_training_images": len(images),
+            "training_seconds": round(time.perf_counter() - start, 3),
+            "regularisation": float(regularisation),
+            "shape_quantile": float(shape_quantile),
+            "noise": float(noise),
+            "box_init": {"landmarks": box_relation(mean, shapes, [bounding_box(s) for s in shapes])},
+        }
+        return cls(shape_model, means, icovs, profile_length, search_length, reference_scale, meta)
+
+    # -- properties -------------------------------------------------------
+    @property
+    def n_points(self) -> int:
+        return self.shape_model.n_points
+
+    @property
+    def n_levels(self) -> int:
+        return len(self.profile_means)
+
+    @property
+    def contours(self) -> list:
+        return self.shape_model.contours
+
+    def __repr__(self):
+        return (f"ASM(n_points={self.n_points}, shape_modes={self.shape_model.n_modes}, "
+                f"levels={self.n_levels}, profile_length={self.profile_length}, "
+                f"search_length={self.search_length}, reference_scale={self.reference_scale:.1f})")
+
+    def shape_from_box(self, box: ArrayLike, kind: str = "landmarks") -> np.ndarray:
+        """The mean shape placed in a landmark box ``(x, y, w, h)`` as training learnt it (:mod:`aam.boxes`).
+
+        `kind` is accepted for symmetry with :meth:`aam.AAM.shape_from_box`;
+        an ASM learns the landmark-box relation only.
+        """
+        if kind not in BOX_KINDS:
+            raise ParameterError(f"kind: expected one of {', '.join(BOX_KINDS)}, got {kind!r}")
+        if kind != "landmarks":
+            raise AAMError(f"box: the ASM has no {kind!r} box relation (only 'landmarks')")
+        return shape_in_box(self.shape_model.mean, box, self.meta["box_init"]["landmarks"])
+
+    # -- fitting ----------------------------------------------------------
+    def start_shapes(self, box: ArrayLike, n_starts: int = 3) -> list[np.ndarray]:
+        """Start shapes for a landmark box, one per hypothesis of the search.
+
+        The first is the mean placed as training learnt (:meth:`shape_from_box`).
+        The others move along the first shape mode (``c_1`` from
+        :data:`FIRST_MODE_STARTS`: -1.5, +1.5, -3, +3 sigmas; on faces, the
+        turn of the head), each scaled and centred so that its landmark box
+        has the first one's centre and size (mean of width and height): a
+        turned face fills its box differently from a frontal one, and the
+        box, not the mean's pose, is what the caller knows.
+        """
+        first = self.shape_from_box(box)
+        lo, hi = first.min(axis=0), first.max(axis=0)
+        size, centre = np.sum(hi - lo), 0.5 * (lo + hi)
+        return [first] + [unit * size + centre for unit in self._mode_starts[1:max(1, int(n_starts))]]
+
+    def fitter(self, *, n_shape=None) -> ASMFitter:
+        """The :class:`~aam.asm.search.ASMFitter` of these settings, built once and kept by the model.
+
+        `n_shape`: at most this many shape modes per level (coarse to fine), an
+        int or one per level; by default ``meta["n_shape"]``, else all.
+        """
+        key = None if n_shape is None else tuple(np.ravel(n_shape).tolist())
+        if key not in self._fitters:
+            self._fitters[key] = ASMFitter(self, n_shape=n_shape)
+        return self._fitters[key]
+
+    def fit(self, image: np.ndarray, *, box=None, initial_shape=None, criteria=None, keep_history: bool = True,
+            method: str = "asm", n_shape=None, n_starts: int = 3) -> FitResult:
+        """Search the image for the shape, coarse to fine (:meth:`aam.asm.search.ASMFitter.fit`).
+
+        Parameters
+        ----------
+        image : ndarray
+            Gray or BGR, as OpenCV loads it.
+        box : (x, y, w, h), optional
+            Landmark-box-like face box; the search starts from
+            :meth:`start_shapes` in it.
+        initial_shape : (N, 2) array_like, optional
+            Start from these landmarks instead (projected onto the model; a
+            single hypothesis).
+        criteria : (type, max_iter, eps), optional
+            OpenCV-style termination per level. Default :data:`DEFAULT_ASM_CRITERIA`.
+        keep_history : bool
+            Record the landmarks after every iteration (of the hypothesis kept).
+        method : {"asm"}
+            Accepted for symmetry with :meth:`aam.AAM.fit`.
+        n_shape : int or sequence of int, optional
+            At most this many shape modes per level (coarse to fine); all by default.
+        n_starts : int, 1 to 5
+            Hypotheses from a box (:meth:`start_shapes`).
+
+        Returns
+        -------
+        FitResult
+            ``params["appearance"]`` is empty; ``residual`` is the mean profile
+            Mahalanobis distance at the final shape (finest level).
+        """
+        if method != "asm":
+            raise ParameterError(f"method: an ASM fits with 'asm' only, got {method!r}")
+        return self.fitter(n_shape=n_shape).fit(image, box=box, initial_shape=initial_shape, criteria=criteria,
+                                                n_starts=n_starts, keep_history=keep_history)
+
+    # -- files ------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the model to `path` (``.npz``, no pickle); see :mod:`aam.model_file`."""
+        arrays = dict(self.shape_model.to_arrays("shape_"))
+        for i, (m, s) in enumerate(zip(self.profile_means, self.profile_icovs)):
+            arrays[f"level{i}_profile_mean"] = m
+            arrays[f"level{i}_profile_icov"] = s
+        meta = {
+            "n_points": self.n_points,
+            "n_levels": self.n_levels,
+            "profile_length": self.profile_length,
+            "search_length": self.search_length,
+            "reference_scale": self.reference_scale,
+            "contours": [[list(idx), closed] for idx, closed in self.contours],
+            "training": self.meta,
+        }
+        write_model_file(path, self.kind, meta, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> ASM:
+        """Read a model written by :meth:`save`; raises `ModelFileError` naming the file."""
+        path = os.fspath(path)
+        meta, arrays = read_model_file(path, kind=cls.kind)
+        return cls.from_model_file(path, meta, arrays)
+
+    @classmethod
+    def from_model_file(cls, path: str, meta: dict, arrays: dict) -> ASM:
+        """The model held by a model file's `meta` and `arrays` (:func:`aam.model_file.read_model_file`),
+        checked for consistency; `path` names the file in errors."""
+        try:
+            n = int(meta["n_points"])
+            n_levels = int(meta["n_levels"])
+            length = int(meta["profile_length"])
+            search = int(meta["search_length"])
+            ref = float(meta["reference_scale"])
+            training = dict(meta.get("training", {}))
+            relation = training["box_init"]["landmarks"]
+            if len(relation) != 3 or not np.all(np.isfinite(np.asarray(relation, dtype=np.float64))):
+                raise ModelFileError(f"{path}: bad box relation {relation!r}")
+            if n < 1 or n_levels < 1 or length < 1 or length % 2 == 0 or search < 1 or not ref > 0:
+                raise ModelFileError(f"{path}: bad ASM parameters (n_points={n}, levels={n_levels}, "
+                                     f"profile_length={length}, search_length={search}, reference_scale={ref})")
+            contours = validate_contours([(tuple(idx), bool(cl)) for idx, cl in meta.get("contours", [])], n)
+            shape_model = ShapeModel.from_arrays(arrays, "shape_", contours)
+            if shape_model.mean.shape != (n, 2) or shape_model.modes.shape[1:] != (n, 2) \
+                    or shape_model.sigmas.shape != (shape_model.n_modes,) or not np.all(shape_model.sigmas > 0):
+                raise ModelFileError(f"{path}: shape model does not have {n} points")
+            r = len(profile_rows(contours or default_contours(n), n)["point"])
+            means, icovs = [], []
+            for i in range(n_levels):
+                m = np.asarray(arrays[f"level{i}_profile_mean"], dtype=np.float64)
+                s = np.asarray(arrays[f"level{i}_profile_icov"], dtype=np.float64)
+                if m.shape != (r, length) or s.shape != (r, length, length):
+                    raise ModelFileError(f"{path}: level {i} profile model has shapes {m.shape}, {s.shape}; "
+                                         f"expected ({r}, {length}) and ({r}, {length}, {length})")
+                if not (np.all(np.isfinite(m)) and np.all(np.isfinite(s))):
+                    raise ModelFileError(f"{path}: level {i} profile model is not finite")
+                means.append(m)
+                icovs.append(s)
+        except ModelFileError:
+            raise
+        except (KeyError, TypeError, ValueError, AAMError, IndexError) as exc:
+            raise ModelFileError(f"{path}: inconsistent or incomplete ASM model file "
+                                 f"({type(exc).__name__}: {exc})") from None
+        return cls(shape_model, means, icovs, length, search, ref, training)
+
+
+def load_asm(path: str | os.PathLike) -> ASM:
+    """Load an :class:`ASM` written by :meth:`ASM.save`.
+
+    Raises
+    ------
+    ModelFileError
+        When the file is missing, truncated, of another format version or
+        kind, holds pickled objects or is inconsistent.
+    """
+    return ASM.load(path)

@@ -1,0 +1,483 @@
+"""The Active Shape Model search: profile search, shape fit, coarse to fine.
+
+Search (Cootes, Taylor, Cooper & Graham 1995, as refined in Cootes & Taylor's
+technical report): at each offset ``d = -k..k`` along a landmark's normal
+the profile ``g_d`` is compared with the model by the Mahalanobis distance
+``f(d) = (g_d - g_mean)^T S^-1 (g_d - g_mean)``; every landmark moves to its
+best offset (refined to a fraction of a pixel by a parabola), then the
+shape model is fitted to the moved points: the pose weighted by match
+quality ``1 / (1 + f / L)``, the coordinates as the MAP estimate under a
+Gaussian prior (landmark noise of the model's `noise` pixels^2 of the
+level), and then pulled back into the plausible region ``sum c_k^2 <=
+chi2_K(quantile)`` (a Mahalanobis bound, not a per-mode box); coarse to
+fine, each level until fewer than 10% of the landmarks want to move by more
+than half the search range, or the shape stops moving.
+
+An iteration does little arithmetic (a few hundred short profiles and a
+shape projection) but, written with numpy, needs some seventy array calls,
+whose overheads made up most of its time; its loops are compiled here:
+:func:`search` (where each landmark wants to go), :func:`fit_shape` (the
+plausible shape explaining that) and :func:`search_level` (their iterations
+on one pyramid level). :class:`ASMFitter` holds the hypotheses and the
+coarse-to-fine loop. Points are ``(N, 2)`` arrays, poses ``(a, b, tx, ty)``
+(:mod:`aam.geometry`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+
+from ..errors import ParameterError
+from ..fitting.criteria import parse_criteria
+from ..fitting.result import FitResult
+from ..geometry import apply_similarity, fit_weighted_similarity
+from ..jit import kernel
+from ..landmarks import default_contours
+from ..validation import as_count, as_points, check_image, per_level_counts
+from .profiles import TINY, bilinear_replicated, profile_rows, row_normals
+from .pyramid import crop_pyramid
+
+__all__ = ["ASMFitter", "search", "fit_shape", "model_points", "search_level", "STATUS_NAMES",
+           "DEFAULT_ASM_CRITERIA", "FIRST_MODE_STARTS", "MAX_ITER", "CONVERGED", "DIVERGED"]
+
+#: Per level: at most 10 iterations, or stop when the mean landmark motion is
+#: below 0.2 pixels of that level.
+DEFAULT_ASM_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 10, 0.2)
+#: First shape coordinates (sigma units) of the hypotheses a box fit starts from, in
+#: order; the fit takes the first `n_starts` (3 by default: on IMM, cross-validated in
+#: the training persons, 5 cut the error a little more, 0.0369 -> 0.0348, but not on
+#: the test persons, at 40% more time).
+FIRST_MODE_STARTS = (0.0, -1.5, 1.5, -3.0, 3.0)
+
+#: Status codes of :func:`search_level`, and the names FitResult uses for them.
+MAX_ITER, CONVERGED, DIVERGED = 0, 1, 2
+STATUS_NAMES = ("max_iter", "converged", "diverged")
+
+
+class ASMFitter:
+    """Fits an :class:`~aam.ASM` to images: the hypotheses and the coarse-to-fine search.
+
+    Parameters
+    ----------
+    asm : aam.ASM
+    n_shape : int or sequence of int, optional
+        At most this many shape modes per level (coarse to fine); by default
+        the model's ``meta["n_shape"]``, else all.
+
+    Examples
+    --------
+    >>> data = aam.load_dataset("data/synthetic/train")
+    >>> asm = aam.ASM.train(data.images[:20], data.shapes[:20])
+    >>> image, truth = data[0]
+    >>> result = ASMFitter(asm).fit(image, box=aam.evaluation.bounding_box(truth))
+    >>> result.method, bool(result.error(truth) < 0.05)
+    ('asm', True)
+    """
+
+    def __init__(self, asm, *, n_shape=None):
+        self.model = asm
+        sm = asm.shape_model
+        n = sm.n_points
+        if n_shape is None:
+            n_shape = asm.meta.get("n_shape")
+        self.caps = per_level_counts(n_shape, asm.n_levels, sm.n_modes, "n_shape")
+        rows = profile_rows(asm.contours or default_contours(n), n)
+        self._rows = (rows["point"], rows["prev"], rows["next"], len(rows["isolated"]))
+        self._mean = np.ascontiguousarray(sm.mean, dtype=np.float64)
+        self._modes = np.ascontiguousarray(sm.pca.components, dtype=np.float64)   # (K, 2N) orthonormal
+        self._sigmas = np.ascontiguousarray(sm.sigmas, dtype=np.float64)
+
+    def __repr__(self):
+        return f"ASMFitter(n_shape={self.caps})"
+
+    def residual_range(self) -> tuple[float, float]:
+        """``(0, inf)``: an ASM's residual (a profile distance) has no scale of good and unrelated fits."""
+        return 0.0, float("inf")
+
+    def fit(self, image: np.ndarray, *, box=None, initial_shape=None, criteria=None, n_starts: int | None = None,
+            regress: bool | None = None, keep_history: bool = True) -> FitResult:
+        """Search the image for the shape, coarse to fine.
+
+        Parameters
+        ----------
+        image : ndarray
+            Gray or BGR, as OpenCV loads it.
+        box : (x, y, w, h), optional
+            Landmark-box-like face box; the search starts from
+            :meth:`aam.ASM.start_shapes` in it.
+        initial_shape : (N, 2) array_like, optional
+            Start from these landmarks instead (projected onto the model; a
+            single hypothesis).
+        criteria : (type, max_iter, eps), optional
+            OpenCV-style termination per level. A level also stops when
+            fewer than 10% of the landmarks want to move by more than half
+            the search range (Cootes et al.). `eps`: mean landmark motion in
+            pixels of the level. Default :data:`DEFAULT_ASM_CRITERIA`.
+        n_starts : int, 1 to 5
+            Hypotheses from a box (default 3). Each is searched on the
+            coarsest level, and the one whose profiles match best there goes
+            on alone.
+        regress : bool, optional
+            An ASM has no start regression: True is refused.
+        keep_history : bool
+            Record the landmarks after every iteration (of the hypothesis kept).
+
+        Returns
+        -------
+        FitResult
+            ``params["appearance"]`` is empty; ``residual`` is the mean profile
+            Mahalanobis distance at the final shape (finest level).
+        """
+        t_start = time.perf_counter()
+        asm = self.model
+        n_starts = 3 if n_starts is None else as_count(n_starts, "n_starts")
+        if not 1 <= n_starts <= len(FIRST_MODE_STARTS):
+            raise ParameterError(f"n_starts: must be 1 to {len(FIRST_MODE_STARTS)}, got {n_starts!r}")
+        if regress:
+            raise ParameterError("regress: an ASM has no start regression")
+        max_iter, eps = parse_criteria(criteria, DEFAULT_ASM_CRITERIA)
+        check_image(image)
+        if initial_shape is not None:
+            start = as_points(initial_shape, n_points=asm.n_points, name="initial_shape", spread=True)
+            starts = [start]
+        elif box is not None:
+            starts = asm.start_shapes(box, n_starts)
+            start = starts[0]
+        else:
+            raise ParameterError("fit: give a box=(x, y, w, h) or an initial_shape")
+        n_levels, k, L = asm.n_levels, asm.search_length, asm.profile_length
+        K = asm.shape_model.n_modes
+        n = asm.n_points
+        mean, modes, sig = self._mean, self._modes, self._sigmas
+        uniform = np.full(n, 1.0 / n)
+        a0, b0, _, _ = fit_weighted_similarity(mean, start, uniform)
+        f = asm.reference_scale / np.hypot(a0, b0)
+        half = k + (L + 1) // 2
+        # room for the coarsest level's strips; beyond half their reach the edge is replicated,
+        # which cost no accuracy (IMM, cross-validated) and saves reading most of a large image
+        pad = 0.15 * np.ptp(start, axis=0).max() + 0.5 * (half + 2) * 2 ** (n_levels - 1) / f
+        pyramid, f, shift = crop_pyramid(image, start, f, pad, n_levels)
+
+        def to_image(points, lv):
+            return (points * 2 ** lv - shift) / f
+
+        top = n_levels - 1
+        point, prev, nxt, n_iso = self._rows
+        path, level_costs = np.empty((max_iter, n, 2)), np.empty(max_iter)
+
+        def run_level(h, lv):
+            """Iterate hypothesis `h` (a dict of its state) on level `lv`."""
+            cap = self.caps[top - lv]
+            rho = asm.noise * (2 ** lv / asm.reference_scale) ** 2
+            shrink = sig[:cap] / (sig[:cap] ** 2 + rho)
+            c = h["c"]
+            c = c[:cap].copy() if cap <= len(c) else np.concatenate([c, np.zeros(cap - len(c))])
+            scale_range = np.array([0.125, 8.0]) * asm.reference_scale / 2 ** lv
+            c, pose, points, it_done, status = search_level(
+                pyramid[lv], h["points"], c, h["pose"], point, prev, nxt, n_iso, k, asm.profile_means[lv],
+                asm.profile_icovs[lv], mean, modes[:cap], sig[:cap], shrink, asm.shape_bound, max_iter, eps,
+                scale_range, path, level_costs)
+            h.update(c=c, pose=pose, points=points, status=STATUS_NAMES[status])
+            h["n_iter"].append(it_done)
+            h["costs"].extend(level_costs[:it_done].tolist())
+            if keep_history:
+                done = it_done - (status == DIVERGED)
+                h["history"].extend(to_image(p, lv) for p in path[:done])
+
+        hypotheses = []
+        for s0 in starts:
+            x0 = np.ascontiguousarray((s0 * f + shift) / 2 ** top)
+            if initial_shape is not None:
+                c, pose, points = fit_shape(x0, uniform, np.zeros(K), mean, modes, sig, 1.0 / sig, asm.shape_bound,
+                                            5)
+            else:
+                c = np.zeros(K)
+                c[:1] = FIRST_MODE_STARTS[len(hypotheses)]
+                model = model_points(mean, modes, sig, c)
+                pose = np.array(fit_weighted_similarity(model, x0, uniform))
+                points = apply_similarity(model, pose)
+            hypotheses.append({"c": c, "pose": pose, "points": points, "costs": [], "n_iter": [],
+                               "status": "max_iter", "history": [s0.copy()] if keep_history else []})
+        for lv in range(top, -1, -1):
+            for h in hypotheses:
+                run_level(h, lv)
+            if len(hypotheses) > 1:
+                # keep the hypothesis whose profiles match best (mean Mahalanobis distance, last iteration)
+                score = [h["costs"][-1] if h["status"] != "diverged" else np.inf for h in hypotheses]
+                hypotheses = [hypotheses[int(np.argmin(score))]]
+            if hypotheses[0]["status"] == "diverged":
+                break
+            if lv > 0:
+                for h in hypotheses:
+                    h.update(pose=2.0 * h["pose"], points=2.0 * h["points"])
+        h = hypotheses[0]
+        c, pose, points, n_iter = h["c"], h["pose"], h["points"], h["n_iter"]
+        lv_final = top - len(n_iter) + 1
+        # residual: the mean profile Mahalanobis distance of staying put, at the final shape
+        residual, _ = search(pyramid[lv_final], points, _rotation(pose), point, prev, nxt, n_iso, k,
+                             asm.profile_means[lv_final], asm.profile_icovs[lv_final], np.empty((n, 2)),
+                             np.empty(n))
+        c_full = np.zeros(K)
+        c_full[:len(c)] = c
+        s = 2 ** lv_final / f
+        t_img = (pose[2:] * 2 ** lv_final - shift) / f
+        pose_img = np.array([pose[0] * s, pose[1] * s, t_img[0], t_img[1]])
+        return FitResult(
+            points=to_image(points, lv_final),        # = the instance of c_full under pose_img
+            initial_points=start,
+            history=h["history"],
+            costs=np.array(h["costs"]),
+            params={"shape": c_full, "appearance": np.zeros(0), "pose": pose_img},
+            n_iter=n_iter,
+            converged=h["status"] == "converged",
+            status=h["status"],
+            time_ms=1e3 * (time.perf_counter() - t_start),
+            mahalanobis=float(np.sqrt(c_full @ c_full)),
+            residual=residual,
+            method="asm",
+        )
+
+
+def _rotation(pose):
+    """Unit ``(cos, sin)`` of a pose's rotation."""
+    return pose[:2] / np.hypot(pose[0], pose[1])
+
+
+# -- compiled kernels -------------------------------------------------------------------
+
+@kernel
+def search(image, points, rotation, point, prev, nxt, n_isolated, k, mean, icov, move, weight):
+    """One profile search: where along its normal each landmark wants to go.
+
+    For every row, the normalised derivative profiles at offsets ``-k..k`` are
+    compared with the row's model by ``f(d) = (g_d - mean)^T icov (g_d - mean)``;
+    the best offset is refined by the parabola through it and its neighbours.
+
+    Parameters
+    ----------
+    image : (H, W) float32
+        The pyramid level.
+    points : (N, 2) float64
+        Current landmarks on that level.
+    rotation : (2,) float64
+        Unit ``(cos, sin)`` of the pose (for the isolated points' axes).
+    point, prev, nxt, n_isolated
+        The rows (:func:`aam.asm.profiles.profile_rows`).
+    k : int
+    mean : (R, L) float64
+    icov : (R, L, L) float64
+    move : (N, 2) float64, output
+        Sum of the moves of each landmark's rows.
+    weight : (N,) float64, output
+        Mean match quality ``1 / (1 + f / L)`` of each landmark's rows.
+
+    Returns
+    -------
+    center : float
+        Mean ``sqrt(f(0))`` over the rows (the cost of staying).
+    far : float
+        Fraction of rows whose best offset is more than ``k / 2`` away.
+    """
+    n_rows, length = mean.shape
+    n_off = 2 * k + 1
+    half = k + (length + 1) // 2
+    normals = row_normals(points, rotation, point, prev, nxt, n_isolated)
+    g = np.empty(2 * half - 1)
+    diff = np.empty((n_off, length))
+    cost = np.empty(n_off)
+    count = np.zeros(points.shape[0])
+    move[:] = 0.0
+    weight[:] = 0.0
+    center, far = 0.0, 0
+    for r in range(n_rows):
+        nx, ny = normals[r, 0], normals[r, 1]
+        px, py = points[point[r], 0], points[point[r], 1]
+        previous = 0.0
+        for j in range(2 * half):                 # derivatives fall on the integer offsets
+            t = j - (half - 0.5)
+            value = bilinear_replicated(image, px + t * nx, py + t * ny)
+            if j > 0:
+                g[j - 1] = value - previous
+            previous = value
+        for d in range(n_off):                    # the normalised profile at offset d - k, minus the mean
+            total = 0.0
+            for i in range(length):
+                total += abs(g[d + i])
+            scale = 1.0 / max(total, TINY)
+            for i in range(length):
+                diff[d, i] = g[d + i] * scale - mean[r, i]
+        cost[:] = 0.0                             # f(d) = diff_d^T icov diff_d
+        for i in range(length):
+            for d in range(n_off):
+                acc = 0.0
+                for j in range(length):
+                    acc += icov[r, i, j] * diff[d, j]
+                cost[d] += diff[d, i] * acc
+        best = 0
+        for d in range(1, n_off):
+            if cost[d] < cost[best]:
+                best = d
+        delta = 0.0
+        if 0 < best < 2 * k:
+            curv = cost[best - 1] - 2.0 * cost[best] + cost[best + 1]
+            if curv > TINY:
+                delta = min(max(0.5 * (cost[best - 1] - cost[best + 1]) / curv, -0.5), 0.5)
+        p = point[r]
+        step = best - k + delta
+        move[p, 0] += step * nx
+        move[p, 1] += step * ny
+        weight[p] += 1.0 / (1.0 + cost[best] / length)
+        count[p] += 1.0
+        center += np.sqrt(max(cost[k], 0.0))
+        if abs(best - k) > 0.5 * k:
+            far += 1
+    for p in range(points.shape[0]):
+        if count[p] > 0:
+            weight[p] /= count[p]
+    return center / n_rows, far / n_rows
+
+
+@kernel
+def model_points(mean, modes, sigmas, c):
+    """``mean + sum_k c_k sigma_k mode_k``: the shape ``(N, 2)`` with coordinates `c`."""
+    out = mean.copy()
+    flat = out.reshape(-1)                        # x0, y0, x1, y1, ... as the modes are laid out
+    for k in range(c.shape[0]):
+        ck = c[k] * sigmas[k]
+        for j in range(flat.shape[0]):
+            flat[j] += ck * modes[k, j]
+    return out
+
+
+@kernel
+def fit_shape(target, w, c, mean, modes, sigmas, shrink, bound, n_alt):
+    """Pose and shape coordinates explaining the points `target`.
+
+    Alternates `n_alt` times: the `w`-weighted similarity from the model
+    shape ``mean + sum_k c_k sigma_k mode_k`` onto `target`; then, in the
+    model frame, ``c_k = shrink_k <mode_k, pose^-1(target) - mean>`` (the MAP
+    estimate under the Gaussian prior, the modes being orthonormal), scaled
+    back into the ball ``|c| <= bound``. A last similarity fits the final
+    shape.
+
+    Parameters
+    ----------
+    target : (N, 2) float64
+    w : (N,) float64
+    c : (K,) float64
+        Start coordinates.
+    mean : (N, 2) float64
+    modes : (K, 2N) float64
+        Orthonormal modes, ``x0, y0, x1, y1, ...``.
+    sigmas, shrink : (K,) float64
+    bound : float
+    n_alt : int
+
+    Returns
+    -------
+    c : (K,) float64
+    pose : (4,) float64
+        ``(a, b, tx, ty)``.
+    points : (N, 2) float64
+        The shape of `c` under `pose`.
+    """
+    c = c.copy()
+    local = np.empty_like(mean)
+    flat = local.reshape(-1)
+    for _ in range(n_alt):
+        a, b, tx, ty = fit_weighted_similarity(model_points(mean, modes, sigmas, c), target, w)
+        d = a * a + b * b
+        for i in range(mean.shape[0]):
+            u, v = target[i, 0] - tx, target[i, 1] - ty
+            local[i, 0] = (a * u + b * v) / d - mean[i, 0]
+            local[i, 1] = (a * v - b * u) / d - mean[i, 1]
+        norm = 0.0
+        for k in range(c.shape[0]):
+            acc = 0.0
+            for j in range(flat.shape[0]):
+                acc += modes[k, j] * flat[j]
+            c[k] = shrink[k] * acc
+            norm += c[k] * c[k]
+        norm = np.sqrt(norm)
+        if norm > bound:
+            c *= bound / norm
+    model = model_points(mean, modes, sigmas, c)
+    a, b, tx, ty = fit_weighted_similarity(model, target, w)
+    for i in range(model.shape[0]):
+        x, y = model[i, 0], model[i, 1]
+        model[i, 0] = a * x - b * y + tx
+        model[i, 1] = b * x + a * y + ty
+    pose = np.empty(4)
+    pose[0], pose[1], pose[2], pose[3] = a, b, tx, ty
+    return c, pose, model
+
+
+@kernel(fast=False)
+def search_level(image, points, c, pose, point, prev, nxt, n_isolated, k, mean, icov, mean_shape, modes, sigmas,
+                 shrink, bound, max_iter, eps, scale_range, path, costs):
+    """The iterations of one pyramid level: search, fit the shape, repeat.
+
+    Each iteration moves the landmarks by :func:`search` and explains the
+    moved points by :func:`fit_shape` (match-weighted). The level ends after
+    `max_iter` iterations, when fewer than 10% of the rows want to move by
+    more than ``k / 2`` (Cootes et al.), or when the mean landmark motion is
+    below `eps` pixels; it fails when the pose's scale leaves `scale_range`
+    or stops being finite (the last good state is kept).
+
+    Parameters
+    ----------
+    image : (H, W) float32
+    points : (N, 2) float64
+        Landmarks on the level, the shape of `c` under `pose`.
+    c : (K,) float64
+    pose : (4,) float64
+    point, prev, nxt, n_isolated, k, mean, icov
+        As for :func:`search`.
+    mean_shape, modes, sigmas, shrink, bound
+        As for :func:`fit_shape`.
+    max_iter : int
+    eps : float
+    scale_range : (2,) float64
+        Bounds of a plausible scale.
+    path : (max_iter, N, 2) float64, output
+        The landmarks after every iteration.
+    costs : (max_iter,) float64, output
+        The mean profile distance of staying put, before every iteration.
+
+    Returns
+    -------
+    c, pose, points
+        The final state.
+    n_iter : int
+    status : int
+        :data:`MAX_ITER`, :data:`CONVERGED` or :data:`DIVERGED`.
+    """
+    n = points.shape[0]
+    move = np.empty((n, 2))
+    weight = np.empty(n)
+    target = np.empty((n, 2))
+    rotation = np.empty(2)
+    for it in range(max_iter):
+        size = np.hypot(pose[0], pose[1])
+        rotation[0], rotation[1] = pose[0] / size, pose[1] / size
+        center, far = search(image, points, rotation, point, prev, nxt, n_isolated, k, mean, icov, move, weight)
+        costs[it] = center
+        for i in range(n):
+            target[i, 0] = points[i, 0] + move[i, 0]
+            target[i, 1] = points[i, 1] + move[i, 1]
+        c_new, pose_new, points_new = fit_shape(target, weight, c, mean_shape, modes, sigmas, shrink, bound, 1)
+        size = np.hypot(pose_new[0], pose_new[1])
+        if not (np.isfinite(size) and np.isfinite(pose_new[2]) and np.isfinite(pose_new[3])
+                and scale_range[0] < size < scale_range[1]):
+            return c, pose, points, it + 1, DIVERGED
+        motion = 0.0
+        for i in range(n):
+            motion += np.hypot(points_new[i, 0] - points[i, 0], points_new[i, 1] - points[i, 1])
+        c, pose, points = c_new, pose_new, points_new
+        path[it] = points
+        if far < 0.1 or motion / n < eps:
+            return c, pose, points, it + 1, CONVERGED
+    return c, pose, points, max_iter, MAX_ITER

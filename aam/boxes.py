@@ -1,0 +1,94 @@
+"""Face boxes and shapes: where a model's mean shape sits in a box ``(x, y, w, h)``.
+
+A fit from a box starts from the mean shape placed in it. Training learns
+how: the *box relation* ``[k, ox, oy]`` puts the mean at scale
+``k (w + h) / 2`` with its centre at ``(x + w/2 + ox w, y + h/2 + oy h)``,
+the medians over the training set of the similarity taking the mean onto
+each shape. One relation is learnt for landmark bounding boxes and, when
+the face detector finds the training faces, one for its boxes.
+
+Examples
+--------
+>>> mean = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+>>> shapes = [mean * 40 + [100, 80], mean * 60 + [50, 50]]
+>>> relation = box_relation(mean, shapes, [bounding_box(s) for s in shapes])
+>>> np.round(relation, 6).tolist()
+[1.0, 0.0, 0.0]
+>>> shape_in_box(mean, (10, 20, 30, 30), relation).tolist()
+[[10.0, 20.0], [40.0, 20.0], [40.0, 50.0], [10.0, 50.0]]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .detection import best_match, detect_faces
+from .errors import ShapeError
+from .evaluation import bounding_box
+from .geometry import fit_similarity
+
+__all__ = ["check_box", "box_relation", "shape_in_box", "detector_relation", "BOX_KINDS"]
+
+#: What a box given to a fit can be: a landmark bounding box, or a face detector's box.
+BOX_KINDS = ("landmarks", "detector")
+
+
+def check_box(box: ArrayLike, name: str = "box") -> np.ndarray:
+    """`box` as a float64 ``(x, y, w, h)`` with finite values and positive width and height.
+
+    Raises
+    ------
+    ShapeError
+        Naming `name`, for anything else.
+    """
+    try:
+        b = np.asarray(box, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise ShapeError(f"{name}: expected (x, y, w, h), got {box!r}") from None
+    if b.shape != (4,):
+        raise ShapeError(f"{name}: expected (x, y, w, h), got {box!r}")
+    if not (np.all(np.isfinite(b)) and b[2] > 0 and b[3] > 0):
+        raise ShapeError(f"{name}: width and height must be positive and finite, got {b.tolist()}")
+    return b
+
+
+def box_relation(mean: np.ndarray, shapes, boxes) -> list[float]:
+    """Learn how the mean sits in a box: ``[k, ox, oy]`` (see the module docstring), medians over the set.
+
+    Parameters
+    ----------
+    mean : (N, 2) ndarray
+        The shape model's mean (centred).
+    shapes : sequence of (N, 2) ndarray
+    boxes : sequence of (x, y, w, h)
+        The box of each shape.
+    """
+    rel = []
+    for s, (x, y, w, h) in zip(shapes, boxes):
+        a, b, tx, ty = fit_similarity(mean, s)
+        rel.append([np.hypot(a, b) / (0.5 * (w + h)), (tx - x - w / 2) / w, (ty - y - h / 2) / h])
+    return [float(v) for v in np.median(np.array(rel), axis=0)]
+
+
+def shape_in_box(mean: np.ndarray, box: ArrayLike, relation) -> np.ndarray:
+    """The mean shape (centred, as the shape model holds it) placed in `box` by `relation`."""
+    x, y, w, h = check_box(box)
+    k, ox, oy = relation
+    scale = k * 0.5 * (w + h)
+    centre = np.array([x + w / 2 + ox * w, y + h / 2 + oy * h])
+    return mean * scale + centre
+
+
+def detector_relation(mean: np.ndarray, grays, shapes, min_matches: int = 5) -> list[float] | None:
+    """The box relation of the Haar detector's boxes (:func:`aam.detect_faces`), or None when it
+    finds fewer than `min_matches` of the training faces (each matched to its landmark box)."""
+    matched_shapes, matched_boxes = [], []
+    for g, s in zip(grays, shapes):
+        box = best_match(detect_faces(g), bounding_box(s))
+        if box is not None:
+            matched_shapes.append(s)
+            matched_boxes.append(box)
+    if len(matched_boxes) < min(min_matches, len(shapes)):
+        return None
+    return box_relation(mean, matched_shapes, matched_boxes)

@@ -1,0 +1,89 @@
+"""What every landmark model offers: the protocol the tracker, the Facemark adapter and the CLI rely on.
+
+Two kinds of model implement it: :class:`aam.AAM` (``kind == "AAM"``) and
+:class:`aam.ASM` (``kind == "ASM"``). Code that works with "a model" uses
+only what is written here; where it must set options only one kind has
+(an AAM's update rule, its levels), it asks ``model.kind``, never the
+presence of an attribute.
+
+A model is what was learnt; its :meth:`~LandmarkModel.fitter` is how it is
+fitted with given settings (precomputed once); a fit returns a
+:class:`~aam.fitting.result.FitResult`, the same for both kinds.
+
+Examples
+--------
+>>> data = aam.load_dataset("data/synthetic/train")
+>>> asm = aam.ASM.train(data.images[:10], data.shapes[:10])
+>>> isinstance(asm, LandmarkModel), isinstance(asm.fitter(), LandmarkFitter)
+(True, True)
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .result import FitResult
+
+__all__ = ["LandmarkModel", "LandmarkFitter", "MODEL_KINDS"]
+
+#: The kinds of landmark model, as ``model.kind`` and the model file name them.
+MODEL_KINDS = ("AAM", "ASM")
+
+
+@runtime_checkable
+class LandmarkFitter(Protocol):
+    """A model made ready to fit with fixed settings (``model.fitter(**options)``)."""
+
+    def fit(self, image: np.ndarray, *, box=None, initial_shape=None, criteria=None, n_starts: int | None = None,
+            regress: bool | None = None, keep_history: bool = True) -> FitResult:
+        """Fit from a landmark box ``(x, y, w, h)`` or an initial shape ``(N, 2)``.
+
+        `criteria` is OpenCV's ``(type, max_iter, eps)`` per level;
+        `n_starts` the hypotheses tried from a box; `regress` moves the start
+        by a learnt regression first (models without one refuse True).
+        """
+
+    def residual_range(self) -> tuple[float, float]:
+        """``(good, unrelated)``: typical :attr:`FitResult.residual` of a good fit and of a fit to
+        something unlike the model (``(0, inf)`` when the residual is not on such a scale)."""
+
+
+@runtime_checkable
+class LandmarkModel(Protocol):
+    """A learnt model of a family of landmarked shapes.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`MODEL_KINDS`.
+    shape_model : aam.ShapeModel
+    meta : dict
+        Training information; ``meta["box_init"]`` holds the box relations
+        (:mod:`aam.boxes`), ``meta["tracking"]`` calibrated tracker thresholds.
+    n_points : int
+    contours : list of (tuple of int, bool)
+    """
+
+    kind: str
+    meta: dict
+
+    @property
+    def n_points(self) -> int: ...
+
+    @property
+    def contours(self) -> list: ...
+
+    def shape_from_box(self, box, kind: str = "landmarks") -> np.ndarray:
+        """The mean shape placed in a box, as training learnt it (`kind`: ``"landmarks"`` or ``"detector"``)."""
+
+    def fitter(self, **options) -> LandmarkFitter:
+        """A fitter with the model's own options (an AAM's method, prior, mode counts, levels)."""
+
+    def fit(self, image: np.ndarray, *, box=None, initial_shape=None, **options) -> FitResult:
+        """``self.fitter(**model options).fit(image, box=..., initial_shape=..., **fit options)``."""
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the model file (:mod:`aam.model_file`)."""
