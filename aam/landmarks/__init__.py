@@ -27,18 +27,17 @@ into one `DatasetError`.
 """
 
 import dataclasses
-import decimal
 import json
 import os
-import re
-import secrets
 from collections import Counter
 from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import DatasetError, ImageError, LandmarkFileError, ShapeError
-from .validation import as_points, read_image
+from ..errors import DatasetError, ImageError, LandmarkFileError, ShapeError
+from ..validation import as_points, read_image
+from .text import (FLOAT_RE, INT_RE, format_float, parse_float, parse_int, read_lines, read_text,
+                   write_text_atomic)
 
 __all__ = [
     "IBUG68_CONTOURS",
@@ -190,118 +189,6 @@ def _looks_like_contours(obj):
 
 
 # ---------------------------------------------------------------------------
-# text files, atomically
-
-def _read_text(path):
-    """The text of `path` split into lines, or `LandmarkFileError`."""
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except FileNotFoundError:
-        raise LandmarkFileError(path, "no such file") from None
-    except IsADirectoryError:
-        raise LandmarkFileError(path, "is a folder, not a landmark file") from None
-    except OSError as exc:
-        raise LandmarkFileError(path, f"cannot be read ({exc.strerror or exc})") from None
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise LandmarkFileError(path, "not a text file (invalid UTF-8)", line) from None
-    if "\x00" in text:
-        raise LandmarkFileError(path, "not a text file (contains NUL bytes)",
-                                text[:text.index("\x00")].count("\n") + 1)
-    return text
-
-
-def _split_lines(text):
-    """Lines as an editor numbers them: ``\\n``, ``\\r\\n`` and ``\\r`` all end one."""
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    if lines and lines[-1] == "":
-        lines.pop()
-    return lines
-
-
-def _write_text_atomic(path, text):
-    """Write `text` to `path` through a temporary file in the same folder."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    tmp = os.path.join(folder, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
-    # os.open with mode 0o666 lets the umask decide the permissions, as open() would.
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-# ---------------------------------------------------------------------------
-# numbers: decimal text <-> float64, with an exact +-1
-
-_FLOAT_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
-_INT_RE = re.compile(r"[+-]?\d+\Z")
-_NONFINITE = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
-# Enough digits for x + 1 to be exact for every float64 repr (about 650 digits).
-_EXACT = decimal.Context(prec=1000, Emax=decimal.MAX_EMAX, Emin=decimal.MIN_EMIN,
-                         traps=[decimal.Inexact, decimal.InvalidOperation])
-_ONE = decimal.Decimal(1)
-_MINUS_ONE = decimal.Decimal(-1)
-
-
-def _exact_add(d, k):
-    """``d + k`` without rounding (`k` is +-1); None when far beyond float64."""
-    a = d.adjusted()
-    if a > 400:
-        return None
-    if a < -400:                     # |d| < 1e-400: d + k rounds to k in float64
-        return k
-    try:
-        return _EXACT.add(d, k)
-    except decimal.Inexact:          # a written value with more than ~1000 digits
-        ctx = _EXACT.copy()
-        ctx.prec = max(a, 0) + max(-d.as_tuple().exponent, 0) + 2
-        return ctx.add(d, k)
-
-
-def _parse_float(path, token, line, what="value"):
-    """A finite float from `token` or `LandmarkFileError` at `line`."""
-    if _FLOAT_RE.match(token) is None:
-        if token.lower() in _NONFINITE:
-            raise LandmarkFileError(path, f"{what} {token!r} is not finite", line)
-        raise LandmarkFileError(path, f"{what} {token!r} is not a number", line)
-    value = float(token)
-    if not np.isfinite(value):
-        raise LandmarkFileError(path, f"{what} {token!r} is beyond the float64 range", line)
-    return value
-
-
-def _parse_shifted(path, token, line, shift):
-    """float(token + shift) rounded once, from the decimal value of `token`."""
-    if _FLOAT_RE.match(token) is None:
-        if token.lower() in _NONFINITE:
-            raise LandmarkFileError(path, f"coordinate {token!r} is not finite", line)
-        raise LandmarkFileError(path, f"coordinate {token!r} is not a number", line)
-    shifted = _exact_add(decimal.Decimal(token), shift)
-    value = float(shifted) if shifted is not None else float("inf")
-    if not np.isfinite(value):
-        raise LandmarkFileError(path, f"coordinate {token!r} is beyond the float64 range", line)
-    return value
-
-
-def _format_shifted(value, shift):
-    """Decimal text of ``value + shift``, exact, so that reading back is bit for bit."""
-    return format(_exact_add(decimal.Decimal(repr(float(value))), shift), "f")
-
-
-# ---------------------------------------------------------------------------
 # .pts
 
 def read_pts(path):
@@ -334,7 +221,7 @@ def read_pts(path):
            [ 9.5, 19. ]])
     """
     path = os.fspath(path)
-    lines = _split_lines(_read_text(path))
+    lines = read_lines(path)
     if not lines or not any(s.strip() for s in lines):
         raise LandmarkFileError(path, "empty file (expected 'version: 1', 'n_points: N', '{')", 1)
 
@@ -369,7 +256,7 @@ def read_pts(path):
     if "n_points" not in header:
         raise LandmarkFileError(path, "header has no 'n_points: N' line before '{'", brace + 1)
     text, n_line = header["n_points"]
-    if _INT_RE.match(text) is None or int(text) < 0:
+    if INT_RE.match(text) is None or int(text) < 0:
         raise LandmarkFileError(path, f"n_points {text!r} is not a non-negative integer", n_line)
     n_points = int(text)
 
@@ -404,8 +291,8 @@ def read_pts(path):
 
     out = np.empty((n_points, 2), dtype=np.float64)
     for k, (tx, ty, line) in enumerate(tokens):
-        out[k, 0] = _parse_shifted(path, tx, line, _MINUS_ONE)
-        out[k, 1] = _parse_shifted(path, ty, line, _MINUS_ONE)
+        out[k, 0] = parse_float(path, tx, line, what="coordinate", shift=-1)
+        out[k, 1] = parse_float(path, ty, line, what="coordinate", shift=-1)
     return out
 
 
@@ -432,8 +319,8 @@ def write_pts(path, points):
     }
     """
     pts = as_points(points, name="points")
-    body = "".join(f"{_format_shifted(x, _ONE)} {_format_shifted(y, _ONE)}\n" for x, y in pts.tolist())
-    _write_text_atomic(path, f"version: 1\nn_points: {len(pts)}\n{{\n{body}}}\n")
+    body = "".join(f"{format_float(x, shift=1)} {format_float(y, shift=1)}\n" for x, y in pts.tolist())
+    write_text_atomic(path, f"version: 1\nn_points: {len(pts)}\n{{\n{body}}}\n")
 
 
 # ---------------------------------------------------------------------------
@@ -515,14 +402,8 @@ def _image_size_arg(image_size):
     return w, h
 
 
-def _parse_int(path, token, line, what):
-    if _INT_RE.match(token) is None:
-        raise LandmarkFileError(path, f"{what} {token!r} is not an integer", line)
-    return int(token)
-
-
 def _is_asf_row(parts):
-    return len(parts) >= 7 and all(_FLOAT_RE.match(t) for t in parts[:7])
+    return len(parts) >= 7 and all(FLOAT_RE.match(t) for t in parts[:7])
 
 
 # Relative coordinates may leave [0, 1] a little (points off the image);
@@ -556,13 +437,13 @@ def read_asf_file(path):
     (58, 7, '01-1m.jpg')
     """
     path = os.fspath(path)
-    lines = _split_lines(_read_text(path))
+    lines = read_lines(path)
     content = [(i + 1, s) for i, raw in enumerate(lines)
                if (s := raw.strip()) and not s.startswith("#")]
     if not content:
         raise LandmarkFileError(path, "no point count (empty or not an .asf file)", max(len(lines), 1))
     count_line, s = content[0]
-    if _INT_RE.match(s) is None or int(s) < 0:
+    if INT_RE.match(s) is None or int(s) < 0:
         raise LandmarkFileError(path, f"expected the number of model points, got {s[:40]!r}", count_line)
     n = int(s)
 
@@ -570,7 +451,7 @@ def read_asf_file(path):
     rows = []
     for line, r in body[:n]:
         parts = r.split()
-        if _FLOAT_RE.match(parts[0]) is None:     # the host image name, or other text
+        if FLOAT_RE.match(parts[0]) is None:     # the host image name, or other text
             break
         rows.append((line, parts))
     if len(rows) < n:
@@ -604,13 +485,13 @@ def read_asf_file(path):
             n_cols = len(parts)
         elif len(parts) != n_cols:
             raise LandmarkFileError(path, f"{len(parts)} columns, but the first point row has {n_cols}", line)
-        pid = _parse_int(path, parts[0], line, "path number")
-        typ = _parse_int(path, parts[1], line, "point type")
-        x = _parse_float(path, parts[2], line, "x")
-        y = _parse_float(path, parts[3], line, "y")
-        num = _parse_int(path, parts[4], line, "point number")
-        cf = _parse_int(path, parts[5], line, "'connects from'")
-        ct = _parse_int(path, parts[6], line, "'connects to'")
+        pid = parse_int(path, parts[0], line, what="path number")
+        typ = parse_int(path, parts[1], line, what="point type")
+        x = parse_float(path, parts[2], line, what="x")
+        y = parse_float(path, parts[3], line, what="y")
+        num = parse_int(path, parts[4], line, what="point number")
+        cf = parse_int(path, parts[5], line, what="'connects from'")
+        ct = parse_int(path, parts[6], line, what="'connects to'")
         if num != k:
             raise LandmarkFileError(path, f"point number {num} out of order (expected {k})", line)
         if pid < 0:
@@ -626,7 +507,7 @@ def read_asf_file(path):
                           "coordinates?)", line)
         values[k] = x, y
         ints[k] = pid, typ, num, cf, ct
-        user.append([_parse_float(path, t, line, "user value") for t in parts[7:]])
+        user.append([parse_float(path, t, line, what="user value") for t in parts[7:]])
 
     return AsfFile(
         points_rel=values,
@@ -774,7 +655,7 @@ def write_asf(path, points, image_size, host_image=None, contours=None, asf=None
         if not host_image.strip() or "\n" in host_image or "\r" in host_image:
             raise LandmarkFileError(path, f"host_image is not a file name: {host_image!r}")
         out += ["", "#", "# host image", "#", host_image]
-    _write_text_atomic(path, "\n".join(out) + "\n")
+    write_text_atomic(path, "\n".join(out) + "\n")
 
 
 # ---------------------------------------------------------------------------
@@ -848,7 +729,7 @@ def read_ljson(path, group=None, return_connectivity=False):
     array([[20., 10.]])
     """
     path = os.fspath(path)
-    text = _read_text(path)
+    text = read_text(path)
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -928,7 +809,7 @@ def write_ljson(path, points, connectivity=None):
                 raise ShapeError(f"connectivity: an edge refers to a point beyond the {n} points")
         body["connectivity"] = edges.astype(np.int64).tolist()
     doc = {"version": 2, "labels": [], "landmarks": body}
-    _write_text_atomic(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    write_text_atomic(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
 
 
 # ---------------------------------------------------------------------------

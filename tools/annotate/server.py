@@ -37,7 +37,8 @@ from collections import Counter
 import numpy as np
 
 from aam.errors import AAMError, LandmarkFileError
-from aam.landmarks import IMAGE_EXTENSIONS, IBUG68_CONTOURS, _write_text_atomic, default_contours, read_pts, write_pts
+from aam.landmarks import IMAGE_EXTENSIONS, IBUG68_CONTOURS, default_contours, read_pts, write_pts
+from aam.landmarks.text import write_text_atomic
 
 __all__ = ["Template", "Workspace", "Refused", "make_server", "serve", "point_names", "MAX_BODY"]
 
@@ -194,7 +195,7 @@ def _sha256(path):
 
 def _write_json_atomic(path, obj):
     """Write `obj` as JSON next to the image: temporary file, fsync, rename."""
-    _write_text_atomic(path, json.dumps(obj, indent=1) + "\n")
+    write_text_atomic(path, json.dumps(obj, indent=1) + "\n")
 
 
 def _stat_key(path):
