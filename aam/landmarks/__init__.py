@@ -38,7 +38,8 @@ from ..errors import DatasetError, ImageError, LandmarkFileError, ShapeError
 from ..validation import as_points, read_image
 from .contours import (IBUG68_CONTOURS, contours_to_edges, default_contours, looks_like_contours,
                        validate_contours)
-from .text import (FLOAT_RE, INT_RE, format_float, parse_float, parse_int, read_lines, read_text,
+from .pts import read_pts, write_pts
+from .text import (FLOAT_RE, INT_RE, parse_float, parse_int, read_lines, read_text,
                    write_text_atomic)
 
 __all__ = [
@@ -66,141 +67,6 @@ IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
 
 #: Landmark file extensions, in the order `load_dataset` prefers them.
 LANDMARK_EXTENSIONS = (".pts", ".asf", ".ljson", ".json")
-
-
-# ---------------------------------------------------------------------------
-# .pts
-
-def read_pts(path):
-    """Read an IBUG / 300-W ``.pts`` file.
-
-    The file is 1-based, as 300-W publishes it; 1 is subtracted from every
-    coordinate (exactly, in decimal arithmetic) so the result is 0-based.
-
-    Parameters
-    ----------
-    path : str or path-like
-
-    Returns
-    -------
-    points : (N, 2) float64 ndarray
-        ``(x, y)`` 0-based pixel coordinates.
-
-    Raises
-    ------
-    LandmarkFileError
-        Naming the file and line: missing file, missing or malformed header,
-        truncated file, point count disagreeing with ``n_points``, a line
-        that is not two finite numbers.
-
-    Examples
-    --------
-    >>> write_pts(tmp / "a.pts", [[0.0, 0.0], [9.5, 19.0]])  # doctest: +SKIP
-    >>> read_pts(tmp / "a.pts")                              # doctest: +SKIP
-    array([[ 0. ,  0. ],
-           [ 9.5, 19. ]])
-    """
-    path = os.fspath(path)
-    lines = read_lines(path)
-    if not lines or not any(s.strip() for s in lines):
-        raise LandmarkFileError(path, "empty file (expected 'version: 1', 'n_points: N', '{')", 1)
-
-    header = {}
-    brace = None
-    for i, raw in enumerate(lines):
-        s = raw.strip()
-        if not s:
-            continue
-        if s == "{":
-            brace = i
-            break
-        key, sep, value = s.partition(":")
-        key = key.strip().lower()
-        if not sep or not key or " " in key:
-            raise LandmarkFileError(
-                path, f"malformed header line {s[:40]!r}: expected 'key: value' or '{{'", i + 1)
-        if key in header:
-            raise LandmarkFileError(path, f"header key {key!r} given twice", i + 1)
-        header[key] = (value.strip(), i + 1)
-    if brace is None:
-        raise LandmarkFileError(path, "no '{' opening the point list (truncated or not a .pts file)",
-                                len(lines))
-    if "version" in header:
-        text, line = header["version"]
-        try:
-            ok = float(text) == 1.0
-        except ValueError:
-            ok = False
-        if not ok:
-            raise LandmarkFileError(path, f"unsupported version {text!r} (only version 1 is known)", line)
-    if "n_points" not in header:
-        raise LandmarkFileError(path, "header has no 'n_points: N' line before '{'", brace + 1)
-    text, n_line = header["n_points"]
-    if INT_RE.match(text) is None or int(text) < 0:
-        raise LandmarkFileError(path, f"n_points {text!r} is not a non-negative integer", n_line)
-    n_points = int(text)
-
-    tokens = []
-    rows = 0
-    close = None
-    for i in range(brace + 1, len(lines)):
-        s = lines[i].strip()
-        if not s:
-            continue
-        if s == "}":
-            close = i
-            break
-        parts = s.split()
-        if len(parts) != 2:
-            raise LandmarkFileError(path, f"expected 2 values 'x y', got {len(parts)}", i + 1)
-        if rows == n_points:
-            raise LandmarkFileError(
-                path, f"more point lines than n_points: {n_points} (line {n_line})", i + 1)
-        tokens.append((parts[0], parts[1], i + 1))
-        rows += 1
-    if close is None:
-        raise LandmarkFileError(
-            path, f"file ends before the closing '}}' after {rows} of {n_points} points (truncated?)",
-            len(lines))
-    if rows < n_points:
-        raise LandmarkFileError(
-            path, f"only {rows} point lines, but n_points is {n_points} (line {n_line})", close + 1)
-    for i in range(close + 1, len(lines)):
-        if lines[i].strip():
-            raise LandmarkFileError(path, "unexpected text after the closing '}'", i + 1)
-
-    out = np.empty((n_points, 2), dtype=np.float64)
-    for k, (tx, ty, line) in enumerate(tokens):
-        out[k, 0] = parse_float(path, tx, line, what="coordinate", shift=-1)
-        out[k, 1] = parse_float(path, ty, line, what="coordinate", shift=-1)
-    return out
-
-
-def write_pts(path, points):
-    """Write points as a 1-based IBUG ``.pts`` file, atomically.
-
-    1 is added to every coordinate in decimal arithmetic, so `read_pts`
-    gives back exactly the same float64 values (``-0.0`` reads as ``0.0``).
-
-    Parameters
-    ----------
-    path : str or path-like
-    points : (N, 2) array_like
-        ``(x, y)`` 0-based pixel coordinates.
-
-    Examples
-    --------
-    >>> write_pts(tmp / "a.pts", [[0.0, 0.0]])  # doctest: +SKIP
-    >>> print((tmp / "a.pts").read_text())      # doctest: +SKIP
-    version: 1
-    n_points: 1
-    {
-    1.0 1.0
-    }
-    """
-    pts = as_points(points, name="points")
-    body = "".join(f"{format_float(x, shift=1)} {format_float(y, shift=1)}\n" for x, y in pts.tolist())
-    write_text_atomic(path, f"version: 1\nn_points: {len(pts)}\n{{\n{body}}}\n")
 
 
 # ---------------------------------------------------------------------------
