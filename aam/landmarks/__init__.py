@@ -26,20 +26,18 @@ has one, the 1-based line.  `load_dataset` collects all problems of a folder
 into one `DatasetError`.
 """
 
-import json
 import os
 from collections import Counter
 from collections.abc import Sequence
 
 import numpy as np
 
-from ..errors import DatasetError, ImageError, LandmarkFileError, ShapeError
-from ..validation import as_points, read_image
+from ..errors import DatasetError, ImageError, LandmarkFileError
+from ..validation import read_image
 from .asf import AsfFile, read_asf, read_asf_file, write_asf
-from .contours import (IBUG68_CONTOURS, contours_to_edges, default_contours, looks_like_contours,
-                       validate_contours)
+from .contours import IBUG68_CONTOURS, contours_to_edges, default_contours, validate_contours
+from .ljson import read_ljson, write_ljson
 from .pts import read_pts, write_pts
-from .text import read_text, write_text_atomic
 
 __all__ = [
     "IBUG68_CONTOURS",
@@ -66,160 +64,6 @@ IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
 
 #: Landmark file extensions, in the order `load_dataset` prefers them.
 LANDMARK_EXTENSIONS = (".pts", ".asf", ".ljson", ".json")
-
-
-# ---------------------------------------------------------------------------
-# .ljson (menpo)
-
-def _ljson_points(path, raw, where):
-    """menpo ``(y, x)`` point lists -> ``(x, y)`` float64, rejecting null / NaN."""
-    if not isinstance(raw, list):
-        raise LandmarkFileError(path, f"{where}: expected a list of points")
-    for k, p in enumerate(raw):
-        if not isinstance(p, list) or len(p) != 2:
-            raise LandmarkFileError(path, f"{where}: point {k} is not a 2-D point [y, x]: {p!r}"[:200])
-        for v in p:
-            if v is None:
-                raise LandmarkFileError(path, f"{where}: point {k} is null (a missing landmark)")
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise LandmarkFileError(path, f"{where}: point {k} has a non-number {v!r}")
-    arr = np.array(raw, dtype=np.float64).reshape(-1, 2)
-    bad = ~np.isfinite(arr).all(axis=1)
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise LandmarkFileError(path, f"{where}: point {k} is not finite ({raw[k]!r})")
-    return np.ascontiguousarray(arr[:, ::-1])
-
-
-def _ljson_edges(path, raw, n, where, offset=0):
-    if raw is None:
-        return np.zeros((0, 2), dtype=np.int64)
-    try:
-        edges = np.array(raw, dtype=np.float64).reshape(-1, 2)
-    except (TypeError, ValueError):
-        raise LandmarkFileError(path, f"{where}: connectivity is not a list of [i, j] pairs") from None
-    if not np.all(edges == np.round(edges)):
-        raise LandmarkFileError(path, f"{where}: connectivity holds non-integers")
-    edges = edges.astype(np.int64) + offset
-    if edges.size and (edges.min() < 0 or edges.max() >= n):
-        raise LandmarkFileError(path, f"{where}: connectivity refers to a point beyond the {n} points")
-    return edges
-
-
-def read_ljson(path, group=None, return_connectivity=False):
-    """Read a menpo ``.ljson`` landmark file (versions 1, 2 and 3).
-
-    menpo stores image points as ``(y, x)`` -- its first axis is the image
-    row -- and 0-based; they are swapped here to ``(x, y)``.
-
-    Parameters
-    ----------
-    path : str or path-like
-    group : str, optional
-        Version 3 only: the landmark group to read (default: the first).
-    return_connectivity : bool
-        Also return the ``(M, 2)`` int array of edges.
-
-    Returns
-    -------
-    points : (N, 2) float64 ndarray
-    edges : (M, 2) int ndarray
-        Only when `return_connectivity` is true.
-
-    Raises
-    ------
-    LandmarkFileError
-        For invalid JSON (with its line), an unknown version, a missing
-        key, null (missing) or non-finite points, edges out of range.
-
-    Examples
-    --------
-    >>> write_ljson(tmp / "a.ljson", [[20.0, 10.0]])  # doctest: +SKIP
-    >>> read_ljson(tmp / "a.ljson")                   # doctest: +SKIP
-    array([[20., 10.]])
-    """
-    path = os.fspath(path)
-    text = read_text(path)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise LandmarkFileError(path, f"not valid JSON ({exc.msg}, column {exc.colno})", exc.lineno) from None
-    if not isinstance(doc, dict):
-        raise LandmarkFileError(path, "not an ljson object (expected {\"version\": ..., ...})")
-    version = doc.get("version")
-    if isinstance(version, bool):
-        version = repr(version)
-    try:
-        if version == 2 or version == 3:
-            if version == 3:
-                groups = doc["groups"]
-                if not isinstance(groups, dict) or not groups:
-                    raise LandmarkFileError(path, "version 3: 'groups' is not a non-empty object")
-                if group is None:
-                    group = next(iter(groups))
-                if group not in groups:
-                    raise LandmarkFileError(path, f"no landmark group {group!r} (has {sorted(groups)})")
-                body, where = groups[group]["landmarks"], f"group {group!r}"
-            else:
-                body, where = doc["landmarks"], "landmarks"
-            points = _ljson_points(path, body["points"], where)
-            edges = _ljson_edges(path, body.get("connectivity"), len(points), where)
-        elif version == 1:
-            parts, edge_parts, offset = [], [], 0
-            for g in doc["groups"]:
-                where = f"group {g.get('label', len(parts))!r}"
-                pts = _ljson_points(path, [lm["point"] for lm in g["landmarks"]], where)
-                parts.append(pts)
-                edge_parts.append((g.get("connectivity"), offset, where))
-                offset += len(pts)
-            points = np.concatenate(parts) if parts else np.zeros((0, 2))
-            edges = np.concatenate(
-                [_ljson_edges(path, raw, offset, where, off) for raw, off, where in edge_parts]
-                or [np.zeros((0, 2), dtype=np.int64)])
-        else:
-            raise LandmarkFileError(path, f"unknown ljson version {version!r} (expected 1, 2 or 3)")
-    except (KeyError, TypeError, AttributeError) as exc:
-        key = exc.args[0] if isinstance(exc, KeyError) else exc
-        raise LandmarkFileError(path, f"version {version}: missing or malformed entry {key!r}") from None
-    return (points, edges) if return_connectivity else points
-
-
-def write_ljson(path, points, connectivity=None):
-    """Write points as a menpo ``.ljson`` (version 2) file, atomically.
-
-    Points are stored as menpo does, ``(y, x)`` and 0-based; the values are
-    written exactly (``repr``), so `read_ljson` gives them back bit for bit.
-
-    Parameters
-    ----------
-    path : str or path-like
-    points : (N, 2) array_like
-        ``(x, y)`` 0-based pixel coordinates.
-    connectivity : (M, 2) array_like of int, or list of (indices, closed), optional
-        Edges between points, or contours (turned into edges with
-        `contours_to_edges`).
-
-    Examples
-    --------
-    >>> write_ljson(tmp / "a.ljson", pts, IBUG68_CONTOURS)  # doctest: +SKIP
-    """
-    pts = as_points(points, name="points")
-    n = len(pts)
-    body = {"points": pts[:, ::-1].tolist()}
-    if connectivity is not None:
-        if looks_like_contours(connectivity):
-            edges = contours_to_edges(validate_contours(connectivity, n))
-        else:
-            edges = np.asarray(connectivity)
-            if edges.size == 0:
-                edges = edges.reshape(0, 2)
-            if edges.ndim != 2 or edges.shape[1] != 2 or not np.issubdtype(edges.dtype, np.integer):
-                raise ShapeError("connectivity: expected an (M, 2) integer array of edges or contours")
-            if edges.size and (edges.min() < 0 or edges.max() >= n):
-                raise ShapeError(f"connectivity: an edge refers to a point beyond the {n} points")
-        body["connectivity"] = edges.astype(np.int64).tolist()
-    doc = {"version": 2, "labels": [], "landmarks": body}
-    write_text_atomic(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
 
 
 # ---------------------------------------------------------------------------
