@@ -15,7 +15,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import DatasetError, ImageError, LandmarkFileError
+from ..errors import (DatasetError, ImageError, LandmarkFileError, ParameterError, ParameterIndexError,
+                      ParameterTypeError)
 from ..validation import read_image
 from .asf import read_asf, read_asf_file
 from .contours import default_contours
@@ -108,7 +109,7 @@ class Dataset(Sequence):
         m = len(self.names)
         if not (len(self.image_paths) == len(self.landmark_paths) == len(self.shapes) == m
                 and (self._images is None or len(self._images) == m)):
-            raise ValueError("Dataset: names, paths, shapes (and images) must have one entry per sample")
+            raise ParameterError("Dataset: names, paths, shapes (and images) must have one entry per sample")
 
     def __len__(self) -> int:
         return len(self.names)
@@ -145,6 +146,13 @@ class Dataset(Sequence):
         """All shapes stacked as an ``(M, N, 2)`` float64 array."""
         return np.stack(self.shapes) if self.shapes else np.zeros((0, 0, 2))
 
+    def _index(self, i):
+        """Sample index `i` (negative counts from the end) or `ParameterIndexError`."""
+        try:
+            return range(len(self))[i]
+        except IndexError:
+            raise ParameterIndexError(f"subset: index {i} is out of range for {len(self)} samples") from None
+
     def subset(self, selection: Callable[[str], bool] | ArrayLike) -> Dataset:
         """A new `Dataset` with some of the samples.
 
@@ -153,6 +161,14 @@ class Dataset(Sequence):
         selection : callable, sequence of int, or boolean mask
             A predicate called with each sample's name, indices (in the
             order wanted), or a boolean mask of length ``len(self)``.
+
+        Raises
+        ------
+        ParameterIndexError
+            For an index out of range or a mask of another length (an
+            ``IndexError`` too).
+        ParameterTypeError
+            For a selection of another kind (a ``TypeError`` too).
 
         Examples
         --------
@@ -168,14 +184,14 @@ class Dataset(Sequence):
             sel = np.asarray(selection)
             if sel.dtype == np.bool_:
                 if sel.shape != (len(self),):
-                    raise IndexError(f"subset: boolean mask of shape {sel.shape} for {len(self)} samples")
+                    raise ParameterIndexError(f"subset: boolean mask of shape {sel.shape} for {len(self)} samples")
                 idx = np.flatnonzero(sel).tolist()
             elif sel.size == 0:
                 idx = []
             elif np.issubdtype(sel.dtype, np.integer) and sel.ndim == 1:
-                idx = [range(len(self))[int(i)] for i in sel]
+                idx = [self._index(int(i)) for i in sel]
             else:
-                raise TypeError("subset: expected a predicate, indices or a boolean mask")
+                raise ParameterTypeError("subset: expected a predicate, indices or a boolean mask")
         pick = lambda seq: [seq[i] for i in idx]  # noqa: E731
         return Dataset(pick(self.names), pick(self.image_paths), pick(self.landmark_paths),
                        pick(self.shapes), self.contours,
