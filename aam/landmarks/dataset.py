@@ -98,7 +98,7 @@ class Dataset(Sequence):
 
     def __init__(self, names: Iterable[str], image_paths: Iterable[str], landmark_paths: Iterable[str],
                  shapes: Iterable[np.ndarray], contours: Iterable, *,
-                 images: Iterable[np.ndarray] | None = None, folder: str | None = None):
+                 images: Iterable[np.ndarray] | None = None, folder: str | None = None) -> None:
         self.names = list(names)
         self.image_paths = list(image_paths)
         self.landmark_paths = list(landmark_paths)
