@@ -31,7 +31,6 @@ Examples
 import csv
 import math
 import os
-import re
 import time
 from dataclasses import dataclass, field
 
@@ -40,6 +39,7 @@ import numpy as np
 
 from .errors import ImageError, VideoError
 from .validation import as_gray, as_points, check_image
+from .video import VideoReader, VideoWriter, open_video
 
 __all__ = [
     "TrackResult",
@@ -60,7 +60,6 @@ STATES = ("tracking", "lost", "reacquired", "missing")
 
 #: Frame-to-frame fit: iterations per level and the stop threshold (reference-frame pixels).
 DEFAULT_TRACK_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 3, 0.2)
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pbm", ".jp2")
 
 
 # ---------------------------------------------------------------------------
@@ -792,146 +791,6 @@ def calibrate_tracking(model, images, shapes, tracker=None, n_images=200, pertur
 
 
 # ---------------------------------------------------------------------------
-# video input
-
-def _natural_key(name):
-    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", name)]
-
-
-class VideoReader:
-    """Frames of a video file, a camera or a folder of images, in order.
-
-    Iterating gives BGR ``uint8`` frames, or None for a frame that cannot be
-    decoded (a corrupt image in a folder; a failed read in the middle of a
-    video that later frames follow). Use :func:`open_video` to make one.
-
-    Attributes
-    ----------
-    source : str
-    kind : {"file", "camera", "folder"}
-    fps : float or None
-    frame_count : int or None
-        Exact for a folder, OpenCV's estimate for a file, None for a camera.
-    """
-
-    MAX_FAILED_READS = 25
-
-    def __init__(self, source, kind, fps, frame_count, capture=None, files=None, first=None):
-        self.source, self.kind = source, kind
-        self.fps, self.frame_count = fps, frame_count
-        self._capture, self._files, self._first = capture, files, first
-
-    def __len__(self):
-        if self.frame_count is None:
-            raise TypeError(f"{self.source}: a camera has no length")
-        return self.frame_count
-
-    def __iter__(self):
-        if self.kind == "folder":
-            for path in self._files:
-                data = np.fromfile(path, dtype=np.uint8) if os.path.isfile(path) else np.zeros(0, np.uint8)
-                image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
-                yield image
-            return
-        cap = self._capture
-        if self._first is not None:
-            first, self._first = self._first, None
-            yield first
-        failed = 0
-        while cap.isOpened():
-            ok, frame = cap.read()
-            if ok and frame is not None:
-                for _ in range(failed):      # failed reads between good frames: missing frames
-                    yield None
-                failed = 0
-                yield frame
-                continue
-            failed += 1
-            known = self.frame_count
-            pos = cap.get(cv2.CAP_PROP_POS_FRAMES)
-            if failed >= self.MAX_FAILED_READS or (known is not None and pos >= known):
-                break
-            if self.kind == "file" and known is None:
-                break
-        self.close()
-
-    def close(self):
-        if self._capture is not None:
-            self._capture.release()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __repr__(self):
-        return f"VideoReader({self.source!r}, kind={self.kind!r}, frames={self.frame_count}, fps={self.fps})"
-
-
-def open_video(source):
-    """Open a video file, a camera (an int or a digit string) or a folder of images.
-
-    A folder's images (``.png``, ``.jpg``, ...) are read in natural name
-    order (``frame2`` before ``frame10``).
-
-    Parameters
-    ----------
-    source : str, path-like or int
-
-    Returns
-    -------
-    VideoReader
-
-    Raises
-    ------
-    VideoError
-        The source does not exist, cannot be opened, or holds no frame (an
-        empty video or a folder without images).
-
-    Examples
-    --------
-    >>> for frame in open_video("frames/"):       # doctest: +SKIP
-    ...     if frame is None: print("could not decode")
-    """
-    if isinstance(source, (bool, np.bool_)):
-        raise VideoError(f"source: expected a path or a camera index, got {source!r}")
-    if isinstance(source, (int, np.integer)) or (isinstance(source, str) and source.strip().isdigit()):
-        index = int(source)
-        cap = cv2.VideoCapture(index)
-        if not cap.isOpened():
-            cap.release()
-            raise VideoError(f"camera {index}: cannot be opened")
-        fps = cap.get(cv2.CAP_PROP_FPS)
-        return VideoReader(f"camera {index}", "camera", fps if fps and fps > 0 else None, None, capture=cap)
-    try:
-        path = os.fspath(source)
-    except TypeError:
-        raise VideoError(f"source: expected a path or a camera index, got {type(source).__name__}") from None
-    if os.path.isdir(path):
-        files = sorted((f for f in os.listdir(path) if os.path.splitext(f)[1].lower() in IMAGE_EXTENSIONS),
-                       key=_natural_key)
-        if not files:
-            raise VideoError(f"{path}: the folder holds no image files "
-                             f"(looked for {', '.join(IMAGE_EXTENSIONS)})")
-        return VideoReader(path, "folder", None, len(files), files=[os.path.join(path, f) for f in files])
-    if not os.path.exists(path):
-        raise VideoError(f"{path}: no such video file or folder")
-    cap = cv2.VideoCapture(path)
-    if not cap.isOpened():
-        cap.release()
-        raise VideoError(f"{path}: OpenCV cannot open it as a video")
-    ok, first = cap.read()
-    if not ok or first is None:
-        cap.release()
-        raise VideoError(f"{path}: the video holds no readable frame (empty or unsupported)")
-    fps = cap.get(cv2.CAP_PROP_FPS)
-    count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    return VideoReader(path, "file", fps if fps and fps > 0 else None, count if count > 0 else None,
-                       capture=cap, first=first)
-
-
-# ---------------------------------------------------------------------------
 # drawing and the whole-video loop
 
 _STATE_COLOURS = {"tracking": (60, 220, 60), "reacquired": (0, 220, 255), "lost": (60, 60, 235),
@@ -956,38 +815,11 @@ def draw_track(frame, result, contours=None):
     return draw_label(out, f"{result.frame_index} {result.state}{q}", colour)
 
 
-_OVERLAY_CODECS = {".mp4": ("mp4v", "avc1"), ".m4v": ("mp4v",), ".mov": ("mp4v",), ".avi": ("MJPG", "XVID"),
-                   ".mkv": ("MJPG", "mp4v")}
+class _Overlay(VideoWriter):
+    """The overlay video of :func:`track_video`: opened at the first frame, and a blank for a missing one."""
 
-
-class _Overlay:
     def __init__(self, path, fps):
-        self.path, self.fps = os.fspath(path), fps
-        ext = os.path.splitext(self.path)[1].lower()
-        if ext not in _OVERLAY_CODECS:
-            raise VideoError(f"{self.path}: unsupported overlay extension {ext or '(none)'!r} "
-                             f"(expected one of {', '.join(sorted(_OVERLAY_CODECS))})")
-        self.codecs = _OVERLAY_CODECS[ext]
-        self.writer, self.size = None, None
-
-    def write(self, image):
-        if self.writer is None:
-            h, w = image.shape[:2]
-            self.size = (w, h)
-            folder = os.path.dirname(self.path)
-            if folder:
-                os.makedirs(folder, exist_ok=True)
-            for code in self.codecs:
-                writer = cv2.VideoWriter(self.path, cv2.VideoWriter_fourcc(*code), self.fps, (w, h), True)
-                if writer.isOpened():
-                    self.writer = writer
-                    break
-                writer.release()
-            if self.writer is None:
-                raise VideoError(f"{self.path}: OpenCV has no working codec (tried {', '.join(self.codecs)})")
-        if (image.shape[1], image.shape[0]) != self.size:
-            image = cv2.resize(image, self.size)
-        self.writer.write(np.ascontiguousarray(image))
+        super().__init__(path, fps, kind="overlay")
 
     def blank(self):
         if self.size is not None:
@@ -995,10 +827,6 @@ class _Overlay:
             img = np.zeros((h, w, 3), np.uint8)
             cv2.putText(img, "missing", (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (160, 160, 160), 1, cv2.LINE_AA)
             self.write(img)
-
-    def close(self):
-        if self.writer is not None:
-            self.writer.release()
 
 
 def csv_header(n_points):
