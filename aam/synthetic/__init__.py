@@ -42,9 +42,9 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
-from .errors import AAMError, ImageError, SyntheticError
-from .progress import progress as progress_bar
-from .validation import as_points
+from ..errors import AAMError, ImageError, SyntheticError
+from ..progress import progress as progress_bar
+from ..validation import as_points
 
 __all__ = [
     "IBUG_68_GROUPS",
@@ -1112,7 +1112,7 @@ def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progres
     if fmt not in ("jpg", "png"):
         raise SyntheticError(f"image_format: expected 'jpg' or 'png', got {image_format!r}")
     try:
-        from .landmarks import write_pts
+        from ..landmarks import write_pts
     except ImportError:                         # keep working without the landmarks module
         write_pts = _write_pts_fallback
     out_dir = os.fspath(out_dir)
