@@ -1,0 +1,350 @@
+"""Synthetic video: a talking, moving, blinking face with exact landmarks on every frame.
+
+:func:`make_video` gives a :class:`SyntheticVideo` -- frames, per-frame
+landmarks, the trajectory -- with a sudden jump and a run of frames without
+a face, for testing tracking; :func:`write_video` writes it to a video file
+with its ground truth beside it.
+
+Examples
+--------
+>>> from aam.synthetic import make_video
+>>> video = make_video(6, seed=0, image_size=(96, 80), jump_at=3, no_face=(4, 5))
+>>> video.face_present.tolist()
+[True, True, True, True, False, True]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+
+from ..errors import ImageError, SyntheticError
+from .arguments import as_count, as_nonnegative, as_parameters, as_size, child_rngs
+from .faces import Expression, Identity, Pose, face_half_extent, face_shape, sample_identity
+from .render import make_background, make_lighting, muted_colour, render_scene
+
+__all__ = ["SyntheticVideo", "make_video", "write_video"]
+
+
+@dataclasses.dataclass(eq=False)
+class SyntheticVideo:
+    """A synthetic face video with exact ground truth (see :func:`make_video`).
+
+    Attributes
+    ----------
+    frames : sequence of (H, W, 3) uint8 ndarray
+        A list, or (``lazy=True``) a sequence rendering each frame on access.
+    points : (T, 68, 2) float64 ndarray
+        Ground-truth landmarks; NaN on frames without a face.
+    face_present : (T,) bool ndarray
+    identity : Identity
+    poses, expressions : list of Pose, list of Expression
+        The trajectory (also on frames where the face is hidden).
+    jump_at : tuple of int
+        Frames ``t`` where the face jumps between frames ``t - 1`` and ``t``.
+    no_face : tuple of (start, stop)
+        Half-open frame ranges without a face.
+    fps : float
+    image_size : (width, height)
+    seed : int
+    """
+
+    frames: Sequence
+    points: np.ndarray
+    face_present: np.ndarray
+    identity: Identity
+    poses: list
+    expressions: list
+    jump_at: tuple
+    no_face: tuple
+    fps: float
+    image_size: tuple
+    seed: int
+
+    def __len__(self):
+        return len(self.face_present)
+
+
+class _VideoFrames(Sequence):
+    """Frames rendered on demand, identical to the eager ones."""
+
+    def __init__(self, canvas, offsets, points, present, ident, light, noise_sigma, noise_seed,
+                 blur_sigma, size, clothes):
+        self._canvas, self._offsets = canvas, offsets
+        self._points, self._present = points, present
+        self._ident, self._light = ident, light
+        self._noise_sigma, self._noise_seed = noise_sigma, noise_seed
+        self._blur, self._size, self._clothes = blur_sigma, size, clothes
+
+    def __len__(self):
+        return len(self._present)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(len(self))[index]]
+        t = range(len(self))[index]
+        w, h = self._size
+        ox, oy = self._offsets[t]
+        if ox == 0.0 and oy == 0.0 and self._canvas.shape[:2] == (h, w):
+            bg = self._canvas
+        else:
+            m = np.float32([[1, 0, -ox], [0, 1, -oy]])
+            bg = cv2.warpAffine(self._canvas, m, (w, h), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_REFLECT)
+        pts = self._points[t] if self._present[t] else None
+        rng = np.random.default_rng([self._noise_seed, t])
+        return render_scene(pts, self._ident, bg, self._light, self._noise_sigma, rng, self._blur, True,
+                       self._clothes)
+
+
+def _events(value, default, n_frames, name, pairs):
+    if value is None:
+        value = default
+    if pairs:
+        value = tuple(value)
+        if len(value) == 2 and all(isinstance(v, (int, np.integer)) for v in value):
+            value = (value,)
+        out = []
+        for item in value:
+            try:
+                a, b = (int(v) for v in item)
+            except (TypeError, ValueError):
+                raise SyntheticError(f"{name}: expected (start, stop) pairs, got {item!r}") from None
+            if not 0 <= a < b <= n_frames:
+                raise SyntheticError(f"{name}: range {(a, b)} is not inside [0, {n_frames}]")
+            out.append((a, b))
+        return tuple(out)
+    if isinstance(value, (int, np.integer)):
+        value = (value,)
+    out = tuple(sorted(int(v) for v in value))
+    for v in out:
+        if not 0 < v < n_frames:
+            raise SyntheticError(f"{name}: frame {v} is not inside (0, {n_frames})")
+    return out
+
+
+def _sinusoids(rng, t, periods, amplitudes):
+    """Sum of sinusoids with seeded phases; periods in frames."""
+    out = np.zeros_like(t)
+    for p, a in zip(periods, amplitudes):
+        out += a * np.sin(2.0 * np.pi * t / (p * rng.uniform(0.8, 1.25)) + rng.uniform(0, 2 * np.pi))
+    return out
+
+
+def make_video(n_frames=300, seed=0, image_size=(320, 240), jump_at=None, no_face=None, *, fps=25.0,
+               face_size=0.42, clutter=True, lighting=True, noise_sigma=3.0, blur_sigma=0.8,
+               background_motion=6.0, identity=None, lazy=False):
+    """A synthetic talking-face video with exact per-frame landmarks.
+
+    One identity throughout.  Pose and expression follow smooth seeded
+    trajectories (sums of low-frequency sinusoids): a few degrees of head
+    rotation, drifting position and scale, a talking mouth, a slow smile and
+    brow movement, and blinks every few seconds.  At each frame of
+    `jump_at` the face jumps by a sizable fraction of the image (a step of
+    the position between frame ``t - 1`` and frame ``t``); frames in
+    `no_face` show only the background.  The clutter background pans slowly.
+
+    Parameters
+    ----------
+    n_frames : int
+    seed : int
+    image_size : (width, height)
+    jump_at : int or sequence of int, optional
+        Default: one jump at ``n_frames // 2`` (frame 150 of 300).  ``()``: none.
+    no_face : (start, stop) or sequence of them, optional
+        Half-open ranges of frames without a face.  Default: 10 frames
+        (``n_frames // 30``) from ``n_frames * 11 // 15`` (220 - 229 of 300).
+        ``()``: none.
+    fps : float
+        Frame rate the trajectory's frequencies are meant for (and the one
+        :func:`write_video` uses).
+    face_size : float
+        Mean face width as a fraction of ``min(width, height)``.
+    clutter, lighting, noise_sigma, blur_sigma
+        As in :func:`render_face`; the lighting is fixed, the noise new in
+        every frame.
+    background_motion : float
+        Amplitude in pixels of the slow pan of the background (0: static).
+    identity : Identity, optional
+        Default: drawn from the seed.
+    lazy : bool
+        Render frames on access instead of now (same pixels).
+
+    Returns
+    -------
+    SyntheticVideo
+
+    Examples
+    --------
+    >>> video = make_video(40, seed=0, jump_at=20, no_face=(30, 33))
+    >>> len(video.frames), video.points.shape, int(video.face_present.sum())
+    (40, (40, 68, 2), 37)
+    """
+    n = as_count(n_frames, "n_frames")
+    seed = as_count(seed, "seed")
+    w, h = as_size(image_size)
+    jumps = _events(jump_at, (n // 2,) if n > 1 else (), n, "jump_at", False)
+    hidden = _events(no_face, ((n * 11 // 15, n * 11 // 15 + max(n // 30, 1)),) if n >= 4 else (),
+                     n, "no_face", True)
+    noise_sigma = as_nonnegative(noise_sigma, "noise_sigma")
+    blur_sigma = as_nonnegative(blur_sigma, "blur_sigma")
+    motion = as_nonnegative(background_motion, "background_motion")
+    master = np.random.default_rng(seed)
+    id_rng, traj_rng, jump_rng, bg_rng, light_rng, noise_rng, extra_rng = child_rngs(master, 7)
+    ident = sample_identity(id_rng) if identity is None else as_parameters(identity, Identity, "identity")
+    t = np.arange(n, dtype=np.float64)
+    side = min(w, h)
+    scale0 = face_size * side
+
+    # pose trajectory
+    angle = _sinusoids(traj_rng, t, (170.0, 63.0), (6.0, 2.5))
+    scale = scale0 * (1.0 + _sinusoids(traj_rng, t, (210.0, 90.0), (0.05, 0.02)))
+    drift_x = _sinusoids(traj_rng, t, (150.0, 70.0), (0.025 * w, 0.01 * w))
+    drift_y = _sinusoids(traj_rng, t, (130.0, 80.0), (0.02 * h, 0.01 * h))
+    # expression trajectory: talking (with pauses), slow smile / brows, blinks
+    talk = 0.5 + 0.5 * np.sin(2 * np.pi * t / 9.0 + traj_rng.uniform(0, 2 * np.pi)) \
+        * np.sin(2 * np.pi * t / 23.0 + traj_rng.uniform(0, 2 * np.pi))
+    envelope = np.clip(0.6 + _sinusoids(traj_rng, t, (120.0,), (0.8,)), 0.0, 1.0)
+    mouth = np.clip(talk * envelope * 0.8, 0.0, 1.0)
+    smile = 0.3 + _sinusoids(traj_rng, t, (160.0, 75.0), (0.3, 0.12))
+    brows = 0.1 + _sinusoids(traj_rng, t, (110.0, 47.0), (0.35, 0.15))
+    eyes = np.full(n, 1.0)
+    nxt = traj_rng.uniform(20.0, 80.0)
+    while nxt < n:
+        k = np.abs(t - nxt)
+        eyes = np.minimum(eyes, np.clip(k / 3.0, 0.0, 1.0) ** 1.5 * 0.95 + 0.05)
+        nxt += traj_rng.uniform(60.0, 130.0)
+
+    # face position: piecewise constant between jumps, jumps of at least a quarter image
+    max_angle = float(np.max(np.abs(angle))) if n else 0.0
+    hx, hy = face_half_extent(max_angle)
+    smax = float(np.max(scale)) if n else scale0
+    mx = hx * smax + 0.025 * w + 0.015 * w + 0.03 * side
+    my = hy * smax + 0.02 * h + 0.01 * h + 0.03 * side
+    lo = np.array([mx, my])
+    hi = np.array([w - 1 - mx, h - 1 - my])
+    hi = np.maximum(hi, lo)
+    mid = 0.5 * (lo + hi)
+    centres = [lo + jump_rng.uniform(0.25, 0.75, 2) * (hi - lo)]
+    min_jump = 0.25 * min(w, h)
+    for _ in jumps:
+        prev = centres[-1]
+        for _attempt in range(50):
+            cand = lo + jump_rng.uniform(0.0, 1.0, 2) * (hi - lo)
+            if np.hypot(*(cand - prev)) >= min_jump:
+                break
+        else:       # not enough room: go to the far side of the allowed box
+            cand = np.where(prev < mid, hi, lo)
+        centres.append(cand)
+    segment = np.searchsorted(np.array(jumps, dtype=np.int64), np.arange(n), side="right")
+    cx = np.array([centres[s][0] for s in segment]) + drift_x
+    cy = np.array([centres[s][1] for s in segment]) + drift_y
+
+    poses = [Pose(float(angle[i]), float(scale[i]), float(cx[i]), float(cy[i])) for i in range(n)]
+    exprs = [Expression(float(mouth[i]), float(smile[i]), float(brows[i]), float(eyes[i])) for i in range(n)]
+    present = np.ones(n, dtype=bool)
+    for a, b in hidden:
+        present[a:b] = False
+    points = np.stack([face_shape(ident, e, p) for e, p in zip(exprs, poses)]) if n else np.zeros((0, 68, 2))
+    points[~present] = np.nan
+
+    # background: a larger clutter canvas panning slowly
+    pad = int(math.ceil(motion)) + 1 if motion > 0 else 0
+    canvas = make_background(bg_rng, w + 2 * pad, h + 2 * pad, clutter)
+    offsets = np.zeros((n, 2))
+    if motion > 0:
+        offsets[:, 0] = pad + _sinusoids(bg_rng, t, (400.0,), (motion,))
+        offsets[:, 1] = pad + _sinusoids(bg_rng, t, (330.0,), (motion,))
+    light = make_lighting(light_rng, w, h, lighting)
+    noise_seed = int(noise_rng.integers(0, 2 ** 63))
+    frames = _VideoFrames(canvas, offsets, points, present, ident, light, noise_sigma, noise_seed,
+                          blur_sigma, (w, h), muted_colour(extra_rng, 30.0, 200.0, 60.0))
+    if not lazy:
+        frames = [frames[i] for i in range(n)]
+    return SyntheticVideo(frames=frames, points=points, face_present=present, identity=ident,
+                          poses=poses, expressions=exprs, jump_at=jumps, no_face=hidden, fps=float(fps),
+                          image_size=(w, h), seed=seed)
+
+
+_CODECS = {".mp4": ("mp4v", "avc1"), ".m4v": ("mp4v",), ".mov": ("mp4v",),
+           ".avi": ("MJPG", "XVID", "mp4v"), ".mkv": ("MJPG", "mp4v")}
+
+
+def write_video(path, video, fps=None):
+    """Write a :class:`SyntheticVideo` with OpenCV and its ground truth as ``<stem>_gt.npz``.
+
+    The codec follows the extension: ``.mp4`` / ``.m4v`` / ``.mov`` use
+    ``'mp4v'``, ``.avi`` and ``.mkv`` ``'MJPG'`` (both available in the
+    OpenCV wheels); another codec is tried if the first does not open.
+    The file is opened again with ``cv2.VideoCapture`` to check it.
+
+    The ground truth file holds ``points`` (T, 68, 2) float64 with NaN where
+    there is no face, ``face_present`` (T,) bool, ``fps``, ``image_size``
+    (width, height) and ``jump_at``; it loads with ``allow_pickle=False``.
+
+    Parameters
+    ----------
+    path : str or path-like
+    video : SyntheticVideo
+    fps : float, optional
+        Default: ``video.fps`` (25).
+
+    Returns
+    -------
+    video_path, gt_path : str
+
+    Raises
+    ------
+    ImageError
+        Unknown extension, no working codec, or the written file does not read back.
+
+    Examples
+    --------
+    >>> write_video("talk.avi", make_video(50))      # doctest: +SKIP
+    ('talk.avi', 'talk_gt.npz')
+    """
+    path = os.fspath(path)
+    stem, ext = os.path.splitext(path)
+    if ext.lower() not in _CODECS:
+        raise ImageError(f"{path}: unsupported video extension {ext or '(none)'!r} "
+                         f"(expected one of {', '.join(sorted(_CODECS))})")
+    if not isinstance(video, SyntheticVideo):
+        raise SyntheticError(f"video: expected a SyntheticVideo, got {type(video).__name__}")
+    rate = float(video.fps if fps is None else fps)
+    if not rate > 0:
+        raise SyntheticError(f"fps: expected a positive number, got {fps!r}")
+    w, h = video.image_size
+    folder = os.path.dirname(path)
+    if folder:
+        os.makedirs(folder, exist_ok=True)
+    writer = None
+    for code in _CODECS[ext.lower()]:
+        writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*code), rate, (w, h), True)
+        if writer.isOpened():
+            break
+        writer.release()
+        writer = None
+    if writer is None:
+        raise ImageError(f"{path}: OpenCV has no working codec for {ext} "
+                         f"(tried {', '.join(_CODECS[ext.lower()])}); try .avi (MJPG)")
+    try:
+        for frame in video.frames:
+            writer.write(np.ascontiguousarray(frame))
+    finally:
+        writer.release()
+    cap = cv2.VideoCapture(path)
+    ok = cap.isOpened() and cap.read()[0]
+    cap.release()
+    if not ok:
+        raise ImageError(f"{path}: the video was written but OpenCV cannot read it back")
+    gt_path = f"{stem}_gt.npz"
+    np.savez_compressed(gt_path, points=np.asarray(video.points, dtype=np.float64),
+                        face_present=np.asarray(video.face_present, dtype=bool),
+                        fps=np.float64(rate), image_size=np.array([w, h], dtype=np.int64),
+                        jump_at=np.array(video.jump_at, dtype=np.int64))
+    return path, gt_path
