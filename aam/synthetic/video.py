@@ -23,7 +23,8 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
-from ..errors import ImageError, SyntheticError
+from ..errors import SyntheticError, VideoError
+from ..video import VideoWriter, codecs_for
 from .arguments import as_count, as_nonnegative, as_parameters, as_size, child_rngs
 from .faces import Expression, Identity, Pose, face_half_extent, face_shape, sample_identity
 from .render import make_background, make_lighting, muted_colour, render_scene
@@ -271,17 +272,14 @@ def make_video(n_frames=300, seed=0, image_size=(320, 240), jump_at=None, no_fac
                           image_size=(w, h), seed=seed)
 
 
-_CODECS = {".mp4": ("mp4v", "avc1"), ".m4v": ("mp4v",), ".mov": ("mp4v",),
-           ".avi": ("MJPG", "XVID", "mp4v"), ".mkv": ("MJPG", "mp4v")}
-
-
 def write_video(path, video, fps=None):
     """Write a :class:`SyntheticVideo` with OpenCV and its ground truth as ``<stem>_gt.npz``.
 
-    The codec follows the extension: ``.mp4`` / ``.m4v`` / ``.mov`` use
-    ``'mp4v'``, ``.avi`` and ``.mkv`` ``'MJPG'`` (both available in the
-    OpenCV wheels); another codec is tried if the first does not open.
-    The file is opened again with ``cv2.VideoCapture`` to check it.
+    The codec follows the extension (:data:`aam.video.CODECS`): ``.mp4`` /
+    ``.m4v`` / ``.mov`` use ``'mp4v'``, ``.avi`` and ``.mkv`` ``'MJPG'``
+    (both available in the OpenCV wheels); another codec is tried if the
+    first does not open. The file is opened again with ``cv2.VideoCapture``
+    to check it.
 
     The ground truth file holds ``points`` (T, 68, 2) float64 with NaN where
     there is no face, ``face_present`` (T,) bool, ``fps``, ``image_size``
@@ -300,49 +298,35 @@ def write_video(path, video, fps=None):
 
     Raises
     ------
-    ImageError
-        Unknown extension, no working codec, or the written file does not read back.
+    VideoError
+        Unknown extension, no working codec, or the written file does not
+        read back (an `ImageError`, as before).
 
     Examples
     --------
-    >>> write_video("talk.avi", make_video(50))      # doctest: +SKIP
-    ('talk.avi', 'talk_gt.npz')
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     paths = write_video(f"{folder}/talk.avi", make_video(4, image_size=(64, 48)))
+    ...     [os.path.basename(p) for p in paths]
+    ['talk.avi', 'talk_gt.npz']
     """
     path = os.fspath(path)
-    stem, ext = os.path.splitext(path)
-    if ext.lower() not in _CODECS:
-        raise ImageError(f"{path}: unsupported video extension {ext or '(none)'!r} "
-                         f"(expected one of {', '.join(sorted(_CODECS))})")
+    codecs_for(path)                    # the extension is checked before the other arguments
     if not isinstance(video, SyntheticVideo):
         raise SyntheticError(f"video: expected a SyntheticVideo, got {type(video).__name__}")
     rate = float(video.fps if fps is None else fps)
     if not rate > 0:
         raise SyntheticError(f"fps: expected a positive number, got {fps!r}")
     w, h = video.image_size
-    folder = os.path.dirname(path)
-    if folder:
-        os.makedirs(folder, exist_ok=True)
-    writer = None
-    for code in _CODECS[ext.lower()]:
-        writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*code), rate, (w, h), True)
-        if writer.isOpened():
-            break
-        writer.release()
-        writer = None
-    if writer is None:
-        raise ImageError(f"{path}: OpenCV has no working codec for {ext} "
-                         f"(tried {', '.join(_CODECS[ext.lower()])}); try .avi (MJPG)")
-    try:
+    with VideoWriter(path, rate, size=(w, h)) as writer:
         for frame in video.frames:
-            writer.write(np.ascontiguousarray(frame))
-    finally:
-        writer.release()
+            writer.write(frame)
     cap = cv2.VideoCapture(path)
     ok = cap.isOpened() and cap.read()[0]
     cap.release()
     if not ok:
-        raise ImageError(f"{path}: the video was written but OpenCV cannot read it back")
-    gt_path = f"{stem}_gt.npz"
+        raise VideoError(f"{path}: the video was written but OpenCV cannot read it back")
+    gt_path = f"{os.path.splitext(path)[0]}_gt.npz"
     np.savez_compressed(gt_path, points=np.asarray(video.points, dtype=np.float64),
                         face_present=np.asarray(video.face_present, dtype=bool),
                         fps=np.float64(rate), image_size=np.array([w, h], dtype=np.int64),
