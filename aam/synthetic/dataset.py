@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from ..errors import ImageError, SyntheticError
+from ..landmarks import write_pts
 from ..progress import progress as progress_bar
 from .arguments import as_count, as_parameters, as_rng, as_size, child_rngs
 from .faces import Expression, Identity, Pose, face_shape, sample_expression, sample_identity, sample_pose
@@ -114,12 +115,6 @@ def _write_image(path, image, image_format, jpeg_quality):
     buf.tofile(path)
 
 
-def _write_pts_fallback(path, points):
-    lines = "".join(f"{float(x) + 1.0!r} {float(y) + 1.0!r}\n" for x, y in np.asarray(points).tolist())
-    with open(path, "w", encoding="ascii", newline="\n") as fh:
-        fh.write(f"version: 1\nn_points: {len(points)}\n{{\n{lines}}}\n")
-
-
 def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progress=False,
                   jpeg_quality=95, image_size=(256, 256), **options):
     """Write `n` synthetic faces as ``<prefix>_0000.<ext>`` + ``<prefix>_0000.pts`` files.
@@ -153,9 +148,11 @@ def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progres
 
     Examples
     --------
-    >>> paths = write_dataset(tmp_path / "faces", 2, seed=0)   # doctest: +SKIP
-    >>> [os.path.basename(p) for p in paths]                    # doctest: +SKIP
-    ['face_0000.jpg', 'face_0001.jpg']
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     paths = write_dataset(folder, 2, seed=0, image_size=(64, 64))
+    ...     sorted(os.listdir(folder))
+    ['face_0000.jpg', 'face_0000.pts', 'face_0001.jpg', 'face_0001.pts']
     """
     n = as_count(n)
     seed = as_count(seed, "seed")
@@ -163,13 +160,9 @@ def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progres
     fmt = {"jpeg": "jpg"}.get(fmt, fmt)
     if fmt not in ("jpg", "png"):
         raise SyntheticError(f"image_format: expected 'jpg' or 'png', got {image_format!r}")
-    try:
-        from ..landmarks import write_pts
-    except ImportError:                         # keep working without the landmarks module
-        write_pts = _write_pts_fallback
     out_dir = os.fspath(out_dir)
     os.makedirs(out_dir, exist_ok=True)
-    bar = progress_bar(total=n, desc="synth") if progress else None
+    bar = progress_bar(total=n, desc="synth", enabled=progress)
     paths = []
     for i in range(n):
         image, points = make_face(np.random.default_rng([seed, i]), image_size, **options)
@@ -177,8 +170,6 @@ def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progres
         _write_image(f"{stem}.{fmt}", image, fmt, jpeg_quality)
         write_pts(f"{stem}.pts", points)
         paths.append(f"{stem}.{fmt}")
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+        bar.update(1)
+    bar.close()
     return paths
