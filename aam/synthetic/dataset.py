@@ -14,6 +14,7 @@ Examples
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -28,7 +29,9 @@ from .render import render_face
 __all__ = ["make_face", "make_dataset", "write_dataset"]
 
 
-def make_face(rng=None, image_size=(256, 256), identity=None, expression=None, pose=None, **render_options):
+def make_face(rng: int | np.random.Generator | None = None, *, image_size: Sequence[int] = (256, 256),
+              identity: Identity | dict | None = None, expression: Expression | dict | None = None,
+              pose: Pose | dict | None = None, **render_options) -> tuple[np.ndarray, np.ndarray]:
     """A random synthetic face image and its exact 68 landmarks.
 
     Parameters
@@ -68,7 +71,8 @@ def make_face(rng=None, image_size=(256, 256), identity=None, expression=None, p
     return image, points
 
 
-def make_dataset(n, seed=0, image_size=(256, 256), **options):
+def make_dataset(n: int, *, seed: int = 0, image_size: Sequence[int] = (256, 256),
+                 **options) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """`n` random faces: lists of images and of their ``(68, 2)`` landmarks.
 
     Face ``i`` is ``make_face(numpy.random.default_rng([seed, i]), ...)``,
@@ -99,7 +103,7 @@ def make_dataset(n, seed=0, image_size=(256, 256), **options):
     seed = as_count(seed, "seed")
     images, shapes = [], []
     for i in range(n):
-        img, pts = make_face(np.random.default_rng([seed, i]), image_size, **options)
+        img, pts = make_face(np.random.default_rng([seed, i]), image_size=image_size, **options)
         images.append(img)
         shapes.append(pts)
     return images, shapes
@@ -115,8 +119,9 @@ def _write_image(path, image, image_format, jpeg_quality):
     buf.tofile(path)
 
 
-def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progress=False,
-                  jpeg_quality=95, image_size=(256, 256), **options):
+def write_dataset(out_dir: str | os.PathLike, n: int, *, seed: int = 0, prefix: str = "face",
+                  image_format: str = "jpg", progress: bool = False, jpeg_quality: int = 95,
+                  image_size: Sequence[int] = (256, 256), **options) -> list[str]:
     """Write `n` synthetic faces as ``<prefix>_0000.<ext>`` + ``<prefix>_0000.pts`` files.
 
     The ``.pts`` files are 1-based (300-W convention, see
@@ -130,7 +135,7 @@ def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progres
         Created if missing.
     n : int
     seed : int
-        Face ``i`` is the same as in ``make_dataset(n, seed)``.
+        Face ``i`` is the same as in ``make_dataset(n, seed=seed)``.
     prefix : str
     image_format : {"jpg", "png"}
     progress : bool
@@ -165,7 +170,7 @@ def write_dataset(out_dir, n, seed=0, prefix="face", image_format="jpg", progres
     bar = progress_bar(total=n, desc="synth", enabled=progress)
     paths = []
     for i in range(n):
-        image, points = make_face(np.random.default_rng([seed, i]), image_size, **options)
+        image, points = make_face(np.random.default_rng([seed, i]), image_size=image_size, **options)
         stem = os.path.join(out_dir, f"{prefix}_{i:04d}")
         _write_image(f"{stem}.{fmt}", image, fmt, jpeg_quality)
         write_pts(f"{stem}.pts", points)

@@ -262,7 +262,7 @@ def face_half_extent(angle: float) -> tuple[float, float]:
     return c * _HALF_W + s * _HALF_H, s * _HALF_W + c * _HALF_H
 
 
-def sample_pose(rng: int | np.random.Generator | None = None, image_size: Sequence[int] = (256, 256),
+def sample_pose(rng: int | np.random.Generator | None = None, image_size: Sequence[int] = (256, 256), *,
                 face_size: tuple[float, float] = (0.43, 0.58), max_angle: float = 15.0,
                 margin: float = 0.03) -> Pose:
     """Draw a random :class:`Pose` keeping the landmarks inside the image.

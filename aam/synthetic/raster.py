@@ -31,7 +31,7 @@ __all__ = ["spline", "normals", "ribbon", "ellipse", "coverage", "Canvas"]
 _SUBROWS = 16               # vertical samples per pixel of the rasteriser
 
 
-def spline(points: ArrayLike, n: int = 8, closed: bool = False) -> np.ndarray:
+def spline(points: ArrayLike, *, n: int = 8, closed: bool = False) -> np.ndarray:
     """Centripetal Catmull-Rom curve through `points` (passing exactly through them).
 
     `n` samples per segment, the first on its starting point; a `closed`
@@ -79,7 +79,7 @@ def ribbon(curve: np.ndarray, inside: ArrayLike, outside: ArrayLike) -> np.ndarr
     return np.concatenate([a, b[::-1]])
 
 
-def ellipse(centre: np.ndarray, ax: float, ay: float, u: np.ndarray, n: int = 40) -> np.ndarray:
+def ellipse(centre: np.ndarray, ax: float, ay: float, u: np.ndarray, *, n: int = 40) -> np.ndarray:
     """Polygon of an ellipse with semi-axes `ax` along unit vector `u` and `ay` across."""
     t = 2.0 * np.pi * np.arange(n) / n
     v = np.array([-u[1], u[0]])
@@ -97,7 +97,7 @@ def _box(polys, width, height, pad=1.0):
     return x0, y0, x1 - x0, y1 - y0
 
 
-def coverage(polys: Sequence[ArrayLike], box: tuple[int, int, int, int], sy: int = _SUBROWS) -> np.ndarray:
+def coverage(polys: Sequence[ArrayLike], box: tuple[int, int, int, int], *, sy: int = _SUBROWS) -> np.ndarray:
     """Area coverage in [0, 1] of the union of closed polygons over the pixels of `box`.
 
     Exact along x (each span's end is integrated over its pixel) and sampled
@@ -156,7 +156,7 @@ class Canvas:
         self.img = image
         self.h, self.w = image.shape[:2]
 
-    def mask(self, polys: Sequence[ArrayLike], pad: float = 1.0, soft: float = 0.0,
+    def mask(self, polys: Sequence[ArrayLike], *, pad: float = 1.0, soft: float = 0.0,
              exact: bool = True) -> tuple[tuple[int, int, int, int] | None, np.ndarray | None]:
         """Coverage of `polys` in their bounding box, optionally blurred by `soft` pixels.
 
@@ -181,17 +181,18 @@ class Canvas:
             m = cv2.GaussianBlur(m, (0, 0), soft)
         return box, m
 
-    def blend(self, box: tuple[int, int, int, int], m: np.ndarray, color: ArrayLike, alpha: float = 1.0) -> None:
+    def blend(self, box: tuple[int, int, int, int], m: np.ndarray, color: ArrayLike, *,
+              alpha: float = 1.0) -> None:
         """Move the pixels of `box` towards `color` by ``alpha * m`` (in place)."""
         x0, y0, w, h = box
         roi = self.img[y0:y0 + h, x0:x0 + w]
         a = (m * alpha)[:, :, None]
         roi += a * (np.asarray(color, dtype=np.float32) - roi)
 
-    def paint(self, polys: Sequence[ArrayLike], color: ArrayLike, alpha: float = 1.0, soft: float = 0.0,
+    def paint(self, polys: Sequence[ArrayLike], color: ArrayLike, *, alpha: float = 1.0, soft: float = 0.0,
               exact: bool = True) -> tuple[tuple[int, int, int, int] | None, np.ndarray | None]:
         """Blend `color` through the mask of `polys` (:meth:`mask`); returns that box and mask."""
         box, m = self.mask(polys, soft=soft, exact=exact)
         if box is not None:
-            self.blend(box, m, color, alpha)
+            self.blend(box, m, color, alpha=alpha)
         return box, m

@@ -187,15 +187,15 @@ def _paint_face(canvas, pts, ident, head=True, clothes=(90.0, 70.0, 60.0)):
 # ---------------------------------------------------------------------------
 # the scene
 
-def muted_colour(rng: np.random.Generator, lo: float = 30.0, hi: float = 225.0,
+def muted_colour(rng: np.random.Generator, *, lo: float = 30.0, hi: float = 225.0,
                  chroma: float = 55.0) -> np.ndarray:
     """A random BGR colour: a grey level plus a moderate tint."""
     return np.clip(rng.uniform(lo, hi) + rng.uniform(-chroma, chroma, 3), 0.0, 255.0)
 
 
-def make_background(rng: np.random.Generator, width: int, height: int, clutter: bool = True) -> np.ndarray:
+def make_background(rng: np.random.Generator, width: int, height: int, *, clutter: bool = True) -> np.ndarray:
     """A float32 BGR background: blurred random shapes over a smooth colour field, or a flat colour."""
-    base = muted_colour(rng, 50.0, 200.0, 30.0)
+    base = muted_colour(rng, lo=50.0, hi=200.0, chroma=30.0)
     if not clutter:
         return np.broadcast_to(base.astype(np.float32), (height, width, 3)).copy()
     field = rng.uniform(-45.0, 45.0, (3, 3, 3)) + base
@@ -224,7 +224,7 @@ def make_background(rng: np.random.Generator, width: int, height: int, clutter: 
     return cv2.GaussianBlur(img, (0, 0), sigma).astype(np.float32)
 
 
-def make_lighting(rng: np.random.Generator, width: int, height: int,
+def make_lighting(rng: np.random.Generator, width: int, height: int, *,
                   enabled: bool = True) -> tuple[np.ndarray, np.float32] | None:
     """A linear gain field (H, W) and a bias, or None when not `enabled`; always draws the
     same numbers from `rng`, so switching it off leaves later draws as they were."""
@@ -332,13 +332,13 @@ def render_face(points: ArrayLike, identity: Identity | dict | None = None, imag
     noise_sigma = as_nonnegative(noise_sigma, "noise_sigma")
     blur_sigma = as_nonnegative(blur_sigma, "blur_sigma")
     bg_rng, light_rng, noise_rng, extra_rng = child_rngs(as_rng(rng), 4)
-    clothes = muted_colour(extra_rng, 30.0, 200.0, 60.0)
+    clothes = muted_colour(extra_rng, lo=30.0, hi=200.0, chroma=60.0)
     if background is None:
-        bg = make_background(bg_rng, w, h, clutter)
+        bg = make_background(bg_rng, w, h, clutter=clutter)
     else:
         bg = np.asarray(background)
         if bg.shape != (h, w, 3):
             raise ImageError(f"background: expected shape {(h, w, 3)}, got {bg.shape}")
         bg = bg.astype(np.float32)
-    light = make_lighting(light_rng, w, h, lighting)
+    light = make_lighting(light_rng, w, h, enabled=lighting)
     return render_scene(pts, ident, bg, light, noise_sigma, noise_rng, blur_sigma, head, clothes)

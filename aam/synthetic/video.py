@@ -67,7 +67,7 @@ class SyntheticVideo:
     image_size: tuple
     seed: int
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.face_present)
 
 
@@ -137,9 +137,11 @@ def _sinusoids(rng, t, periods, amplitudes):
     return out
 
 
-def make_video(n_frames=300, seed=0, image_size=(320, 240), jump_at=None, no_face=None, *, fps=25.0,
-               face_size=0.42, clutter=True, lighting=True, noise_sigma=3.0, blur_sigma=0.8,
-               background_motion=6.0, identity=None, lazy=False):
+def make_video(n_frames: int = 300, *, seed: int = 0, image_size: Sequence[int] = (320, 240),
+               jump_at: int | Sequence[int] | None = None, no_face: Sequence | None = None, fps: float = 25.0,
+               face_size: float = 0.42, clutter: bool = True, lighting: bool = True, noise_sigma: float = 3.0,
+               blur_sigma: float = 0.8, background_motion: float = 6.0, identity: Identity | dict | None = None,
+               lazy: bool = False) -> SyntheticVideo:
     """A synthetic talking-face video with exact per-frame landmarks.
 
     One identity throughout.  Pose and expression follow smooth seeded
@@ -256,15 +258,15 @@ def make_video(n_frames=300, seed=0, image_size=(320, 240), jump_at=None, no_fac
 
     # background: a larger clutter canvas panning slowly
     pad = int(math.ceil(motion)) + 1 if motion > 0 else 0
-    canvas = make_background(bg_rng, w + 2 * pad, h + 2 * pad, clutter)
+    canvas = make_background(bg_rng, w + 2 * pad, h + 2 * pad, clutter=clutter)
     offsets = np.zeros((n, 2))
     if motion > 0:
         offsets[:, 0] = pad + _sinusoids(bg_rng, t, (400.0,), (motion,))
         offsets[:, 1] = pad + _sinusoids(bg_rng, t, (330.0,), (motion,))
-    light = make_lighting(light_rng, w, h, lighting)
+    light = make_lighting(light_rng, w, h, enabled=lighting)
     noise_seed = int(noise_rng.integers(0, 2 ** 63))
     frames = _VideoFrames(canvas, offsets, points, present, ident, light, noise_sigma, noise_seed,
-                          blur_sigma, (w, h), muted_colour(extra_rng, 30.0, 200.0, 60.0))
+                          blur_sigma, (w, h), muted_colour(extra_rng, lo=30.0, hi=200.0, chroma=60.0))
     if not lazy:
         frames = [frames[i] for i in range(n)]
     return SyntheticVideo(frames=frames, points=points, face_present=present, identity=ident,
@@ -272,7 +274,7 @@ def make_video(n_frames=300, seed=0, image_size=(320, 240), jump_at=None, no_fac
                           image_size=(w, h), seed=seed)
 
 
-def write_video(path, video, fps=None):
+def write_video(path: str | os.PathLike, video: SyntheticVideo, *, fps: float | None = None) -> tuple[str, str]:
     """Write a :class:`SyntheticVideo` with OpenCV and its ground truth as ``<stem>_gt.npz``.
 
     The codec follows the extension (:data:`aam.video.CODECS`): ``.mp4`` /
