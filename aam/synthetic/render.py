@@ -157,7 +157,7 @@ def _paint_face(canvas, pts, ident, head=True, clothes=(90.0, 70.0, 60.0)):
         line = start + np.linspace(0.0, 1.0, 8)[:, None] * (end - start)
         sides.append(ribbon(line, 0.013 * s, 0.013 * s))
         wing = spline(np.array([base, base + side * 0.018 * s * u - 0.045 * s * v,
-                                 base - side * 0.035 * s * u - 0.085 * s * v]), n=8)
+                                base - side * 0.035 * s * u - 0.085 * s * v]), n=8)
         wings.append(ribbon(wing, 0.006 * s, 0.006 * s))
     paint(sides, skin * 0.82, alpha=0.6 * k, soft=0.015 * s, exact=False)
     nose_dark = skin * (1.0 - 0.5 * k)

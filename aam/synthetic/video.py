@@ -100,7 +100,7 @@ class _VideoFrames(Sequence):
         pts = self._points[t] if self._present[t] else None
         rng = np.random.default_rng([self._noise_seed, t])
         return render_scene(pts, self._ident, bg, self._light, self._noise_sigma, rng, self._blur, True,
-                       self._clothes)
+                            self._clothes)
 
 
 def _events(value, default, n_frames, name, pairs):
