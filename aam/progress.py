@@ -1,5 +1,7 @@
 """Progress bars (tqdm) that cost nothing when switched off."""
 
+from tqdm import tqdm
+
 __all__ = ["progress"]
 
 
@@ -15,6 +17,9 @@ class _Silent:
     def update(self, n=1):
         pass
 
+    def set_postfix(self, *args, **kwargs):
+        pass
+
     def close(self):
         pass
 
@@ -23,6 +28,4 @@ def progress(iterable=None, total=None, desc=None, enabled=True, unit="img"):
     """A tqdm progress bar over `iterable` (or a manual one of `total`), or a silent stand-in."""
     if not enabled:
         return _Silent(iterable if iterable is not None else ())
-    from tqdm import tqdm
-
     return tqdm(iterable, total=total, desc=desc, unit=unit)

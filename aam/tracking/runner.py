@@ -1,0 +1,199 @@
+"""Running a tracker over a whole video: the loop, the CSV, the ``.pts`` files and the overlay video.
+
+Examples
+--------
+>>> import tempfile, os
+>>> video = aam.synthetic.make_video(5, seed=0)
+>>> images, shapes = aam.synthetic.make_dataset(20, seed=1, image_size=video.image_size)
+>>> model = aam.AAM.train(images, shapes, detector=False, start_regression={"n_samples": 2})
+>>> with tempfile.TemporaryDirectory() as folder:
+...     path, _ = aam.synthetic.write_video(os.path.join(folder, "talk.avi"), video)
+...     summary = track_video(model, path, out_csv=os.path.join(folder, "track.csv"),
+...                           box=aam.evaluation.bounding_box(video.points[0]), progress=False)
+...     header = open(os.path.join(folder, "track.csv")).readline().strip().split(",")
+>>> summary["frames"], header[:5]
+(5, ['frame', 'state', 'quality', 'x0', 'y0'])
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+
+import cv2
+import numpy as np
+
+from ..drawing import draw_label, draw_landmarks, to_bgr8
+from ..errors import ParameterError
+from ..landmarks import write_pts
+from ..progress import progress as progress_bar
+from ..video import VideoReader, VideoWriter, open_video
+from .tracker import STATES, Tracker
+
+__all__ = ["track_video", "draw_track", "csv_header"]
+
+
+_STATE_COLOURS = {"tracking": (60, 220, 60), "reacquired": (0, 220, 255), "lost": (60, 60, 235),
+                  "missing": (160, 160, 160)}
+
+
+def draw_track(frame, result, contours=None):
+    """A BGR copy of `frame` with the tracked landmarks and the state written on it.
+
+    Green: tracking, yellow: re-acquired, red text: lost. A missing frame
+    (None) gives None.
+    """
+    if frame is None:
+        return None
+    out = to_bgr8(frame)
+    colour = _STATE_COLOURS.get(result.state, (255, 255, 255))
+    if result.points is not None:
+        draw_landmarks(out, result.points, contours, colour)
+    q = "" if not np.isfinite(result.quality) else f" q={result.quality:.2f}"
+    return draw_label(out, f"{result.frame_index} {result.state}{q}", colour)
+
+
+class _Overlay(VideoWriter):
+    """The overlay video of :func:`track_video`: opened at the first frame, and a blank for a missing one."""
+
+    def __init__(self, path, fps):
+        super().__init__(path, fps, kind="overlay")
+
+    def blank(self):
+        if self.size is not None:
+            w, h = self.size
+            img = np.zeros((h, w, 3), np.uint8)
+            cv2.putText(img, "missing", (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (160, 160, 160), 1, cv2.LINE_AA)
+            self.write(img)
+
+
+def csv_header(n_points):
+    """The CSV header of :func:`track_video`: ``frame,state,quality,x0,y0,...``."""
+    return ["frame", "state", "quality"] + [f"{a}{i}" for i in range(n_points) for a in ("x", "y")]
+
+
+def track_video(model, source, out_csv=None, pts_dir=None, overlay=None, box=None, progress=True, tracker=None,
+                max_frames=None, on_frame=None, **tracker_options):
+    """Track a face through a video file, camera or image folder.
+
+    Parameters
+    ----------
+    model : aam.AAM or aam.ASM
+    source : str, path-like, int or VideoReader
+        As for :func:`open_video`.
+    out_csv : path, optional
+        One row per frame: ``frame,state,quality,x0,y0,...,x{N-1},y{N-1}``
+        (0-based pixels; coordinates and quality empty where the frame is
+        lost, state ``missing`` and all empty where it could not be decoded).
+    pts_dir : path, optional
+        Write ``<frame:06d>.pts`` (1-based, as :func:`aam.write_pts`) for
+        each frame with landmarks.
+    overlay : path, optional
+        Write a video (``.mp4``, ``.avi``, ...) of the frames with the
+        landmarks drawn (:func:`draw_track`).
+    box : (x, y, w, h), optional
+        Landmark box of the face in the first frame (default: the detector).
+    progress : bool
+        Show a tqdm bar (frames per second).
+    tracker : Tracker, optional
+        Default ``Tracker(model, **tracker_options)``.
+    max_frames : int, optional
+        Stop after this many frames.
+    on_frame : callable, optional
+        Called as ``on_frame(frame, result)`` after each frame.
+
+    Returns
+    -------
+    dict
+        ``frames``, ``tracking``, ``reacquired``, ``lost``, ``missing``
+        (counts), ``lost_fraction`` (of decoded frames), ``seconds``,
+        ``fps`` (end to end: decoding, tracking and writing),
+        ``fps_tracking`` (time in :meth:`Tracker.update` only),
+        ``median_update_ms``, ``thresholds`` and the output paths.
+    """
+    reader = source if isinstance(source, VideoReader) else open_video(source)
+    if tracker is None:
+        if reader.fps and "fps" not in tracker_options:
+            tracker_options["fps"] = reader.fps
+        tracker = Tracker(model, **tracker_options)
+    elif tracker_options:
+        raise ParameterError("track_video: give a tracker or tracker options, not both")
+    if box is not None:
+        tracker.start(box=box)
+    else:
+        tracker.reset()
+    n_points = model.n_points
+    contours = getattr(model, "contours", None)
+    counts = {s: 0 for s in STATES}
+    update_ms = []
+    csv_file = writer = None
+    ov = _Overlay(overlay, reader.fps or 25.0) if overlay is not None else None
+    if pts_dir is not None:
+        os.makedirs(pts_dir, exist_ok=True)
+    if out_csv is not None:
+        folder = os.path.dirname(os.fspath(out_csv))
+        if folder:
+            os.makedirs(folder, exist_ok=True)
+        csv_file = open(out_csv, "w", newline="", encoding="utf-8")
+        writer = csv.writer(csv_file)
+        writer.writerow(csv_header(n_points))
+    total = reader.frame_count if max_frames is None else min(max_frames, reader.frame_count or max_frames)
+    bar = progress_bar(total=total, desc="tracking", enabled=progress, unit="frame")
+
+    t_start = time.perf_counter()
+    n = 0
+    try:
+        for frame in reader:
+            if max_frames is not None and n >= max_frames:
+                break
+            result = tracker.update(frame)
+            n += 1
+            counts[result.state] += 1
+            update_ms.append(result.time_ms)
+            if writer is not None:
+                if result.points is not None:
+                    coords = [f"{v:.3f}" for v in np.asarray(result.points).ravel().tolist()]
+                else:
+                    coords = [""] * (2 * n_points)
+                q = f"{result.quality:.4f}" if np.isfinite(result.quality) and result.state != "missing" else ""
+                writer.writerow([result.frame_index, result.state, q] + coords)
+            if pts_dir is not None and result.points is not None:
+                write_pts(os.path.join(pts_dir, f"{result.frame_index:06d}.pts"), result.points)
+            if ov is not None:
+                if frame is None:
+                    ov.blank()
+                else:
+                    ov.write(draw_track(frame, result, contours))
+            if on_frame is not None:
+                on_frame(frame, result)
+            bar.update(1)
+            if n % 25 == 0:
+                bar.set_postfix(lost=counts["lost"], missing=counts["missing"], refresh=False)
+    finally:
+        seconds = time.perf_counter() - t_start
+        bar.close()
+        if csv_file is not None:
+            csv_file.close()
+        if ov is not None:
+            ov.close()
+        reader.close()
+    decoded = n - counts["missing"]
+    busy = sum(update_ms) / 1e3
+    return {
+        "source": reader.source,
+        "frames": n,
+        "tracking": counts["tracking"],
+        "reacquired": counts["reacquired"],
+        "lost": counts["lost"],
+        "missing": counts["missing"],
+        "lost_fraction": counts["lost"] / decoded if decoded else float("nan"),
+        "seconds": seconds,
+        "fps": n / seconds if seconds > 0 else float("nan"),
+        "fps_tracking": n / busy if busy > 0 else float("nan"),
+        "median_update_ms": float(np.median(update_ms)) if update_ms else float("nan"),
+        "thresholds": dict(tracker.thresholds),
+        "csv": None if out_csv is None else os.fspath(out_csv),
+        "pts_dir": None if pts_dir is None else os.fspath(pts_dir),
+        "overlay": None if overlay is None else os.fspath(overlay),
+    }
