@@ -1,13 +1,40 @@
-"""The ``aam`` command: train, info, synth, fit, eval, track, demo, figures, annotate."""
+"""The ``aam`` command: train, info, synth, fit, eval, track, demo, figures, annotate.
+
+Every error a user can cause -- a bad file, a bad option, a model of the
+wrong kind -- ends as one line on stderr and exit status 2, never a
+traceback; ``aam fit`` on a folder reports each image that failed and goes
+on (exit status 1 if any did).
+"""
+
+from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 import time
+from pathlib import Path
 
+import cv2
+import numpy as np
+
+from . import annotate_cli
+from .asm import ASM
+from .detection import detect_faces
+from .drawing import draw_fit
 from .errors import AAMError
+from .evaluation import bounding_box, normalised_error, perturbed_box, read_boxes, summarise_errors
+from .figures import write_figures
+from .landmarks import IMAGE_EXTENSIONS, load_dataset, write_pts
+from .loading import load_model
+from .model import AAM
+from .plots import plot_ced
 from .progress import progress
+from .synthetic import write_dataset
+from .tracking import calibrate_tracking, track_video
+from .validation import read_image
 
-__all__ = ["main"]
+__all__ = ["main", "build_parser", "summary"]
 
 
 def _size(text):
@@ -28,14 +55,11 @@ def _floats(text):
 
 
 def cmd_train(args):
-    from .landmarks import load_dataset
-    from .model import AAM
 
     t0 = time.perf_counter()
     data = load_dataset(args.data_dir)
     print(f"{len(data)} images with {data.shapes[0].shape[0]} landmarks from {args.data_dir}")
     if args.asm:
-        from .asm import ASM
 
         model = ASM.train(data.images, data.shapes, contours=data.contours, shape_variance=args.shape_variance)
     else:
@@ -43,7 +67,6 @@ def cmd_train(args):
                           shape_variance=args.shape_variance, texture_variance=args.texture_variance,
                           contours=data.contours, features=args.features, progress=not args.quiet)
     if args.tracking:
-        from .tracking import calibrate_tracking
 
         calibrate_tracking(model, data.images, data.shapes)       # thresholds go into model.meta
     model.save(args.out)
@@ -83,14 +106,12 @@ def summary(model):
 
 
 def cmd_info(args):
-    from .model import load_model
 
     print(summary(load_model(args.model)))
     return 0
 
 
 def cmd_synth(args):
-    from .synthetic import write_dataset
 
     paths = write_dataset(args.out, args.n, seed=args.seed, image_size=args.size, progress=not args.quiet)
     print(f"wrote {len(paths)} synthetic faces to {args.out}")
@@ -108,9 +129,7 @@ def _box(text):
 
 
 def _image_files(path):
-    import os
 
-    from .landmarks import IMAGE_EXTENSIONS
 
     if os.path.isdir(path):
         names = sorted(n for n in os.listdir(path) if os.path.splitext(n)[1].lower() in IMAGE_EXTENSIONS
@@ -135,16 +154,8 @@ def _fit_options(args, model=None):
 
 
 def cmd_fit(args):
-    import os
 
-    import cv2
 
-    from .detection import detect_faces
-    from .drawing import draw_fit
-    from .evaluation import read_boxes
-    from .landmarks import write_pts
-    from .model import load_model
-    from .validation import read_image
 
     model = load_model(args.model)
     boxes = read_boxes(args.boxes) if args.boxes else None
@@ -185,7 +196,6 @@ def cmd_fit(args):
 
 def evaluate(model, dataset, boxes, fit_options, show_progress=False):
     """Fit every image of `dataset` from its box; per-image errors, times and results."""
-    from .evaluation import normalised_error
 
     errors, initial, times, results = [], [], [], []
     items = list(zip(dataset.names, dataset.image_paths, dataset.shapes))
@@ -199,15 +209,12 @@ def evaluate(model, dataset, boxes, fit_options, show_progress=False):
 
 
 def _eval_boxes(args, dataset):
-    import numpy as np
 
-    from .evaluation import bounding_box, perturbed_box, read_boxes
 
     if args.boxes:
         table = read_boxes(args.boxes)
         boxes = []
         for name, path in zip(dataset.names, dataset.image_paths):
-            import os
             base = os.path.basename(path)
             if base not in table and name not in table:
                 raise AAMError(f"{args.boxes}: no box for {base}")
@@ -222,14 +229,8 @@ def _eval_boxes(args, dataset):
 
 
 def cmd_eval(args):
-    import json
 
-    import numpy as np
 
-    from .evaluation import summarise_errors
-    from .landmarks import load_dataset
-    from .model import load_model
-    from .plots import plot_ced
 
     model = load_model(args.model)
     data = load_dataset(args.test_dir, read_images=False)
@@ -255,17 +256,8 @@ def cmd_eval(args):
 
 
 def cmd_demo(args):
-    import json
-    from pathlib import Path
 
-    import cv2
-    import numpy as np
 
-    from .drawing import draw_fit
-    from .evaluation import perturbed_box, summarise_errors
-    from .landmarks import load_dataset, write_pts
-    from .model import AAM
-    from .plots import plot_ced
 
     data_dir = Path(args.data)
     if not (data_dir / "train").is_dir() or not (data_dir / "test").is_dir():
@@ -300,8 +292,6 @@ def cmd_demo(args):
 
 
 def cmd_track(args):
-    from .model import load_model
-    from .tracking import track_video
 
     model = load_model(args.model)
     options = {"smoothing": "one_euro" if args.smooth else None}
@@ -317,7 +307,6 @@ def cmd_track(args):
 
 
 def cmd_figures(args):
-    from .figures import write_figures
 
     paths = write_figures(args.out, data_dir=args.data, seed=args.seed)
     for path in paths:
@@ -414,19 +403,23 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_figures)
 
-    from . import annotate_cli
 
     annotate_cli.add_parser(sub)
     return parser
 
 
-def main(argv=None):
+def main(argv=None) -> int:
+    """Run the ``aam`` command with `argv` (default ``sys.argv[1:]``); the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
     except AAMError as exc:
         print(f"aam {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:                  # a file that cannot be written, a full disk, ...
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"aam {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

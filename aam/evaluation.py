@@ -7,9 +7,16 @@ inter-ocular variant divides by the distance between the outer eye corners
 (points 36 and 45, 0-based).
 """
 
+from __future__ import annotations
+
+import json
+import os
+
 import numpy as np
 
-from .errors import ShapeError
+from .errors import AAMError, ShapeError
+from .geometry import fit_similarity
+from .progress import progress as progress_bar
 from .validation import as_points
 
 __all__ = [
@@ -96,11 +103,6 @@ def read_boxes(path):
 
     Names are image file names; they are also reachable by stem.
     """
-    import json
-    import os
-
-    from .errors import AAMError
-
     try:
         with open(path, encoding="utf-8") as f:
             raw = json.load(f)
@@ -129,18 +131,12 @@ def shifted_start(shape_model, truth, magnitude, rng, relation=None):
     ground truth's box, moved by `magnitude` face sizes in a random direction
     and scaled by ``exp(+-magnitude)``."""
     size = face_size(truth)
-    a, b, tx, ty = _similarity_to(shape_model.mean, truth)
+    a, b, tx, ty = fit_similarity(shape_model.mean, truth)
     angle = rng.uniform(0, 2 * np.pi)
     shift = magnitude * size * np.array([np.cos(angle), np.sin(angle)])
     scale = np.exp(magnitude * rng.choice([-1.0, 1.0]))
     mean = shape_model.mean
     return (mean @ np.array([[a, b], [-b, a]])) * scale + np.array([tx, ty]) + shift
-
-
-def _similarity_to(mean, truth):
-    from .procrustes import _fit_similarity
-
-    return _fit_similarity(mean, truth)
 
 
 def convergence_experiment(model, images, shapes, magnitudes, methods, n_trials=1, seed=0,
@@ -166,10 +162,8 @@ def convergence_experiment(model, images, shapes, magnitudes, methods, n_trials=
     rng = np.random.default_rng(seed)
     starts = [[[shifted_start(model.shape_model, gt, m, rng) for _ in range(n_trials)] for gt in shapes]
               for m in magnitudes]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(methods) * len(magnitudes) * len(shapes) * n_trials, desc="convergence", unit="fit")
+    bar = progress_bar(total=len(methods) * len(magnitudes) * len(shapes) * n_trials, desc="convergence",
+                       enabled=progress, unit="fit")
     errors = {}
     for name, options in methods.items():
         fitter, options = options if isinstance(options, tuple) else (model, {**fit_options, **options})
@@ -180,11 +174,9 @@ def convergence_experiment(model, images, shapes, magnitudes, methods, n_trials=
                 for start in trials:
                     r = fitter.fit(image, initial_shape=start, keep_history=False, **options)
                     e.append(normalised_error(r.points, gt))
-                    if bar is not None:
-                        bar.update(1)
+                    bar.update(1)
             errors[name].append(e)
-    if bar is not None:
-        bar.close()
+    bar.close()
     converged = {float(t): {name: [float(np.mean(np.array(e) < t)) for e in per_mag]
                             for name, per_mag in errors.items()} for t in thresholds}
     return {"magnitudes": [float(m) for m in magnitudes], "thresholds": [float(t) for t in thresholds],

@@ -4,11 +4,29 @@ A Facemark user switches in one line::
 
     facemark = aam.createFacemarkAAM(aam.load_model("model.npz"))
     ok, landmarks = facemark.fit(image, faces)     # faces from a detector
+
+Examples
+--------
+>>> data = aam.load_dataset("data/synthetic/train")
+>>> model = aam.AAM.train(data.images[:20], data.shapes[:20], detector=False,
+...                       start_regression={"n_samples": 2})
+>>> facemark = createFacemarkAAM(model, box_kind="landmarks")
+>>> image, truth = data[0]
+>>> ok, landmarks = facemark.fit(image, np.array([aam.evaluation.bounding_box(truth)]))
+>>> ok, landmarks[0].shape, landmarks[0].dtype
+(True, (1, 68, 2), dtype('float32'))
 """
+
+from __future__ import annotations
+
+import os
 
 import numpy as np
 
-from .errors import AAMError
+from .boxes import check_box
+from .errors import ParameterTypeError, ShapeError
+from .fitting.protocol import LandmarkModel
+from .loading import load_model
 
 __all__ = ["FacemarkAAM", "createFacemarkAAM"]
 
@@ -18,7 +36,9 @@ class FacemarkAAM:
 
     Parameters
     ----------
-    model : AAM (or any model with ``fit(image, box=...)``)
+    model : aam.AAM or aam.ASM, optional
+        Any :class:`~aam.fitting.protocol.LandmarkModel`; or load one later
+        with :meth:`loadModel`.
     box_kind : {"detector", "landmarks"}
         What the boxes passed to :meth:`fit` are. Detector boxes use the
         detector relation learnt at training when the model has one.
@@ -26,23 +46,29 @@ class FacemarkAAM:
         Passed to ``model.fit`` (``method``, ``criteria``, ...).
     """
 
-    def __init__(self, model, box_kind="detector", **fit_options):
+    def __init__(self, model: LandmarkModel | None = None, box_kind: str = "detector", **fit_options):
+        if model is not None and not isinstance(model, LandmarkModel):
+            raise ParameterTypeError(f"model: expected an aam model (use aam.load_model), got {type(model).__name__}")
         self.model = model
         self.box_kind = box_kind
         self.fit_options = fit_options
         self.last_results = []
 
-    def loadModel(self, path):
+    def loadModel(self, path: str | os.PathLike) -> None:
         """Load a model file (Facemark's ``loadModel``)."""
-        from .model import load_model
-
         self.model = load_model(path)
 
-    def fit(self, image, faces):
-        """Fit every face box; returns ``(ok, [ (1, N, 2) float32 arrays ])``."""
-        faces = np.asarray(faces, dtype=np.float64).reshape(-1, 4)
+    def fit(self, image: np.ndarray, faces) -> tuple[bool, list[np.ndarray]]:
+        """Fit every face box ``(x, y, w, h)``; returns ``(ok, [ (1, N, 2) float32 arrays ])``."""
+        if self.model is None:
+            raise ParameterTypeError("facemark: no model (give one to createFacemarkAAM or call loadModel)")
+        try:
+            rows = np.asarray(faces, dtype=np.float64).reshape(-1, 4)
+        except (TypeError, ValueError):
+            raise ShapeError(f"faces: expected (K, 4) boxes (x, y, w, h), got {faces!r}") from None
+        faces = [check_box(box, name="faces") for box in rows]
         landmarks, self.last_results = [], []
-        relations = getattr(self.model, "meta", {}).get("box_init", {})
+        relations = self.model.meta.get("box_init", {})
         kind = self.box_kind if relations.get(self.box_kind) is not None else "landmarks"
         for box in faces:
             initial = self.model.shape_from_box(box, kind=kind)
@@ -52,8 +78,6 @@ class FacemarkAAM:
         return len(landmarks) > 0, landmarks
 
 
-def createFacemarkAAM(model=None, **fit_options):
-    """Create a Facemark-style fitter around an `aam` model (or load it later)."""
-    if model is not None and not hasattr(model, "fit"):
-        raise AAMError("createFacemarkAAM: model must be an aam model (use aam.load_model)")
+def createFacemarkAAM(model: LandmarkModel | None = None, **fit_options) -> FacemarkAAM:
+    """Create a Facemark-style fitter around an `aam` model (or load it later with ``loadModel``)."""
     return FacemarkAAM(model, **fit_options)

@@ -17,9 +17,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .drawing import to_bgr8
+from .drawing import draw_landmarks, to_bgr8
+from .errors import ParameterError
 from .evaluation import normalised_error, perturbed_box
-from .plots import _pyplot
+from .landmarks import load_dataset
+from .model import AAM
+from .plots import pyplot
 
 __all__ = [
     "write_figures",
@@ -60,7 +63,7 @@ def _plot_shape(ax, points, contours, color, lw=1.2, ms=2.5, alpha=1.0, label=No
 def _save(fig, path):
     path = os.fspath(path)
     fig.savefig(path, dpi=DPI)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return path
 
 
@@ -88,7 +91,7 @@ def mode_sweep(shape_model, mode, sigmas=(-2.0, 0.0, 2.0)):
     True
     """
     if not 0 <= int(mode) < shape_model.n_modes:
-        raise ValueError(f"mode: must be in [0, {shape_model.n_modes}), got {mode}")
+        raise ParameterError(f"mode: must be in [0, {shape_model.n_modes}), got {mode}")
     out = []
     for s in sigmas:
         c = np.zeros(shape_model.n_modes)
@@ -126,7 +129,7 @@ def modes_figure(model, path, n_modes=3, sigma=2.0):
     str
         `path`.
     """
-    plt = _pyplot()
+    plt = pyplot()
     sm = getattr(model, "shape_model", model)
     k = max(1, min(int(n_modes), sm.n_modes))
     values = (-sigma, 0.0, sigma)
@@ -177,12 +180,12 @@ def shape_space_figure(model, train_shapes, path, test_shapes=None, train_images
     str
         `path`.
     """
-    from matplotlib.offsetbox import AnnotationBbox, OffsetImage
+    from matplotlib.offsetbox import AnnotationBbox, OffsetImage  # noqa: PLC0415 -- import cost (aam.plots.pyplot)
 
-    plt = _pyplot()
+    plt = pyplot()
     sm = getattr(model, "shape_model", model)
     if sm.n_modes < 2:
-        raise ValueError("model: the shape space figure needs at least 2 shape modes")
+        raise ParameterError("model: the shape space figure needs at least 2 shape modes")
     c_train = shape_coordinates(sm, train_shapes)
     c_test = shape_coordinates(sm, test_shapes) if test_shapes is not None and len(test_shapes) else None
     evr = sm.explained_variance_ratio
@@ -254,8 +257,6 @@ def _thumbnail(image, points, size, shape_model):
 
 def _glyph(shape, contours, size):
     """A small white RGB image with `shape` drawn on it."""
-    from .drawing import draw_landmarks
-
     lo, hi = shape.min(axis=0), shape.max(axis=0)
     scale = 0.85 * size / max(hi - lo)
     pts = (shape - (lo + hi) / 2) * scale + (size - 1) / 2
@@ -291,7 +292,7 @@ def basis_figure(model, path, n_columns=5, sigma=2.0):
     str
         `path`.
     """
-    plt = _pyplot()
+    plt = pyplot()
     n_columns = max(3, int(n_columns))
     sm = model.shape_model
     lv = model.levels[-1]
@@ -387,7 +388,7 @@ def fit_figure(model, image, ground_truth, path, seed=0, method="aic", n_interme
     str
         `path`.
     """
-    plt = _pyplot()
+    plt = pyplot()
     gt = np.asarray(ground_truth, dtype=np.float64)
     box = perturbed_box(gt, np.random.default_rng(seed))
     result = model.fit(image, box=box, method=method)
@@ -500,9 +501,6 @@ def write_figures(out_dir, data_dir="data/synthetic", seed=0, model=None):
     list of str
         Paths of ``modes.png``, ``shape_space.png``, ``basis.png``, ``fit.png``.
     """
-    from .landmarks import load_dataset
-    from .model import AAM
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     data = _resolve_data_dir(data_dir)
@@ -512,7 +510,7 @@ def write_figures(out_dir, data_dir="data/synthetic", seed=0, model=None):
         model = AAM.train(train.images, train.shapes, contours=train.contours, detector=False,
                           features="intensity")
     if model.features != "intensity":
-        raise ValueError(f"figures: need an intensity model to draw textures, got features={model.features!r}")
+        raise ParameterError(f"figures: need an intensity model to draw textures, got features={model.features!r}")
     paths = [
         modes_figure(model, out / "modes.png"),
         shape_space_figure(model, train.shapes, out / "shape_space.png",

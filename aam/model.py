@@ -498,7 +498,9 @@ def _start_options(value):
                                  f"known: {', '.join(options)}")
         options.update(value)
     for key in ("n_stages", "n_samples"):
-        options[key] = as_count(options[key], f"start_regression: {key}", minimum=1)
+        options[key] = as_count(options[key], f"start_regression: {key}")
+        if options[key] < 1:
+            raise ParameterError(f"start_regression: {key} must be >= 1, got {options[key]!r}")
     for key in ("ridge", "perturbation", "rotation"):
         if not isinstance(options[key], (int, float, np.integer, np.floating)) or not float(options[key]) >= 0:
             raise ParameterError(f"start_regression: {key} must be >= 0, got {options[key]!r}")

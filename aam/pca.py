@@ -1,8 +1,23 @@
-"""Principal component analysis with modes measured in standard deviations."""
+"""Principal component analysis with modes measured in standard deviations.
+
+Examples
+--------
+>>> rng = np.random.default_rng(0)
+>>> data = rng.normal(size=(200, 1)) * [3.0, 1.0, 0.0] + rng.normal(0, 0.01, (200, 3))
+>>> pca = PCA.fit(data, variance=0.99)
+>>> pca.n_modes, bool(abs(pca.sigmas[0] - 3.16) < 0.3)
+(1, True)
+>>> c = pca.project(data[:2])                   # coordinates in standard deviations
+>>> np.allclose(pca.instance(c), data[:2], atol=0.05)
+True
+"""
+
+from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .errors import AAMError, ShapeError
+from .errors import AAMError, ParameterError, ShapeError
 
 __all__ = ["PCA"]
 
@@ -24,7 +39,7 @@ class PCA:
         Variance of the data over all directions (kept or not).
     """
 
-    def __init__(self, mean, components, variances, total_variance):
+    def __init__(self, mean: ArrayLike, components: ArrayLike, variances: ArrayLike, total_variance: float):
         self.mean = np.asarray(mean, dtype=np.float64)
         components = np.asarray(components)
         # float32 modes are kept as they are (large texture models); anything else is float64
@@ -33,7 +48,8 @@ class PCA:
         self.total_variance = float(total_variance)
 
     @classmethod
-    def fit(cls, data, n_modes=None, variance=0.98, min_variance=1e-12, max_modes=None):
+    def fit(cls, data: ArrayLike, *, n_modes: int | None = None, variance: float = 0.98, min_variance: float = 1e-12,
+            max_modes: int | None = None) -> PCA:
         """Fit the model to the rows of `data`.
 
         Parameters
@@ -56,7 +72,7 @@ class PCA:
         if not np.all(np.isfinite(data)):
             raise ShapeError("data: contains NaN or inf")
         if not 0 < variance <= 1:
-            raise ValueError(f"variance: must be in (0, 1], got {variance}")
+            raise ParameterError(f"variance: must be in (0, 1], got {variance}")
         mean = data.mean(axis=0)
         centred = data - mean
         _, s, vt = np.linalg.svd(centred, full_matrices=False)
@@ -72,16 +88,16 @@ class PCA:
         return cls(mean, vt[:n_modes], var[:n_modes], total)
 
     @property
-    def n_modes(self):
+    def n_modes(self) -> int:
         return len(self.variances)
 
     @property
-    def sigmas(self):
+    def sigmas(self) -> np.ndarray:
         """Standard deviation of each mode."""
         return np.sqrt(self.variances)
 
     @property
-    def explained_variance_ratio(self):
+    def explained_variance_ratio(self) -> np.ndarray:
         """Fraction of the total variance each mode explains."""
         return self.variances / self.total_variance
 
@@ -93,24 +109,25 @@ class PCA:
             raise ShapeError("coordinates: contain NaN or inf")
         return c
 
-    def instance(self, c):
+    def instance(self, c: ArrayLike) -> np.ndarray:
         """Return ``mean + sum_k c_k sigma_k e_k``; missing trailing `c` are zero."""
         c = self._check_coords(c)
         k = c.shape[-1]
         return self.mean + (c * self.sigmas[:k]) @ self.components[:k]
 
-    def project(self, x):
+    def project(self, x: ArrayLike) -> np.ndarray:
         """Return the coordinates (in sigma units) of `x` in the model."""
         x = np.asarray(x, dtype=np.float64)
         if x.shape[-1] != self.mean.shape[0]:
             raise ShapeError(f"sample: expected length {self.mean.shape[0]}, got {x.shape[-1]}")
         return ((x - self.mean) @ self.components.T) / self.sigmas
 
-    def reconstruct(self, x):
+    def reconstruct(self, x: ArrayLike) -> np.ndarray:
         """Return the closest point of the model subspace to `x`."""
         return self.instance(self.project(x))
 
-    def to_arrays(self, prefix):
+    def to_arrays(self, prefix: str) -> dict:
+        """The model's arrays, keyed ``prefix + name`` (for a model file)."""
         return {
             f"{prefix}mean": self.mean,
             f"{prefix}components": self.components,
@@ -119,7 +136,8 @@ class PCA:
         }
 
     @classmethod
-    def from_arrays(cls, arrays, prefix):
+    def from_arrays(cls, arrays: dict, prefix: str) -> PCA:
+        """The model written by :meth:`to_arrays`."""
         try:
             return cls(arrays[f"{prefix}mean"], arrays[f"{prefix}components"],
                        arrays[f"{prefix}variances"], arrays[f"{prefix}total_variance"])

@@ -1,24 +1,34 @@
 """Plots (matplotlib, written to PNG files without a display)."""
 
+from __future__ import annotations
+
+import os
+
 import numpy as np
 
 from .evaluation import ced_curve
 
-__all__ = ["plot_ced"]
+__all__ = ["plot_ced", "plot_convergence", "pyplot"]
 
 
-def _pyplot():
-    import matplotlib
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (no display needed).
+
+    Imported when a plot is first drawn, not with the package: it takes
+    1.8 s here, more than the rest of ``import aam``.
+    """
+    import matplotlib  # noqa: PLC0415 -- import cost, see the docstring
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415
 
     return plt
 
 
-def plot_ced(errors_by_name, path, max_error=0.1, title="Cumulative error distribution"):
-    """Write a CED plot of several methods' normalised errors to `path`."""
-    plt = _pyplot()
+def plot_ced(errors_by_name: dict, path: str | os.PathLike, *, max_error: float = 0.1,
+             title: str = "Cumulative error distribution"):
+    """Write a CED plot of several methods' normalised errors to `path`; returns `path`."""
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
     for name, errors in errors_by_name.items():
         t, frac = ced_curve(errors, max_error=max_error)
@@ -38,10 +48,10 @@ def plot_ced(errors_by_name, path, max_error=0.1, title="Cumulative error distri
     return path
 
 
-def plot_convergence(result, path, title="Convergence from perturbed starts"):
+def plot_convergence(result: dict, path: str | os.PathLike, *, title: str = "Convergence from perturbed starts"):
     """Plot :func:`aam.evaluation.convergence_experiment` output: fraction converged vs perturbation,
-    one panel per threshold."""
-    plt = _pyplot()
+    one panel per threshold; returns `path`."""
+    plt = pyplot()
     thresholds = result["thresholds"]
     fig, axes = plt.subplots(1, len(thresholds), figsize=(5.5 * len(thresholds), 4.2), dpi=110, squeeze=False)
     mags = result["magnitudes"]

@@ -40,7 +40,7 @@ from ..shape_model import ShapeModel, chi_bound
 from ..validation import as_count, as_gray, check_training_set
 from .profiles import TINY, profile_rows, sample_profiles
 from .pyramid import crop_pyramid
-from .search import DEFAULT_ASM_CRITERIA, FIRST_MODE_STARTS, ASMFitter
+from .search import FIRST_MODE_STARTS, ASMFitter
 
 __all__ = ["ASM", "load_asm"]
 
@@ -283,7 +283,7 @@ class ASM:
             Start from these landmarks instead (projected onto the model; a
             single hypothesis).
         criteria : (type, max_iter, eps), optional
-            OpenCV-style termination per level. Default :data:`DEFAULT_ASM_CRITERIA`.
+            OpenCV-style termination per level. Default :data:`aam.asm.search.DEFAULT_ASM_CRITERIA`.
         keep_history : bool
             Record the landmarks after every iteration (of the hypothesis kept).
         method : {"asm"}

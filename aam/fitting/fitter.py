@@ -170,6 +170,10 @@ class Fitter:
             self._regression = regressor.compiled_form(data)
         self._no_regression = StartRegressor.no_regression(self.algorithms[0].d)
 
+    def _refine_start(self, view, shape):
+        """The start regression on the coarsest level's `view` (for :func:`fit_levels`)."""
+        return self._regressor.refine(self._regression_data, view, shape, self._regression)
+
     @property
     def method(self) -> str:
         return self.settings.method
@@ -256,12 +260,7 @@ class Fitter:
                 algos, self.reference_scales, self._regression if regress else self._no_regression, mean,
                 model.features, gray, origin, block, start, max_iter, eps, keep_history)
         else:
-            refine = None
-            if regress:
-                data, form, regressor = self._regression_data, self._regression, self._regressor
-
-                def refine(view, shape):
-                    return regressor.refine(data, view, shape, form)
+            refine = self._refine_start if regress else None
             shape, history, costs, n_iter, status, c, settled = fit_levels(
                 algos, self.reference_scales, refine, model.features, gray, origin, block, start, max_iter, eps,
                 n_starts, keep_history)
