@@ -32,13 +32,19 @@ import os
 import sys
 import threading
 import urllib.parse
+import webbrowser
 from collections import Counter
 
+import cv2
 import numpy as np
 
+from aam.detection import detect_faces
 from aam.errors import AAMError, LandmarkFileError
 from aam.landmarks import IMAGE_EXTENSIONS, IBUG68_CONTOURS, default_contours, read_pts, write_pts
 from aam.landmarks.text import write_text_atomic
+from aam.loading import load_model
+from aam.synthetic import face_shape
+from aam.validation import read_image
 
 __all__ = ["Template", "Workspace", "Refused", "make_server", "serve", "point_names", "MAX_BODY"]
 
@@ -120,7 +126,6 @@ class Template:
     @classmethod
     def builtin(cls):
         """The 68-point iBUG markup, laid out as the synthetic mean face."""
-        from aam.synthetic import face_shape
 
         return cls(face_shape(), IBUG68_CONTOURS, source="built-in 68-point iBUG markup")
 
@@ -178,7 +183,6 @@ def load_template(spec):
     if ext == ".pts":
         return Template.from_pts(spec), None
     if ext == ".npz":
-        from aam.model import load_model
 
         model = load_model(spec)
         return Template.from_model(model, source=f"{model.kind} {os.path.basename(spec)}"), model
@@ -409,8 +413,6 @@ class Workspace:
     # -- the model -----------------------------------------------------------
     def propose(self, name, box=None):
         """Fit the model to image `name` from `box` (x, y, w, h), else from a detected face."""
-        from aam.detection import detect_faces
-        from aam.validation import read_image
 
         if self.model is None:
             raise Refused(409, "no model: start with --template MODEL.npz to use propose")
@@ -605,11 +607,7 @@ class Handler(http.server.BaseHTTPRequestHandler):
             with open(path, "rb") as f:
                 body = f.read()
             return self._send(200, body, BROWSER_IMAGES[ext])
-        import cv2  # TIFF: browsers do not show it, send PNG
-
-        from aam.validation import read_image
-
-        ok, buf = cv2.imencode(".png", read_image(path))
+        ok, buf = cv2.imencode(".png", read_image(path))          # TIFF: browsers do not show it, send PNG
         if not ok:
             raise Refused(422, f"{name}: cannot be converted for the browser")
         self._send(200, buf.tobytes(), "image/png")
@@ -670,7 +668,6 @@ def serve(server, open_browser=False, out=sys.stdout):
           + (f", model {ws.model.kind} for propose" if ws.model is not None else ""), file=out)
     print(f"aam annotate: open {server.url} in a browser (Ctrl+C stops)", file=out, flush=True)
     if open_browser:
-        import webbrowser
 
         try:
             webbrowser.open(server.url)
