@@ -39,7 +39,7 @@ from .fitting.fitter import Fitter, fitter_settings
 from .fitting.result import FitResult
 from .fitting.views import fit_region, level_view
 from .geometry import fit_similarity, similarity_scale
-from .model_file import read_model_file, write_model_file
+from .model_file import write_model_file
 from .progress import progress as progress_bar
 from .shape_model import ShapeModel
 from .start_regression import StartRegressor
@@ -111,7 +111,8 @@ class AAM:
         self.features = features
         self.meta = dict(meta or {})
         self.start_regressor = start_regressor
-        self._fitters = {}        # the fitters built by fitter(), by their settings
+        self._fitters = {}        # the fitters built by fitter(), by their checked settings
+        self._asked = {}          # and by the arguments that asked for them
 
     # -- training ---------------------------------------------------------
     @classmethod
@@ -264,10 +265,20 @@ class AAM:
 
         See :class:`aam.fitting.Fitter` for the parameters.
         """
+        asked = (method, prior, n_shape, n_appearance, levels)
+        try:
+            return self._asked[asked]               # asked for so before: no checks to redo
+        except (KeyError, TypeError):               # new, or unhashable (counts given as a list)
+            pass
         settings = fitter_settings(self, method, prior, n_shape, n_appearance, levels)
         if settings not in self._fitters:
             self._fitters[settings] = Fitter(self, **settings._asdict())
-        return self._fitters[settings]
+        fitter = self._fitters[settings]
+        try:
+            self._asked[asked] = fitter
+        except TypeError:
+            pass
+        return fitter
 
     def fit(self, image: np.ndarray, *, box=None, initial_shape=None, method: str = "aic", criteria=None,
             prior: bool = True, n_shape=None, n_appearance=None, n_starts: int | None = None,
@@ -418,13 +429,6 @@ class AAM:
             meta["start_regression"] = {"n_stages": self.start_regressor.n_stages,
                                         "n_shape": self.start_regressor.n_shape}
         write_model_file(path, self.kind, meta, arrays)
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> AAM:
-        """Read a model written by :meth:`save`; raises `ModelFileError` naming the file."""
-        path = os.fspath(path)
-        meta, arrays = read_model_file(path, kind=cls.kind)
-        return cls.from_model_file(path, meta, arrays)
 
     @classmethod
     def from_model_file(cls, path: str, meta: dict, arrays: dict) -> AAM:

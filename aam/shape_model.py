@@ -114,27 +114,33 @@ class ShapeModel:
 
     # -- basic properties -------------------------------------------------
     @property
-    def mean(self):
+    def mean(self) -> np.ndarray:
+        """The mean shape ``(N, 2)`` (centred, unit norm)."""
         return self.pca.mean.reshape(-1, 2)
 
     @property
-    def n_points(self):
+    def n_points(self) -> int:
+        """Number of landmarks."""
         return self.pca.mean.shape[0] // 2
 
     @property
-    def n_modes(self):
+    def n_modes(self) -> int:
+        """Number of modes."""
         return self.pca.n_modes
 
     @property
-    def modes(self):
+    def modes(self) -> np.ndarray:
+        """The orthonormal modes ``(K, N, 2)``."""
         return self.pca.components.reshape(self.n_modes, -1, 2)
 
     @property
-    def sigmas(self):
+    def sigmas(self) -> np.ndarray:
+        """Standard deviation of the training shapes along each mode."""
         return self.pca.sigmas
 
     @property
-    def explained_variance_ratio(self):
+    def explained_variance_ratio(self) -> np.ndarray:
+        """Fraction of the shape variance each mode explains."""
         return self.pca.explained_variance_ratio
 
     def similarity_basis(self) -> np.ndarray:

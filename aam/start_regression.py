@@ -51,16 +51,17 @@ class StartRegressor:
         Shape modes the shape is projected onto after each stage.
     """
 
-    def __init__(self, stages, n_shape):
+    def __init__(self, stages, n_shape: int):
         self.stages = [np.ascontiguousarray(R, dtype=np.float32) for R in stages]
         self.n_shape = int(n_shape)
 
     @property
-    def n_stages(self):
+    def n_stages(self) -> int:
+        """Number of stages of the cascade."""
         return len(self.stages)
 
     @classmethod
-    def train(cls, data, views, starts, truths, n_stages=3, ridge=1.0, progress=None):
+    def train(cls, data, views, starts, truths, n_stages: int = 3, ridge: float = 1.0, progress=None) -> StartRegressor:
         """Learn the cascade from displaced starts on training images.
 
         Parameters
@@ -136,11 +137,13 @@ class StartRegressor:
                               (data.mean_flat, data.scaled_modes, data.unscaled_modes))
 
     # -- files ------------------------------------------------------------
-    def to_arrays(self, prefix):
+    def to_arrays(self, prefix: str) -> dict:
+        """The cascade's arrays, keyed ``prefix + stage<k>`` (for a model file)."""
         return {f"{prefix}stage{k}": R for k, R in enumerate(self.stages)}
 
     @classmethod
-    def from_arrays(cls, arrays, prefix, n_stages, n_shape, n_features, n_points, path="model"):
+    def from_arrays(cls, arrays: dict, prefix: str, n_stages: int, n_shape: int, n_features: int, n_points: int,
+                    path: str = "model") -> StartRegressor:
         """Read a cascade written by :meth:`to_arrays`, checking every stage's size."""
         stages = []
         for k in range(int(n_stages)):

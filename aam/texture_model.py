@@ -116,23 +116,28 @@ class TextureModel:
         return cls(pca, textures.shape[1:], np.mean(stats, axis=0))
 
     @property
-    def n_modes(self):
+    def n_modes(self) -> int:
+        """Number of texture modes."""
         return self.pca.n_modes
 
     @property
-    def mean(self):
+    def mean(self) -> np.ndarray:
+        """The mean normalised texture, of `texture_shape`."""
         return self.pca.mean.reshape(self.texture_shape)
 
     @property
-    def modes(self):
+    def modes(self) -> np.ndarray:
+        """The orthonormal modes ``(K,) + texture_shape``."""
         return self.pca.components.reshape((self.n_modes,) + self.texture_shape)
 
     @property
-    def sigmas(self):
+    def sigmas(self) -> np.ndarray:
+        """Standard deviation of the training textures along each mode."""
         return self.pca.sigmas
 
     @property
-    def explained_variance_ratio(self):
+    def explained_variance_ratio(self) -> np.ndarray:
+        """Fraction of the texture variance each mode explains."""
         return self.pca.explained_variance_ratio
 
     def instance(self, b: ArrayLike = ()) -> np.ndarray:

@@ -156,33 +156,49 @@ def tracking(base, workdir, model_path):
     model.save(workdir / "lfpw_calibrated.npz")
     models = {"new": aam.load_model(workdir / "lfpw_calibrated.npz"),
               "base": base.load_model(workdir / "lfpw_calibrated.npz")}
-    trackers = {"new": aam.Tracker(models["new"]), "base": base.Tracker(models["base"])}
-    counts = {k: {} for k in trackers}
-    busy = {k: 0.0 for k in trackers}
-    largest = 0.0
     cap = cv2.VideoCapture(str(video))
-    n = 0
+    frames = []
     while True:
         ok, frame = cap.read()
         if not ok:
             break
+        frames.append(frame)
+    cap.release()
+    for warm in (aam.Tracker(models["new"]), base.Tracker(models["base"])):    # compile, fill caches
+        for frame in frames[:3]:
+            warm.update(frame)
+    trackers = {"new": aam.Tracker(models["new"]), "base": base.Tracker(models["base"])}
+    counts = {k: {} for k in trackers}
+    busy = {k: 0.0 for k in trackers}
+    tracks = {k: [] for k in trackers}
+    differences = []
+    for n, frame in enumerate(frames):
         out = {}
         for name in (("base", "new") if n % 2 == 0 else ("new", "base")):
             t0 = time.perf_counter()
             out[name] = trackers[name].update(frame)
             busy[name] += time.perf_counter() - t0
             counts[name][out[name].state] = counts[name].get(out[name].state, 0) + 1
+            tracks[name].append(out[name].points)
         if out["base"].points is not None and out["new"].points is not None:
-            largest = max(largest, float(np.abs(out["base"].points - out["new"].points).max()))
+            differences.append(float(np.abs(out["base"].points - out["new"].points).max()))
         elif (out["base"].points is None) != (out["new"].points is None):
-            largest = float("inf")
-        n += 1
-    cap.release()
-    result = {"frames": n, "states": counts, "max_point_difference": largest,
-              "fps": {k: n / v for k, v in busy.items()}, "time_ratio": busy["new"] / busy["base"]}
-    print(f"\nfranck.mp4, {n} frames: states base {counts['base']}, new {counts['new']}; "
-          f"largest landmark difference {largest:.1e} px; tracking {result['fps']['base']:.0f} -> "
-          f"{result['fps']['new']:.0f} frames/s (time new / base {result['time_ratio']:.3f})")
+            differences.append(float("inf"))
+    differences = np.array(differences)
+    jitter = {k: float(np.mean([aam.tracking.residual_motion(a, b) / aam.evaluation.face_size(b)
+                                for a, b in zip(v[:-1], v[1:]) if a is not None and b is not None]))
+              for k, v in tracks.items()}
+    n = len(frames)
+    result = {"frames": n, "states": counts, "jitter": jitter, "fps": {k: n / v for k, v in busy.items()},
+              "time_ratio": busy["new"] / busy["base"], "point_difference": {
+                  "median": float(np.median(differences)), "p99": float(np.percentile(differences, 99)),
+                  "max": float(differences.max()), "frames_over_1px": int(np.sum(differences > 1.0))}}
+    d = result["point_difference"]
+    print(f"\nfranck.mp4, {n} frames: states base {counts['base']}, new {counts['new']}; jitter (face sizes) "
+          f"base {jitter['base']:.5f}, new {jitter['new']:.5f}; landmark difference median {d['median']:.1e} px, "
+          f"99th percentile {d['p99']:.1e}, max {d['max']:.1f} ({d['frames_over_1px']} frames over 1 px); "
+          f"tracking {result['fps']['base']:.0f} -> {result['fps']['new']:.0f} frames/s "
+          f"(time new / base {result['time_ratio']:.3f})")
     return result
 
 
@@ -200,7 +216,7 @@ def main():
     print(f"base: {args.base} ({base.__file__}); new: {aam.__file__}")
     report = {"base": args.base}
     splits = {"imm": imm_split, "lfpw": lfpw_split}
-    for name in args.data.split(","):
+    for name in filter(None, args.data.split(",")):
         train, test, boxes = splits[name]()
         report[name] = fitting(base, name, train, test, boxes, workdir, train_both=(name == "imm"))
     if args.tracking:

@@ -26,6 +26,8 @@ coarse-to-fine loop. Points are ``(N, 2)`` arrays, poses ``(a, b, tx, ty)``
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -40,7 +42,7 @@ from ..validation import as_count, as_points, check_image, per_level_counts
 from .profiles import TINY, bilinear_replicated, profile_rows, row_normals
 from .pyramid import crop_pyramid
 
-__all__ = ["ASMFitter", "search", "fit_shape", "model_points", "search_level", "STATUS_NAMES",
+__all__ = ["ASMFitter", "SearchView", "Hypothesis", "search", "fit_shape", "model_points", "search_level", "STATUS_NAMES",
            "DEFAULT_ASM_CRITERIA", "FIRST_MODE_STARTS", "MAX_ITER", "CONVERGED", "DIVERGED"]
 
 #: Per level: at most 10 iterations, or stop when the mean landmark motion is
@@ -148,97 +150,133 @@ class ASMFitter:
             start = starts[0]
         else:
             raise ParameterError("fit: give a box=(x, y, w, h) or an initial_shape")
+        view = self._view(image, start)
+        hypotheses = [self._hypothesis(s0, view, i, initial_shape is not None, keep_history)
+                      for i, s0 in enumerate(starts)]
+        h = self._search(hypotheses, view, max_iter, eps, keep_history)
+        return self._result(h, view, start, t_start)
+
+    def _view(self, image, start):
+        """The pyramid the search runs on: the face cropped and scaled to the model's reference scale."""
+        asm = self.model
         n_levels, k, L = asm.n_levels, asm.search_length, asm.profile_length
-        K = asm.shape_model.n_modes
-        n = asm.n_points
-        mean, modes, sig = self._mean, self._modes, self._sigmas
-        uniform = np.full(n, 1.0 / n)
-        a0, b0, _, _ = fit_weighted_similarity(mean, start, uniform)
+        a0, b0, _, _ = fit_weighted_similarity(self._mean, start, np.full(asm.n_points, 1.0 / asm.n_points))
         f = asm.reference_scale / np.hypot(a0, b0)
         half = k + (L + 1) // 2
         # room for the coarsest level's strips; beyond half their reach the edge is replicated,
         # which cost no accuracy (IMM, cross-validated) and saves reading most of a large image
         pad = 0.15 * np.ptp(start, axis=0).max() + 0.5 * (half + 2) * 2 ** (n_levels - 1) / f
-        pyramid, f, shift = crop_pyramid(image, start, f, pad, n_levels)
+        return SearchView(*crop_pyramid(image, start, f, pad, n_levels))
 
-        def to_image(points, lv):
-            return (points * 2 ** lv - shift) / f
+    def _hypothesis(self, s0, view, index, from_shape, keep_history):
+        """The hypothesis of start `s0` (the `index`-th) on the coarsest level: the model fitted to the start
+        (`from_shape`), or the mean moved along the first mode (:data:`FIRST_MODE_STARTS`) put on the start."""
+        mean, modes, sig = self._mean, self._modes, self._sigmas
+        n = len(mean)
+        uniform = np.full(n, 1.0 / n)
+        x0 = np.ascontiguousarray((s0 * view.scale + view.shift) / 2 ** (len(view.pyramid) - 1))
+        if from_shape:
+            c, pose, points = fit_shape(x0, uniform, np.zeros(len(sig)), mean, modes, sig, 1.0 / sig,
+                                        self.model.shape_bound, 5)
+        else:
+            c = np.zeros(len(sig))
+            c[:1] = FIRST_MODE_STARTS[index]
+            model = model_points(mean, modes, sig, c)
+            pose = np.array(fit_weighted_similarity(model, x0, uniform))
+            points = apply_similarity(model, pose)
+        return Hypothesis(c, pose, points, history=[s0.copy()] if keep_history else [])
 
-        top = n_levels - 1
-        point, prev, nxt, n_iso = self._rows
-        path, level_costs = np.empty((max_iter, n, 2)), np.empty(max_iter)
-
-        def run_level(h, lv):
-            """Iterate hypothesis `h` (a dict of its state) on level `lv`."""
-            cap = self.caps[top - lv]
-            rho = asm.noise * (2 ** lv / asm.reference_scale) ** 2
-            shrink = sig[:cap] / (sig[:cap] ** 2 + rho)
-            c = h["c"]
-            c = c[:cap].copy() if cap <= len(c) else np.concatenate([c, np.zeros(cap - len(c))])
-            scale_range = np.array([0.125, 8.0]) * asm.reference_scale / 2 ** lv
-            c, pose, points, it_done, status = search_level(
-                pyramid[lv], h["points"], c, h["pose"], point, prev, nxt, n_iso, k, asm.profile_means[lv],
-                asm.profile_icovs[lv], mean, modes[:cap], sig[:cap], shrink, asm.shape_bound, max_iter, eps,
-                scale_range, path, level_costs)
-            h.update(c=c, pose=pose, points=points, status=STATUS_NAMES[status])
-            h["n_iter"].append(it_done)
-            h["costs"].extend(level_costs[:it_done].tolist())
-            if keep_history:
-                done = it_done - (status == DIVERGED)
-                h["history"].extend(to_image(p, lv) for p in path[:done])
-
-        hypotheses = []
-        for s0 in starts:
-            x0 = np.ascontiguousarray((s0 * f + shift) / 2 ** top)
-            if initial_shape is not None:
-                c, pose, points = fit_shape(x0, uniform, np.zeros(K), mean, modes, sig, 1.0 / sig, asm.shape_bound,
-                                            5)
-            else:
-                c = np.zeros(K)
-                c[:1] = FIRST_MODE_STARTS[len(hypotheses)]
-                model = model_points(mean, modes, sig, c)
-                pose = np.array(fit_weighted_similarity(model, x0, uniform))
-                points = apply_similarity(model, pose)
-            hypotheses.append({"c": c, "pose": pose, "points": points, "costs": [], "n_iter": [],
-                               "status": "max_iter", "history": [s0.copy()] if keep_history else []})
+    def _search(self, hypotheses, view, max_iter, eps, keep_history):
+        """Every level, coarse to fine; after the coarsest, the hypothesis whose profiles match best
+        (mean Mahalanobis distance, last iteration) goes on alone. Returns it."""
+        top = len(view.pyramid) - 1
+        path, costs = np.empty((max_iter, self.model.n_points, 2)), np.empty(max_iter)
         for lv in range(top, -1, -1):
             for h in hypotheses:
-                run_level(h, lv)
+                self._run_level(h, view, lv, max_iter, eps, path, costs, keep_history)
             if len(hypotheses) > 1:
-                # keep the hypothesis whose profiles match best (mean Mahalanobis distance, last iteration)
-                score = [h["costs"][-1] if h["status"] != "diverged" else np.inf for h in hypotheses]
+                score = [h.costs[-1] if h.status != "diverged" else np.inf for h in hypotheses]
                 hypotheses = [hypotheses[int(np.argmin(score))]]
-            if hypotheses[0]["status"] == "diverged":
+            if hypotheses[0].status == "diverged":
                 break
             if lv > 0:
                 for h in hypotheses:
-                    h.update(pose=2.0 * h["pose"], points=2.0 * h["points"])
-        h = hypotheses[0]
-        c, pose, points, n_iter = h["c"], h["pose"], h["points"], h["n_iter"]
-        lv_final = top - len(n_iter) + 1
+                    h.pose, h.points = 2.0 * h.pose, 2.0 * h.points
+        return hypotheses[0]
+
+    def _run_level(self, h, view, lv, max_iter, eps, path, costs, keep_history):
+        """Iterate hypothesis `h` on level `lv` (:func:`search_level`), recording its costs and history."""
+        asm, sig = self.model, self._sigmas
+        cap = self.caps[len(view.pyramid) - 1 - lv]
+        rho = asm.noise * (2 ** lv / asm.reference_scale) ** 2
+        shrink = sig[:cap] / (sig[:cap] ** 2 + rho)
+        c = h.c[:cap].copy() if cap <= len(h.c) else np.concatenate([h.c, np.zeros(cap - len(h.c))])
+        scale_range = np.array([0.125, 8.0]) * asm.reference_scale / 2 ** lv
+        point, prev, nxt, n_iso = self._rows
+        h.c, h.pose, h.points, it_done, status = search_level(
+            view.pyramid[lv], h.points, c, h.pose, point, prev, nxt, n_iso, asm.search_length,
+            asm.profile_means[lv], asm.profile_icovs[lv], self._mean, self._modes[:cap], sig[:cap], shrink,
+            asm.shape_bound, max_iter, eps, scale_range, path, costs)
+        h.status = STATUS_NAMES[status]
+        h.n_iter.append(it_done)
+        h.costs.extend(costs[:it_done].tolist())
+        if keep_history:
+            done = it_done - (status == DIVERGED)
+            h.history.extend(view.to_image(p, lv) for p in path[:done])
+
+    def _result(self, h, view, start, t_start):
+        """The :class:`FitResult` of the hypothesis `h`, in image coordinates."""
+        asm, n = self.model, self.model.n_points
+        lv = len(view.pyramid) - len(h.n_iter)               # the finest level reached
+        point, prev, nxt, n_iso = self._rows
         # residual: the mean profile Mahalanobis distance of staying put, at the final shape
-        residual, _ = search(pyramid[lv_final], points, _rotation(pose), point, prev, nxt, n_iso, k,
-                             asm.profile_means[lv_final], asm.profile_icovs[lv_final], np.empty((n, 2)),
+        residual, _ = search(view.pyramid[lv], h.points, _rotation(h.pose), point, prev, nxt, n_iso,
+                             asm.search_length, asm.profile_means[lv], asm.profile_icovs[lv], np.empty((n, 2)),
                              np.empty(n))
-        c_full = np.zeros(K)
-        c_full[:len(c)] = c
-        s = 2 ** lv_final / f
-        t_img = (pose[2:] * 2 ** lv_final - shift) / f
-        pose_img = np.array([pose[0] * s, pose[1] * s, t_img[0], t_img[1]])
+        c_full = np.zeros(asm.shape_model.n_modes)
+        c_full[:len(h.c)] = h.c
+        s = 2 ** lv / view.scale
+        t_img = (h.pose[2:] * 2 ** lv - view.shift) / view.scale
+        pose_img = np.array([h.pose[0] * s, h.pose[1] * s, t_img[0], t_img[1]])
         return FitResult(
-            points=to_image(points, lv_final),        # = the instance of c_full under pose_img
+            points=view.to_image(h.points, lv),        # = the instance of c_full under pose_img
             initial_points=start,
-            history=h["history"],
-            costs=np.array(h["costs"]),
+            history=h.history,
+            costs=np.array(h.costs),
             params={"shape": c_full, "appearance": np.zeros(0), "pose": pose_img},
-            n_iter=n_iter,
-            converged=h["status"] == "converged",
-            status=h["status"],
+            n_iter=h.n_iter,
+            converged=h.status == "converged",
+            status=h.status,
             time_ms=1e3 * (time.perf_counter() - t_start),
             mahalanobis=float(np.sqrt(c_full @ c_full)),
             residual=residual,
             method="asm",
         )
+
+
+class SearchView(NamedTuple):
+    """The image an ASM search runs on (:func:`aam.asm.pyramid.crop_pyramid`)."""
+
+    pyramid: list             # (H, W) float32 per level, finest first
+    scale: float
+    shift: np.ndarray         # image point p is at (p * scale + shift) / 2**l on level l
+
+    def to_image(self, points, lv):
+        """Points of level `lv` in the image's coordinates."""
+        return (points * 2 ** lv - self.shift) / self.scale
+
+
+@dataclass
+class Hypothesis:
+    """One hypothesis of an ASM search: its state on the current level and its record."""
+
+    c: np.ndarray
+    pose: np.ndarray
+    points: np.ndarray
+    costs: list = field(default_factory=list)
+    n_iter: list = field(default_factory=list)
+    status: str = "max_iter"
+    history: list = field(default_factory=list)
 
 
 def _rotation(pose):

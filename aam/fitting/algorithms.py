@@ -112,13 +112,13 @@ class LevelData:
         self.geometry = StepGeometry(self.basis, *vertex_affine, self.mean_flat, self.scaled_modes,
                                      self.unscaled_modes)
 
-    def steepest_descent(self, gradient):
+    def steepest_descent(self, gradient: np.ndarray) -> np.ndarray:
         """``(D, n_p)`` steepest-descent images of a ``(P, C, 2)`` gradient."""
         sd = np.einsum("pcd,pdk->pck", gradient, self.jacobian)
         return sd.reshape(-1, self.n_params)
 
     # -- geometry (batched: shapes (K, N, 2)) -----------------------------
-    def compose(self, shapes, delta):
+    def compose(self, shapes: np.ndarray, delta: np.ndarray) -> np.ndarray:
         """Shapes of ``W(shape) o W(delta)^-1`` (Matthews & Baker's vertex rule):
         the reference vertices moved by ``-basis delta``, mapped through each
         current warp with every vertex's average of its triangles' affines."""
@@ -129,7 +129,7 @@ class LevelData:
                       g.affine_values, out)
         return out
 
-    def project_shape(self, shapes, c, n_iter=2):
+    def project_shape(self, shapes: np.ndarray, c: np.ndarray, n_iter: int = 2) -> tuple[np.ndarray, np.ndarray]:
         """Model coordinates ``(c, pose)`` nearest to each of `shapes`, warm-started at `c`.
 
         The mean is centred and the modes are orthogonal to translation, so
@@ -149,7 +149,7 @@ class LevelData:
                                 c_out, pose)
         return c_out, pose
 
-    def shape_of(self, c, pose):
+    def shape_of(self, c: np.ndarray, pose: np.ndarray) -> np.ndarray:
         """The shapes ``(K, N, 2)`` with coordinates `c` under `pose`."""
         out = np.empty((len(c), len(self.mean), 2))
         shapes_of(np.ascontiguousarray(c, dtype=np.float64), np.ascontiguousarray(pose, dtype=np.float64),
@@ -192,10 +192,11 @@ class ProjectOut:
         self.update_and_appearance = np.vstack([inv @ sd.T, data.A]).astype(np.float32)   # (n_p + m, D)
         self.pull = (inv * weight)[:, 4:]                                    # prior pull towards c = 0
 
-    def start(self, textures):
+    def start(self, textures: np.ndarray) -> np.ndarray | None:
+        """The rule's state for K starting textures (None: a stateless rule)."""
         return None
 
-    def step(self, textures, c, state):
+    def step(self, textures: np.ndarray, c: np.ndarray, state: np.ndarray | None):
         n_p = self.d.n_params
         e = textures - self.d.template
         out = e @ self.update_and_appearance.T
@@ -204,7 +205,7 @@ class ProjectOut:
         cost = np.sqrt(np.maximum(rms(e) ** 2 - np.sum(ae * ae, axis=1, dtype=np.float64) / e.shape[1], 0))
         return delta.astype(np.float64), cost, state
 
-    def appearance(self, textures, state):
+    def appearance(self, textures: np.ndarray, state: np.ndarray | None) -> np.ndarray:
         return ((textures - self.d.template) @ self.d.A.T).astype(np.float64)
 
 
@@ -251,7 +252,7 @@ class _AppearanceAware:
                              self.shape_weight, np.ascontiguousarray(c, dtype=np.float64), sdtr, delta)
         return delta
 
-    def appearance(self, textures, state):
+    def appearance(self, textures: np.ndarray, state: np.ndarray | None) -> np.ndarray:
         return self.app_scale * ((textures - self.d.template) @ self.d.A.T).astype(np.float64)
 
 
@@ -260,10 +261,11 @@ class Alternating(_AppearanceAware):
 
     name = "aic"
 
-    def start(self, textures):
+    def start(self, textures: np.ndarray) -> np.ndarray | None:
+        """The rule's state for K starting textures (None: a stateless rule)."""
         return None
 
-    def step(self, textures, c, state):
+    def step(self, textures: np.ndarray, c: np.ndarray, state: np.ndarray | None):
         d = self.d
         e = textures - d.template
         ae = (e @ d.A.T).astype(np.float64)
@@ -280,10 +282,11 @@ class Simultaneous(_AppearanceAware):
 
     name = "sic"
 
-    def start(self, textures):
+    def start(self, textures: np.ndarray) -> np.ndarray:
+        """The appearance coordinates of the starting textures: the rule's state."""
         return self.appearance(textures, None)
 
-    def step(self, textures, c, b):
+    def step(self, textures: np.ndarray, c: np.ndarray, b: np.ndarray):
         d = self.d
         e = textures - d.template
         ae = (e @ d.A.T).astype(np.float64)
@@ -295,7 +298,7 @@ class Simultaneous(_AppearanceAware):
         b = b + self.app_scale * (g - (asd @ delta[..., None])[..., 0])
         return delta, rms(r), b
 
-    def appearance(self, textures, state):
+    def appearance(self, textures: np.ndarray, state: np.ndarray | None) -> np.ndarray:
         return state if state is not None else super().appearance(textures, None)
 
 

@@ -211,7 +211,7 @@ class Hypotheses:
         r = tex - d.template - b.astype(np.float32) @ d.A
         return rms(r), b
 
-    def keep(self, which):
+    def keep(self, which) -> None:
         """Drop every hypothesis but `which` (indices)."""
         which = np.asarray(which)
 

@@ -22,8 +22,9 @@ from .tracker import Tracker
 __all__ = ["calibrate_tracking"]
 
 
-def calibrate_tracking(model, images, shapes, tracker=None, n_images=200, perturbation=0.03, seed=0,
-                       quantile=99.0, margin=0.5, store=True, **tracker_options):
+def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None, n_images: int = 200,
+                       perturbation: float = 0.03, seed: int = 0, quantile: float = 99.0, margin: float = 0.5,
+                       store: bool = True, **tracker_options) -> dict:
     """Measure the plausibility thresholds of a tracker's frame-to-frame fit.
 
     Each image is fitted twice with the tracker's settings: from its

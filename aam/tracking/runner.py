@@ -38,7 +38,7 @@ _STATE_COLOURS = {"tracking": (60, 220, 60), "reacquired": (0, 220, 255), "lost"
                   "missing": (160, 160, 160)}
 
 
-def draw_track(frame, result, contours=None):
+def draw_track(frame: np.ndarray | None, result, contours=None) -> np.ndarray | None:
     """A BGR copy of `frame` with the tracked landmarks and the state written on it.
 
     Green: tracking, yellow: re-acquired, red text: lost. A missing frame
@@ -68,13 +68,15 @@ class _Overlay(VideoWriter):
             self.write(img)
 
 
-def csv_header(n_points):
+def csv_header(n_points: int) -> list[str]:
     """The CSV header of :func:`track_video`: ``frame,state,quality,x0,y0,...``."""
     return ["frame", "state", "quality"] + [f"{a}{i}" for i in range(n_points) for a in ("x", "y")]
 
 
-def track_video(model, source, out_csv=None, pts_dir=None, overlay=None, box=None, progress=True, tracker=None,
-                max_frames=None, on_frame=None, **tracker_options):
+def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_dir: str | os.PathLike | None = None,
+                overlay: str | os.PathLike | None = None, box=None, progress: bool = True,
+                tracker: Tracker | None = None, max_frames: int | None = None, on_frame=None,
+                **tracker_options) -> dict:
     """Track a face through a video file, camera or image folder.
 
     Parameters

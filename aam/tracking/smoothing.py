@@ -66,7 +66,7 @@ class OneEuroFilter:
             float(d_cutoff)
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         """Forget the past: the next value passes unfiltered."""
         self._x = None
         self._dx = None
@@ -123,7 +123,7 @@ class LandmarkSmoother:
         self.pose_filter = OneEuroFilter(freq, pose_min_cutoff, pose_beta, d_cutoff)
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         """Forget the past (after a loss or a jump)."""
         self._ref = None
         self.shape_filter.reset()

@@ -100,7 +100,7 @@ class TrackResult:
     raw_points: object = field(default=None, repr=False)
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         """True when the frame has landmarks."""
         return self.points is not None
 
@@ -234,7 +234,7 @@ class Tracker:
         self.reset()
 
     # -- configuration ----------------------------------------------------
-    def config(self):
+    def config(self) -> dict:
         """The settings that the plausibility thresholds depend on (as stored by calibration)."""
         n_shape = self.n_shape if self.is_aam else None
         n_app = self.n_appearance if self.is_aam else None
@@ -258,7 +258,7 @@ class Tracker:
         return _default_thresholds(self.model, self.track_fitter)
 
     # -- state ------------------------------------------------------------
-    def reset(self):
+    def reset(self) -> None:
         """Forget the face: the next frame starts from the detector."""
         self.frame_index = 0
         self._history = []           # raw fitted shapes of the last consecutive tracked frames
@@ -269,7 +269,8 @@ class Tracker:
         if self.smoother is not None:
             self.smoother.reset()
 
-    def start(self, frame=None, box=None, shape=None, box_kind="landmarks"):
+    def start(self, frame: np.ndarray | None = None, *, box=None, shape=None,
+              box_kind: str = "landmarks") -> TrackResult | None:
         """Start (again) a track from a box, a shape or the detector.
 
         Parameters
@@ -301,7 +302,7 @@ class Tracker:
         return None
 
     # -- fitting ----------------------------------------------------------
-    def fit_frame(self, image, start):
+    def fit_frame(self, image: np.ndarray, start: np.ndarray):
         """The frame-to-frame fit from `start`: one start, no regression, the tracker's levels and criteria."""
         return self.track_fitter.fit(image, initial_shape=start, criteria=self.criteria, n_starts=1, regress=False,
                                      keep_history=False)
@@ -311,7 +312,7 @@ class Tracker:
             return self.full_fitter.fit(image, initial_shape=start, n_starts=n_starts, keep_history=False)
         return self.full_fitter.fit(image, initial_shape=start, keep_history=False)
 
-    def plausible(self, result, image_shape):
+    def plausible(self, result, image_shape: tuple) -> bool:
         """Whether a fit looks like a face: residual and Mahalanobis within the thresholds,
         not diverged, finite, of a sensible size and mostly inside the image."""
         if result is None or result.status == "diverged":
@@ -329,7 +330,7 @@ class Tracker:
         inside = np.mean((pts[:, 0] >= -1) & (pts[:, 0] <= w) & (pts[:, 1] >= -1) & (pts[:, 1] <= h))
         return bool(inside >= 0.5)
 
-    def quality(self, result):
+    def quality(self, result) -> float:
         """0..1 score of a fit's residual: 1 at the typical residual, 0.5 at the loss threshold."""
         if result is None or not np.isfinite(result.residual):
             return float("nan")
@@ -360,7 +361,7 @@ class Tracker:
         return starts
 
     # -- the step -----------------------------------------------------------
-    def update(self, frame):
+    def update(self, frame: np.ndarray | None) -> TrackResult:
         """Track into the next frame.
 
         Parameters
