@@ -48,7 +48,7 @@ __all__ = [
     "FAILURE_THRESHOLD",
 ]
 
-#: A fit whose normalised error is above this has failed (the usual 300-W convention).
+#: A fit whose normalised error is above this counts as failed (the failure rate of DESIGN.md).
 FAILURE_THRESHOLD = 0.05
 
 

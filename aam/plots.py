@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import os
+from types import ModuleType
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .evaluation import ced_curve
 
 __all__ = ["plot_ced", "plot_convergence", "pyplot"]
 
 
-def pyplot():
+def pyplot() -> ModuleType:
     """``matplotlib.pyplot`` on the Agg backend (no display needed).
 
     Imported when a plot is first drawn, not with the package: it takes
@@ -25,9 +27,30 @@ def pyplot():
     return plt
 
 
-def plot_ced(errors_by_name: dict, path: str | os.PathLike, *, max_error: float = 0.1,
-             title: str = "Cumulative error distribution"):
-    """Write a CED plot of several methods' normalised errors to `path`; returns `path`."""
+def plot_ced(errors_by_name: dict[str, ArrayLike], path: str | os.PathLike, *, max_error: float = 0.1,
+             title: str = "Cumulative error distribution") -> str | os.PathLike:
+    """Write a CED plot of several methods' normalised errors to `path`; returns `path`.
+
+    Parameters
+    ----------
+    errors_by_name : dict
+        Method name -> its normalised errors (one per image), a curve each
+        (:func:`aam.evaluation.ced_curve`).
+    path : str or path-like
+        The PNG file to write.
+    max_error : float
+        Right end of the error axis.
+    title : str
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = plot_ced({"start": [0.06, 0.08, 0.04], "aic": [0.01, 0.02, 0.07]},
+    ...                     os.path.join(folder, "ced.png"))
+    ...     os.path.getsize(path) > 0
+    True
+    """
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
     for name, errors in errors_by_name.items():
@@ -48,9 +71,21 @@ def plot_ced(errors_by_name: dict, path: str | os.PathLike, *, max_error: float 
     return path
 
 
-def plot_convergence(result: dict, path: str | os.PathLike, *, title: str = "Convergence from perturbed starts"):
+def plot_convergence(result: dict, path: str | os.PathLike, *,
+                     title: str = "Convergence from perturbed starts") -> str | os.PathLike:
     """Plot :func:`aam.evaluation.convergence_experiment` output: fraction converged vs perturbation,
-    one panel per threshold; returns `path`."""
+    one panel per threshold; returns `path`.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> result = {"magnitudes": [0.0, 0.2, 0.4], "thresholds": [0.02],
+    ...           "converged": {0.02: {"aic": [1.0, 0.8, 0.3], "poic": [1.0, 0.6, 0.1]}}}
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = plot_convergence(result, os.path.join(folder, "convergence.png"))
+    ...     os.path.getsize(path) > 0
+    True
+    """
     plt = pyplot()
     thresholds = result["thresholds"]
     fig, axes = plt.subplots(1, len(thresholds), figsize=(5.5 * len(thresholds), 4.2), dpi=110, squeeze=False)
