@@ -1,11 +1,24 @@
-"""Face detection with OpenCV's Haar cascade, for starting fits and tracks."""
+"""Face detection with OpenCV's Haar cascade, for starting fits and tracks.
+
+Examples
+--------
+>>> image, truth = aam.load_dataset("data/synthetic/test")[0]
+>>> faces = detect_faces(image)
+>>> faces.tolist()
+[[79, 10, 144, 144]]
+>>> best_match(faces, aam.evaluation.bounding_box(truth)).tolist()      # the face of these landmarks
+[79.0, 10.0, 144.0, 144.0]
+"""
+
+from __future__ import annotations
 
 import os
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .errors import AAMError
+from .errors import AAMError, ShapeError
 from .validation import as_gray
 
 __all__ = ["detect_faces", "best_match"]
@@ -14,6 +27,7 @@ _CASCADES = {}
 
 
 def _cascade(name):
+    """The loaded cascade of file `name` in ``cv2.data.haarcascades`` (loaded once)."""
     if name not in _CASCADES:
         path = os.path.join(cv2.data.haarcascades, name)
         cascade = cv2.CascadeClassifier(path)
@@ -23,8 +37,9 @@ def _cascade(name):
     return _CASCADES[name]
 
 
-def detect_faces(image, scale_factor=1.1, min_neighbors=4, min_size=(30, 30),
-                 cascade="haarcascade_frontalface_default.xml"):
+def detect_faces(image: np.ndarray, *, scale_factor: float = 1.1, min_neighbors: int = 4,
+                 min_size: tuple[int, int] = (30, 30),
+                 cascade: str = "haarcascade_frontalface_default.xml") -> np.ndarray:
     """Detect frontal faces; boxes ``(x, y, w, h)``, largest first.
 
     Parameters
@@ -39,6 +54,14 @@ def detect_faces(image, scale_factor=1.1, min_neighbors=4, min_size=(30, 30),
     Returns
     -------
     (K, 4) int ndarray
+        ``(x, y, w, h)`` per face; ``(0, 4)`` when there is none.
+
+    Raises
+    ------
+    ImageError
+        When `image` is not an image.
+    AAMError
+        When the cascade file cannot be loaded.
     """
     gray = as_gray(image)
     gray8 = np.clip(gray, 0, 255).astype(np.uint8)
@@ -48,15 +71,36 @@ def detect_faces(image, scale_factor=1.1, min_neighbors=4, min_size=(30, 30),
     return faces[np.argsort(-faces[:, 2] * faces[:, 3], kind="stable")]
 
 
-def best_match(boxes, reference):
-    """The box of `boxes` overlapping `reference` most (intersection over union), or None."""
-    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+def best_match(boxes: ArrayLike, reference: ArrayLike) -> np.ndarray | None:
+    """The box of `boxes` overlapping `reference` most (intersection over union), or None.
+
+    Parameters
+    ----------
+    boxes : (K, 4) array_like
+        Candidate boxes ``(x, y, w, h)``, a detector's say.
+    reference : (4,) array_like
+        The box to match, ``(x, y, w, h)``.
+
+    Returns
+    -------
+    (4,) float ndarray or None
+        The best candidate, or None when there is none or it overlaps
+        `reference` by 20% (IoU) or less.
+    """
+    try:
+        boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    except (TypeError, ValueError):
+        raise ShapeError(f"boxes: expected (K, 4) boxes (x, y, w, h), got {boxes!r}") from None
     if len(boxes) == 0:
         return None
-    x, y, w, h = np.asarray(reference, dtype=np.float64)
+    try:
+        x, y, w, h = np.asarray(reference, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ShapeError(f"reference: expected a box (x, y, w, h), got {reference!r}") from None
     ix = np.clip(np.minimum(boxes[:, 0] + boxes[:, 2], x + w) - np.maximum(boxes[:, 0], x), 0, None)
     iy = np.clip(np.minimum(boxes[:, 1] + boxes[:, 3], y + h) - np.maximum(boxes[:, 1], y), 0, None)
     inter = ix * iy
     iou = inter / (boxes[:, 2] * boxes[:, 3] + w * h - inter)
     i = int(np.argmax(iou))
     return boxes[i] if iou[i] > 0.2 else None
+
