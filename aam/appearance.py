@@ -6,11 +6,30 @@ texture change it brings, and one more PCA over the stack captures how shape
 and texture vary together::
 
     [r * sigma_s * c ; tau * b] = Q (lambda * a)
+
+Examples
+--------
+Texture coordinates that follow the shape's need no modes of their own:
+
+>>> rng = np.random.default_rng(0)
+>>> c = rng.normal(size=(50, 3))                                    # shape coordinates (sigma units)
+>>> b = 0.5 * c[:, :1] + 0.1 * rng.normal(size=(50, 2))             # texture coordinates, mostly c_1
+>>> model = AppearanceModel.train(c, b, [2.0, 1.0, 0.5], [5.0, 3.0])
+>>> model.n_modes                                                   # 3, not 3 + 2
+3
+>>> c0, b0 = model.instance(model.project(c[0], b[0]))
+>>> bool(np.abs(c0 - c[0]).max() < 0.01 and np.abs(b0 - b[0]).max() < 0.01)
+True
 """
 
-import numpy as np
+from __future__ import annotations
 
-from .errors import ShapeError
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import AAMError, ShapeError
 from .pca import PCA
 
 __all__ = ["AppearanceModel"]
@@ -29,23 +48,36 @@ class AppearanceModel:
         Model of the weighted, concatenated raw parameters.
     """
 
-    def __init__(self, pca, shape_sigmas, texture_sigmas, shape_weight):
+    def __init__(self, pca: PCA, shape_sigmas: ArrayLike, texture_sigmas: ArrayLike, shape_weight: float):
         self.pca = pca
         self.shape_sigmas = np.asarray(shape_sigmas, dtype=np.float64)
         self.texture_sigmas = np.asarray(texture_sigmas, dtype=np.float64)
         self.shape_weight = float(shape_weight)
 
     @classmethod
-    def train(cls, shape_params, texture_params, shape_sigmas, texture_sigmas,
-              n_modes=None, variance=0.98):
+    def train(cls, shape_params: ArrayLike, texture_params: ArrayLike, shape_sigmas: ArrayLike,
+              texture_sigmas: ArrayLike, *, n_modes: int | None = None, variance: float = 0.98) -> AppearanceModel:
         """Learn the combined model from per-sample parameters (sigma units).
 
         Parameters
         ----------
         shape_params : (M, Ks) array_like
+            Shape coordinates of each training sample.
         texture_params : (M, Kt) array_like
+            Texture coordinates of each training sample.
         shape_sigmas : (Ks,) array_like
+            Standard deviations of the shape model's modes.
         texture_sigmas : (Kt,) array_like
+            Standard deviations of the texture model's modes.
+        n_modes : int, optional
+            Combined modes to keep; overrides `variance`.
+        variance : float
+            Fraction of the joint variance to keep.
+
+        Raises
+        ------
+        ShapeError
+            When the parameter and sigma arrays do not agree in size.
         """
         cs = np.asarray(shape_params, dtype=np.float64)
         bt = np.asarray(texture_params, dtype=np.float64)
@@ -62,14 +94,16 @@ class AppearanceModel:
         return cls(pca, shape_sigmas, texture_sigmas, weight)
 
     @property
-    def n_modes(self):
+    def n_modes(self) -> int:
+        """Number of combined modes."""
         return self.pca.n_modes
 
     @property
-    def sigmas(self):
+    def sigmas(self) -> np.ndarray:
+        """Standard deviation of each combined mode."""
         return self.pca.sigmas
 
-    def instance(self, a=()):
+    def instance(self, a: ArrayLike = ()) -> tuple[np.ndarray, np.ndarray]:
         """Shape and texture coordinates ``(c, b)`` (sigma units) of combined coordinates `a`."""
         joint = self.pca.instance(np.asarray(a, dtype=np.float64))
         ks = len(self.shape_sigmas)
@@ -77,7 +111,7 @@ class AppearanceModel:
         b = joint[ks:] / self.texture_sigmas
         return c, b
 
-    def project(self, c, b):
+    def project(self, c: ArrayLike, b: ArrayLike) -> np.ndarray:
         """Combined coordinates `a` (sigma units) of shape and texture coordinates."""
         c = np.asarray(c, dtype=np.float64)
         b = np.asarray(b, dtype=np.float64)
@@ -87,7 +121,8 @@ class AppearanceModel:
         joint = np.concatenate([self.shape_weight * c * self.shape_sigmas, b * self.texture_sigmas])
         return self.pca.project(joint)
 
-    def to_arrays(self, prefix):
+    def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
+        """The model's arrays, keyed ``prefix + name`` (for a model file)."""
         arrays = self.pca.to_arrays(prefix)
         arrays[f"{prefix}shape_sigmas"] = self.shape_sigmas
         arrays[f"{prefix}texture_sigmas"] = self.texture_sigmas
@@ -95,6 +130,10 @@ class AppearanceModel:
         return arrays
 
     @classmethod
-    def from_arrays(cls, arrays, prefix):
-        return cls(PCA.from_arrays(arrays, prefix), arrays[f"{prefix}shape_sigmas"],
-                   arrays[f"{prefix}texture_sigmas"], arrays[f"{prefix}shape_weight"])
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], prefix: str) -> AppearanceModel:
+        """The model written by :meth:`to_arrays`."""
+        try:
+            return cls(PCA.from_arrays(arrays, prefix), arrays[f"{prefix}shape_sigmas"],
+                       arrays[f"{prefix}texture_sigmas"], arrays[f"{prefix}shape_weight"])
+        except KeyError as exc:
+            raise AAMError(f"missing array {exc}") from None
