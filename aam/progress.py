@@ -1,4 +1,17 @@
-"""Progress bars (tqdm) that cost nothing when switched off."""
+"""Progress bars (tqdm) that cost nothing when switched off.
+
+Examples
+--------
+>>> [i * i for i in progress(range(4), desc="squares", enabled=False)]     # silent: just iterates
+[0, 1, 4, 9]
+>>> bar = progress(total=10, desc="work", enabled=False)                     # a manual bar
+>>> bar.update(5)
+>>> bar.close()
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
 
 from tqdm import tqdm
 
@@ -8,24 +21,40 @@ __all__ = ["progress"]
 class _Silent:
     """Stands in for a tqdm bar: iterates, counts nothing, prints nothing."""
 
-    def __init__(self, iterable):
+    def __init__(self, iterable: Iterable):
         self.iterable = iterable
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator:
         return iter(self.iterable)
 
-    def update(self, n=1):
+    def update(self, n: float = 1) -> None:
         pass
 
-    def set_postfix(self, *args, **kwargs):
+    def set_postfix(self, *args, **kwargs) -> None:
         pass
 
-    def close(self):
+    def close(self) -> None:
         pass
 
 
-def progress(iterable=None, total=None, desc=None, enabled=True, unit="img"):
-    """A tqdm progress bar over `iterable` (or a manual one of `total`), or a silent stand-in."""
+def progress(iterable: Iterable | None = None, *, total: int | None = None, desc: str | None = None,
+             enabled: bool = True, unit: str = "img") -> tqdm | _Silent:
+    """A tqdm progress bar over `iterable` (or a manual one of `total`), or a silent stand-in.
+
+    Parameters
+    ----------
+    iterable : iterable, optional
+        What to iterate over; omit it for a bar advanced by ``update(n)``.
+    total : int, optional
+        Number of steps of a manual bar (or of `iterable`, if it has no length).
+    desc : str, optional
+        Label in front of the bar.
+    enabled : bool
+        False gives a stand-in with the same methods (``update``,
+        ``set_postfix``, ``close``) that prints nothing.
+    unit : str
+        What a step is, as the bar shows it.
+    """
     if not enabled:
         return _Silent(iterable if iterable is not None else ())
     return tqdm(iterable, total=total, desc=desc, unit=unit)
