@@ -12,22 +12,37 @@ Hook it into ``aam`` with::
     annotate_cli.add_parser(sub)
 
 or run it alone: ``python -m aam.annotate_cli IMAGES_DIR``.
+
+Examples
+--------
+>>> import argparse
+>>> parser = argparse.ArgumentParser(prog="aam")
+>>> _ = add_parser(parser.add_subparsers(dest="command"))
+>>> args = parser.parse_args(["annotate", "photos", "--port", "0"])
+>>> args.func is run, args.images_dir, args.port
+(True, 'photos', 0)
+>>> server_module().__name__
+'aam._annotate.server'
 """
+
+from __future__ import annotations
 
 import argparse
 import importlib
 import importlib.util
 import os
 import sys
+from collections.abc import Sequence
+from types import ModuleType
 
-from .errors import AAMError
+from .errors import AAMError, ParameterError
 
 __all__ = ["add_parser", "run", "main", "server_module"]
 
 _MODULE_NAME = "aam._annotate.server"
 
 
-def server_module():
+def server_module() -> ModuleType:
     """The annotation server module: the installed ``aam._annotate.server`` or the checkout's.
 
     Raises
@@ -58,6 +73,7 @@ def server_module():
 
 
 def _add_arguments(p):
+    """Add the command's arguments to parser `p`; returns it."""
     p.add_argument("images_dir", help="folder of images; .pts files are written next to them")
     p.add_argument("--template", metavar="FILE.pts|MODEL.npz",
                    help="the points to place (a .pts file) or a trained model (its mean shape, contours and "
@@ -69,8 +85,11 @@ def _add_arguments(p):
     return p
 
 
-def add_parser(subparsers):
-    """Add the ``annotate`` command to the ``aam`` command's subparsers."""
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``annotate`` command to the ``aam`` command's subparsers; returns its parser.
+
+    The parsed arguments' ``func`` is :func:`run`.
+    """
     p = subparsers.add_parser(
         "annotate", help="annotate landmarks of a folder of images in a local web page",
         description="Serve a landmark annotation page for IMAGES_DIR on http://127.0.0.1:PORT/ and write "
@@ -80,15 +99,28 @@ def add_parser(subparsers):
     return p
 
 
-def run(args):
-    """Run the server for parsed `args` until Ctrl+C; the exit status."""
+def run(args: argparse.Namespace) -> int:
+    """Run the server for parsed `args` until Ctrl+C; the exit status.
+
+    Raises
+    ------
+    AAMError
+        For a bad folder, template or port (:class:`~aam.errors.ParameterError`
+        for the port), or when the server cannot listen.
+    """
     if args.port is not None and not 0 <= args.port <= 65535:
-        raise AAMError(f"--port {args.port}: expected 0 .. 65535")
+        raise ParameterError(f"--port {args.port}: expected 0 .. 65535")
     return server_module().run(args)
 
 
-def main(argv=None):
-    """``python -m aam.annotate_cli IMAGES_DIR [...]``."""
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m aam.annotate_cli IMAGES_DIR [...]``: the exit status (2 and one line on stderr for an error).
+
+    Examples
+    --------
+    >>> main(["no/such/folder", "--port", "0"])          # stderr: aam annotate: error: no/such/folder: not a folder
+    2
+    """
     args = _add_arguments(argparse.ArgumentParser(prog="aam annotate")).parse_args(argv)
     try:
         return run(args)
