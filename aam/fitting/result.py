@@ -1,8 +1,28 @@
-"""What a fit returns: everything a user wants to inspect afterwards."""
+"""What a fit returns: everything a user wants to inspect afterwards.
+
+Examples
+--------
+>>> data = aam.load_dataset("data/synthetic/train")
+>>> model = aam.AAM.train(data.images[:20], data.shapes[:20], detector=False,
+...                       start_regression={"n_samples": 2})
+>>> image, truth = data[0]
+>>> result = model.fit(image, box=aam.evaluation.bounding_box(truth))
+>>> result.points.shape, result.status in ("converged", "max_iter", "diverged")
+((68, 2), True)
+>>> bool(result.error(truth) < result.initial_error(truth))          # the fit moved closer
+True
+>>> len(result.history) == 1 + int(result.regressed) + result.n_iterations
+True
+>>> result.as_facemark().shape, result.as_facemark().dtype
+((1, 68, 2), dtype('float32'))
+"""
+
+from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..evaluation import normalised_error
 
@@ -49,10 +69,10 @@ class FitResult:
 
     points: np.ndarray
     initial_points: np.ndarray
-    history: list = field(repr=False)
+    history: list[np.ndarray] = field(repr=False)
     costs: np.ndarray = field(repr=False)
     params: dict = field(repr=False)
-    n_iter: list
+    n_iter: list[int]
     converged: bool
     status: str
     time_ms: float
@@ -61,18 +81,19 @@ class FitResult:
     method: str
     regressed: bool = False
 
-    def error(self, ground_truth):
+    def error(self, ground_truth: ArrayLike) -> float:
         """Normalised point error against `ground_truth` (see :mod:`aam.evaluation`)."""
         return normalised_error(self.points, ground_truth)
 
-    def initial_error(self, ground_truth):
+    def initial_error(self, ground_truth: ArrayLike) -> float:
         """Normalised point error of the starting shape."""
         return normalised_error(self.initial_points, ground_truth)
 
     @property
-    def n_iterations(self):
+    def n_iterations(self) -> int:
+        """Iterations run over all levels."""
         return int(sum(self.n_iter))
 
-    def as_facemark(self):
+    def as_facemark(self) -> np.ndarray:
         """The points as ``cv2.face.Facemark.fit`` gives them: ``(1, N, 2)`` float32."""
         return np.asarray(self.points, dtype=np.float32)[None]
