@@ -2,27 +2,40 @@
 
 Each ``*_figure`` function takes a model (and data where it needs some),
 writes one PNG with matplotlib's Agg backend (no display needed) and returns
-the path. :func:`write_figures` trains a model on a dataset folder when none
-is given and writes them all::
-
-    >>> paths = write_figures("figures")            # doctest: +SKIP
+the path. :func:`write_figures` (what ``aam figures`` runs) trains a model on
+a dataset folder when none is given and writes them all.
 
 Images are shown in RGB (OpenCV's BGR converted); shapes are drawn in image
 orientation (y down).
+
+Examples
+--------
+>>> import os, tempfile
+>>> with tempfile.TemporaryDirectory() as folder:
+...     paths = write_figures(folder, data_dir="data/synthetic")
+...     [os.path.basename(p) for p in paths]
+['modes.png', 'shape_space.png', 'basis.png', 'fit.png']
 """
 
+from __future__ import annotations
+
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .drawing import draw_landmarks, to_bgr8
-from .errors import ParameterError
+from .errors import ParameterError, ParameterTypeError
 from .evaluation import normalised_error, perturbed_box
+from .fitting.result import FitResult
 from .landmarks import load_dataset
 from .model import AAM
 from .plots import pyplot
+from .shape_model import ShapeModel
+from .validation import as_points
 
 __all__ = [
     "write_figures",
@@ -61,6 +74,7 @@ def _plot_shape(ax, points, contours, color, lw=1.2, ms=2.5, alpha=1.0, label=No
 
 
 def _save(fig, path):
+    """Write `fig` to `path` as a PNG and close it; returns the path as a str."""
     path = os.fspath(path)
     fig.savefig(path, dpi=DPI)
     pyplot().close(fig)
@@ -68,7 +82,7 @@ def _save(fig, path):
 
 
 # -- helpers computing what the figures show ----------------------------------
-def mode_sweep(shape_model, mode, sigmas=(-2.0, 0.0, 2.0)):
+def mode_sweep(shape_model: ShapeModel, mode: int, sigmas: Sequence[float] = (-2.0, 0.0, 2.0)) -> np.ndarray:
     """Shapes of the model with one coordinate swept, the others at zero.
 
     Parameters
@@ -84,12 +98,23 @@ def mode_sweep(shape_model, mode, sigmas=(-2.0, 0.0, 2.0)):
     (len(sigmas), N, 2) ndarray
         The instances, in the model's normalised frame.
 
+    Raises
+    ------
+    ParameterError
+        When the model has no mode `mode`.
+
     Examples
     --------
-    >>> shapes = mode_sweep(model.shape_model, 0)                # doctest: +SKIP
-    >>> np.allclose(shapes[1], model.shape_model.mean)          # doctest: +SKIP
-    True
+    >>> data = aam.load_dataset("data/synthetic/train")
+    >>> shape_model = aam.ShapeModel.train(data.shapes)
+    >>> shapes = mode_sweep(shape_model, 0)
+    >>> shapes.shape, bool(np.allclose(shapes[1], shape_model.mean))     # the middle one is the mean
+    ((3, 68, 2), True)
     """
+    try:
+        int(mode)
+    except (TypeError, ValueError):
+        raise ParameterTypeError(f"mode: expected an integer, got {mode!r}") from None
     if not 0 <= int(mode) < shape_model.n_modes:
         raise ParameterError(f"mode: must be in [0, {shape_model.n_modes}), got {mode}")
     out = []
@@ -100,18 +125,42 @@ def mode_sweep(shape_model, mode, sigmas=(-2.0, 0.0, 2.0)):
     return np.array(out)
 
 
-def shape_coordinates(shape_model, shapes):
-    """Shape coordinates ``c`` (sigma units) of each shape: ``(M, K)``, via ``project``."""
+def shape_coordinates(shape_model: ShapeModel, shapes: Sequence[ArrayLike]) -> np.ndarray:
+    """Shape coordinates ``c`` (sigma units) of each shape: ``(M, K)``, via ``project``.
+
+    Examples
+    --------
+    >>> data = aam.load_dataset("data/synthetic/train")
+    >>> shape_model = aam.ShapeModel.train(data.shapes)
+    >>> c = shape_coordinates(shape_model, data.shapes)
+    >>> c.shape == (len(data.shapes), shape_model.n_modes)
+    True
+    >>> bool(np.allclose(c.mean(axis=0), 0, atol=0.01))          # the training set is centred
+    True
+    """
     return np.array([shape_model.project(s)[0] for s in shapes]).reshape(len(shapes), shape_model.n_modes)
 
 
-def error_history(result, ground_truth):
-    """Normalised point error of every shape in ``result.history`` (the start first)."""
+def error_history(result: FitResult, ground_truth: ArrayLike) -> np.ndarray:
+    """Normalised point error of every shape in ``result.history`` (the start first).
+
+    Examples
+    --------
+    >>> data = aam.load_dataset("data/synthetic/train")
+    >>> model = aam.AAM.train(data.images[:20], data.shapes[:20], detector=False,
+    ...                       start_regression={"n_samples": 2})
+    >>> image, truth = data[0]
+    >>> result = model.fit(image, box=aam.evaluation.bounding_box(truth))
+    >>> errors = error_history(result, truth)
+    >>> len(errors) == len(result.history), bool(errors[-1] == result.error(truth))
+    (True, True)
+    """
     return np.array([normalised_error(h, ground_truth) for h in result.history])
 
 
 # -- the figures ---------------------------------------------------------------
-def modes_figure(model, path, n_modes=3, sigma=2.0):
+def modes_figure(model: AAM | ShapeModel, path: str | os.PathLike, *, n_modes: int = 3,
+                 sigma: float = 2.0) -> str:
     """Grid of the mean shape with the first shape modes at -2σ, 0, +2σ.
 
     Parameters
@@ -128,6 +177,15 @@ def modes_figure(model, path, n_modes=3, sigma=2.0):
     -------
     str
         `path`.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> shape_model = aam.ShapeModel.train(aam.load_dataset("data/synthetic/train").shapes)
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = modes_figure(shape_model, os.path.join(folder, "modes.png"), n_modes=2)
+    ...     os.path.getsize(path) > 10_000
+    True
     """
     plt = pyplot()
     sm = getattr(model, "shape_model", model)
@@ -160,7 +218,9 @@ def modes_figure(model, path, n_modes=3, sigma=2.0):
     return _save(fig, path)
 
 
-def shape_space_figure(model, train_shapes, path, test_shapes=None, train_images=None, n_thumbnails=6):
+def shape_space_figure(model: AAM | ShapeModel, train_shapes: Sequence[ArrayLike], path: str | os.PathLike, *,
+                       test_shapes: Sequence[ArrayLike] | None = None,
+                       train_images: Sequence[np.ndarray] | None = None, n_thumbnails: int = 6) -> str:
     """Training (and test) faces as points in the plane of shape coordinates (c1, c2).
 
     Parameters
@@ -179,6 +239,22 @@ def shape_space_figure(model, train_shapes, path, test_shapes=None, train_images
     -------
     str
         `path`.
+
+    Raises
+    ------
+    ParameterError
+        When the model has fewer than 2 shape modes.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> train, test = aam.load_dataset("data/synthetic/train"), aam.load_dataset("data/synthetic/test")
+    >>> shape_model = aam.ShapeModel.train(train.shapes, contours=train.contours)
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = shape_space_figure(shape_model, train.shapes, os.path.join(folder, "space.png"),
+    ...                               test_shapes=test.shapes)
+    ...     os.path.getsize(path) > 10_000
+    True
     """
     from matplotlib.offsetbox import AnnotationBbox, OffsetImage  # noqa: PLC0415 -- import cost (aam.plots.pyplot)
 
@@ -266,10 +342,11 @@ def _glyph(shape, contours, size):
 
 
 def _frame_image(warp, texture, fill=np.nan):
+    """A texture vector drawn on the warp's reference frame (`fill` outside the face)."""
     return warp.to_frame(np.asarray(texture, dtype=np.float64), fill=fill)
 
 
-def basis_figure(model, path, n_columns=5, sigma=2.0):
+def basis_figure(model: AAM, path: str | os.PathLike, *, n_columns: int = 5, sigma: float = 2.0) -> str:
     """Shape basis, appearance (texture) basis and combined model instances.
 
     Row 1: instances along shape mode 1 with the mean texture. Row 2: the
@@ -291,6 +368,17 @@ def basis_figure(model, path, n_columns=5, sigma=2.0):
     -------
     str
         `path`.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> data = aam.load_dataset("data/synthetic/train")
+    >>> model = aam.AAM.train(data.images[:20], data.shapes[:20], contours=data.contours, features="intensity",
+    ...                       detector=False, start_regression={"n_samples": 2})
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = basis_figure(model, os.path.join(folder, "basis.png"), n_columns=4)
+    ...     os.path.getsize(path) > 10_000
+    True
     """
     plt = pyplot()
     n_columns = max(3, int(n_columns))
@@ -366,7 +454,8 @@ def basis_figure(model, path, n_columns=5, sigma=2.0):
     return _save(fig, path)
 
 
-def fit_figure(model, image, ground_truth, path, seed=0, method="aic", n_intermediate=4):
+def fit_figure(model: AAM, image: np.ndarray, ground_truth: ArrayLike, path: str | os.PathLike, *, seed: int = 0,
+               method: str = "aic", n_intermediate: int = 4) -> str:
     """A fit's successive guesses from a perturbed box, its cost and its error per iteration.
 
     Parameters
@@ -387,9 +476,21 @@ def fit_figure(model, image, ground_truth, path, seed=0, method="aic", n_interme
     -------
     str
         `path`.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> data = aam.load_dataset("data/synthetic/train")
+    >>> model = aam.AAM.train(data.images[:20], data.shapes[:20], contours=data.contours, features="intensity",
+    ...                       detector=False, start_regression={"n_samples": 2})
+    >>> image, truth = aam.load_dataset("data/synthetic/test")[0]
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = fit_figure(model, image, truth, os.path.join(folder, "fit.png"), seed=1)
+    ...     os.path.getsize(path) > 10_000
+    True
     """
     plt = pyplot()
-    gt = np.asarray(ground_truth, dtype=np.float64)
+    gt = as_points(ground_truth, n_points=model.n_points, name="ground_truth")
     box = perturbed_box(gt, np.random.default_rng(seed))
     result = model.fit(image, box=box, method=method)
     contours = model.contours
@@ -472,6 +573,7 @@ def fit_figure(model, image, ground_truth, path, seed=0, method="aic", n_interme
 
 # -- all of them -------------------------------------------------------------------
 def _resolve_data_dir(data_dir):
+    """`data_dir`, or the same relative path next to the package when only that exists."""
     p = Path(data_dir)
     if not p.exists() and not p.is_absolute():
         alt = Path(__file__).resolve().parents[1] / p
@@ -480,7 +582,8 @@ def _resolve_data_dir(data_dir):
     return p
 
 
-def write_figures(out_dir, data_dir="data/synthetic", seed=0, model=None):
+def write_figures(out_dir: str | os.PathLike, *, data_dir: str | os.PathLike = "data/synthetic", seed: int = 0,
+                  model: AAM | None = None) -> list[str]:
     """Write the model figures as PNG files into `out_dir`.
 
     Parameters
@@ -500,6 +603,13 @@ def write_figures(out_dir, data_dir="data/synthetic", seed=0, model=None):
     -------
     list of str
         Paths of ``modes.png``, ``shape_space.png``, ``basis.png``, ``fit.png``.
+
+    Raises
+    ------
+    ParameterError
+        When `model` is not an intensity model (its textures cannot be drawn).
+    DatasetError
+        When ``data_dir/train`` is not a landmarked dataset folder.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
