@@ -13,6 +13,7 @@ import json
 import os
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
@@ -25,7 +26,8 @@ from .drawing import draw_fit
 from .errors import AAMError
 from .evaluation import bounding_box, normalised_error, perturbed_box, read_boxes, summarise_errors
 from .figures import write_figures
-from .landmarks import IMAGE_EXTENSIONS, load_dataset, write_pts
+from .fitting.result import FitResult
+from .landmarks import IMAGE_EXTENSIONS, Dataset, load_dataset, write_pts
 from .loading import load_model
 from .model import AAM
 from .plots import plot_ced
@@ -54,7 +56,7 @@ def _floats(text):
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
-def cmd_train(args):
+def cmd_train(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     data = load_dataset(args.data_dir)
@@ -75,7 +77,7 @@ def cmd_train(args):
     return 0
 
 
-def summary(model):
+def summary(model: AAM | ASM) -> str:
     """A short human-readable account of a model."""
     sm = model.shape_model
     lines = [
@@ -105,13 +107,13 @@ def summary(model):
     return "\n".join(lines)
 
 
-def cmd_info(args):
+def cmd_info(args: argparse.Namespace) -> int:
 
     print(summary(load_model(args.model)))
     return 0
 
 
-def cmd_synth(args):
+def cmd_synth(args: argparse.Namespace) -> int:
 
     paths = write_dataset(args.out, args.n, seed=args.seed, image_size=args.size, progress=not args.quiet)
     print(f"wrote {len(paths)} synthetic faces to {args.out}")
@@ -153,7 +155,7 @@ def _fit_options(args, model=None):
     return opts
 
 
-def cmd_fit(args):
+def cmd_fit(args: argparse.Namespace) -> int:
 
 
 
@@ -194,7 +196,8 @@ def cmd_fit(args):
     return 0 if failures == 0 else 1
 
 
-def evaluate(model, dataset, boxes, fit_options, show_progress=False):
+def evaluate(model: AAM | ASM, dataset: Dataset, boxes: Sequence[np.ndarray], fit_options: dict, *,
+             show_progress: bool = False) -> tuple[list[float], list[float], list[float], list[FitResult]]:
     """Fit every image of `dataset` from its box; per-image errors, times and results."""
 
     errors, initial, times, results = [], [], [], []
@@ -228,7 +231,7 @@ def _eval_boxes(args, dataset):
     return [bounding_box(gt) for gt in dataset.shapes], "ground-truth landmark boxes"
 
 
-def cmd_eval(args):
+def cmd_eval(args: argparse.Namespace) -> int:
 
 
 
@@ -255,7 +258,7 @@ def cmd_eval(args):
     return 0
 
 
-def cmd_demo(args):
+def cmd_demo(args: argparse.Namespace) -> int:
 
 
 
@@ -291,7 +294,7 @@ def cmd_demo(args):
     return 0
 
 
-def cmd_track(args):
+def cmd_track(args: argparse.Namespace) -> int:
 
     model = load_model(args.model)
     options = {"smoothing": "one_euro" if args.smooth else None}
@@ -306,7 +309,7 @@ def cmd_track(args):
     return 0
 
 
-def cmd_figures(args):
+def cmd_figures(args: argparse.Namespace) -> int:
 
     paths = write_figures(args.out, data_dir=args.data, seed=args.seed)
     for path in paths:
@@ -321,7 +324,7 @@ def _add_fit_options(p):
     p.add_argument("--no-prior", action="store_true", help="switch the shape/appearance prior off")
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="aam", description="Active Shape and Appearance Models.")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -408,7 +411,7 @@ def build_parser():
     return parser
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``aam`` command with `argv` (default ``sys.argv[1:]``); the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
