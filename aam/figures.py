@@ -112,15 +112,15 @@ def mode_sweep(shape_model: ShapeModel, mode: int, sigmas: Sequence[float] = (-2
     ((3, 68, 2), True)
     """
     try:
-        int(mode)
+        index = int(mode)
     except (TypeError, ValueError):
         raise ParameterTypeError(f"mode: expected an integer, got {mode!r}") from None
-    if not 0 <= int(mode) < shape_model.n_modes:
+    if not 0 <= index < shape_model.n_modes:
         raise ParameterError(f"mode: must be in [0, {shape_model.n_modes}), got {mode}")
     out = []
     for s in sigmas:
         c = np.zeros(shape_model.n_modes)
-        c[int(mode)] = float(s)
+        c[index] = float(s)
         out.append(shape_model.instance(c))
     return np.array(out)
 
