@@ -57,7 +57,6 @@ def _floats(text):
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-
     t0 = time.perf_counter()
     data = load_dataset(args.data_dir)
     print(f"{len(data)} images with {data.shapes[0].shape[0]} landmarks from {args.data_dir}")
@@ -108,13 +107,11 @@ def summary(model: AAM | ASM) -> str:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-
     print(summary(load_model(args.model)))
     return 0
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
-
     paths = write_dataset(args.out, args.n, seed=args.seed, image_size=args.size, progress=not args.quiet)
     print(f"wrote {len(paths)} synthetic faces to {args.out}")
     return 0
@@ -131,8 +128,6 @@ def _box(text):
 
 
 def _image_files(path):
-
-
     if os.path.isdir(path):
         names = sorted(n for n in os.listdir(path) if os.path.splitext(n)[1].lower() in IMAGE_EXTENSIONS
                        and not n.startswith("."))
@@ -156,9 +151,6 @@ def _fit_options(args, model=None):
 
 
 def cmd_fit(args: argparse.Namespace) -> int:
-
-
-
     model = load_model(args.model)
     boxes = read_boxes(args.boxes) if args.boxes else None
     os.makedirs(args.out, exist_ok=True)
@@ -199,7 +191,6 @@ def cmd_fit(args: argparse.Namespace) -> int:
 def evaluate(model: AAM | ASM, dataset: Dataset, boxes: Sequence[np.ndarray], fit_options: dict, *,
              show_progress: bool = False) -> tuple[list[float], list[float], list[float], list[FitResult]]:
     """Fit every image of `dataset` from its box; per-image errors, times and results."""
-
     errors, initial, times, results = [], [], [], []
     items = list(zip(dataset.names, dataset.image_paths, dataset.shapes))
     for i, (name, _, gt) in enumerate(progress(items, desc="evaluating", enabled=show_progress)):
@@ -212,8 +203,6 @@ def evaluate(model: AAM | ASM, dataset: Dataset, boxes: Sequence[np.ndarray], fi
 
 
 def _eval_boxes(args, dataset):
-
-
     if args.boxes:
         table = read_boxes(args.boxes)
         boxes = []
@@ -232,9 +221,6 @@ def _eval_boxes(args, dataset):
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-
-
-
     model = load_model(args.model)
     data = load_dataset(args.test_dir, read_images=False)
     if data.n_points != model.n_points:
@@ -259,9 +245,6 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-
-
-
     data_dir = Path(args.data)
     if not (data_dir / "train").is_dir() or not (data_dir / "test").is_dir():
         raise AAMError(f"{data_dir}: expected train/ and test/ folders (see data/synthetic/README.md)")
@@ -295,7 +278,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-
     model = load_model(args.model)
     options = {"smoothing": "one_euro" if args.smooth else None}
     if args.method:
@@ -310,7 +292,6 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
-
     paths = write_figures(args.out, data_dir=args.data, seed=args.seed)
     for path in paths:
         print(path)

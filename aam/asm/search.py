@@ -261,7 +261,7 @@ class SearchView(NamedTuple):
     scale: float
     shift: np.ndarray         # image point p is at (p * scale + shift) / 2**l on level l
 
-    def to_image(self, points, lv):
+    def to_image(self, points: np.ndarray, lv: int) -> np.ndarray:
         """Points of level `lv` in the image's coordinates."""
         return (points * 2 ** lv - self.shift) / self.scale
 
