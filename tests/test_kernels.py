@@ -9,7 +9,7 @@ from aam.features.resize import area_resize, block_average
 from aam.fitting.algorithms import LevelData, channel_products, row_rms, schur_steps
 from aam.fitting.fitter import fit_levels
 from aam.fitting.hypotheses import Point, Progress, Search, advance_hypotheses, mean_distances, step_limits
-from aam.fitting.project_out import fit_single_start
+from aam.fitting.project_out import fit_single_start, project_out_levels
 from aam.fitting.views import fit_region, level_view
 from aam.geometry import apply_similarity, fit_similarity, fitted_scale
 from aam.texture_model import normalise_rows
@@ -344,8 +344,8 @@ def test_compiled_project_out_takes_the_python_path(monkeypatch, regression):
             if general:
                 out.append(fit_levels(algos, scales, refine, model.features, *region, start, 30, 0.2, 1, True))
             else:
-                out.append(fit_single_start(algos, scales, form, mean, model.features, *region, start, 30, 0.2,
-                                            True))
+                out.append(fit_single_start(project_out_levels(algos, scales, 0.2), form, mean, model.features,
+                                            *region, start, 30, True))
         return out
 
     fast = run(general=False)

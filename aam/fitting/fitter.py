@@ -33,12 +33,13 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import AAMError, ParameterError
+from ..shape_model import project_shapes
 from ..start_regression import StartRegressor
 from ..validation import as_count, as_points, check_image, per_level_counts
 from .algorithms import ALGORITHMS, LevelData
 from .criteria import parse_criteria
 from .hypotheses import STATUS_NAMES, Hypotheses
-from .project_out import fit_single_start
+from .project_out import fit_single_start, project_out_levels
 from .result import FitResult
 from .views import fit_region, level_view
 
@@ -169,6 +170,7 @@ class Fitter:
             self._regression_data = data
             self._regression = regressor.compiled_form(data)
         self._no_regression = StartRegressor.no_regression(self.algorithms[0].d)
+        self._project_out_levels = {}       # eps -> the levels as the compiled project-out fit reads them
 
     def _refine_start(self, view, shape):
         """The start regression on the coarsest level's `view` (for :func:`fit_levels`)."""
@@ -256,9 +258,12 @@ class Fitter:
 
         algos = self.algorithms
         if method == "poic" and n_starts == 1:
+            levels = self._project_out_levels.get(eps)
+            if levels is None:
+                levels = self._project_out_levels[eps] = project_out_levels(algos, self.reference_scales, eps)
             shape, history, costs, n_iter, status, c, settled = fit_single_start(
-                algos, self.reference_scales, self._regression if regress else self._no_regression, mean,
-                model.features, gray, origin, block, start, max_iter, eps, keep_history)
+                levels, self._regression if regress else self._no_regression, mean, model.features, gray, origin,
+                block, start, max_iter, keep_history)
         else:
             refine = self._refine_start if regress else None
             shape, history, costs, n_iter, status, c, settled = fit_levels(
@@ -273,7 +278,7 @@ class Fitter:
             settled = Hypotheses(algo, feat, ((shape - offset + 0.5) * f - 0.5)[None], c).residuals()
         residual, b = settled
         # the fit's shape is (to the view's per-axis rounding) an instance of its first modes: a warm start
-        c_full, pose_full = model.shape_model.project(shape, n_iter=2, start=c)
+        c_full, pose_full = _coordinates(model.shape_model, shape, c)
         return FitResult(
             points=shape,
             initial_points=start,
@@ -289,6 +294,20 @@ class Fitter:
             method=method,
             regressed=bool(regress),
         )
+
+
+def _coordinates(shape_model, shape, c):
+    """``shape_model.project(shape, n_iter=2, start=c)`` of a fitted shape, without the checks (a fit's
+    shape is finite and spread out) where the compiled projection applies."""
+    arrays = shape_model.projection_arrays()
+    if arrays is None:
+        return shape_model.project(shape, n_iter=2, start=c)
+    start = np.zeros((1, shape_model.n_modes))
+    k = min(c.shape[-1], shape_model.n_modes)
+    start[0, :k] = np.ravel(c)[:k]
+    c_out, pose = np.empty_like(start), np.empty((1, 4))
+    project_shapes(shape[None], start, *arrays, 2, c_out, pose)
+    return c_out[0], pose[0]
 
 
 def fit(model, image: np.ndarray, *, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,

@@ -34,7 +34,8 @@ from .hypotheses import (STATUS_NAMES, Point, Progress, Search, StepLimits, adva
                          copy_point, step_limits)
 from .views import VIEW_PAD, make_view
 
-__all__ = ["ProjectOutLevel", "ProjectOutOutputs", "fit_single_start", "fit_project_out", "project_out_level"]
+__all__ = ["ProjectOutLevel", "ProjectOutOutputs", "project_out_levels", "fit_single_start", "fit_project_out",
+           "project_out_level"]
 
 
 class ProjectOutLevel(NamedTuple):
@@ -65,10 +66,8 @@ class ProjectOutOutputs(NamedTuple):
     appearance: np.ndarray    # (m,) float32: the finest level's appearance coordinates
 
 
-def fit_single_start(algos, ref_scales, regression: RegressionForm, mean: np.ndarray, features: str,
-                     gray: np.ndarray, origin: np.ndarray, block: int, start: np.ndarray, max_iter: int,
-                     eps: float, keep_history: bool):
-    """A project-out fit of one start, coarse to fine (:func:`fit_project_out`), in image coordinates.
+def project_out_levels(algos, ref_scales, eps: float) -> tuple[ProjectOutLevel, ...]:
+    """The levels of a project-out fit as :func:`fit_project_out` reads them.
 
     Parameters
     ----------
@@ -76,6 +75,23 @@ def fit_single_start(algos, ref_scales, regression: RegressionForm, mean: np.nda
         The rule of each level, coarse to fine.
     ref_scales : sequence of float
         Each level's frame scale.
+    eps : float
+        The convergence threshold (:func:`aam.fitting.criteria.parse_criteria`).
+    """
+    return tuple(ProjectOutLevel(float(scale), a.d.warp.pixel_vertices, a.d.warp.barycentric, a.d.template,
+                                 a.update_and_appearance, a.pull, a.d.geometry, step_limits(eps, a.d.ref_scale))
+                 for scale, a in zip(ref_scales, algos))
+
+
+def fit_single_start(levels: tuple[ProjectOutLevel, ...], regression: RegressionForm, mean: np.ndarray,
+                     features: str, gray: np.ndarray, origin: np.ndarray, block: int, start: np.ndarray,
+                     max_iter: int, keep_history: bool):
+    """A project-out fit of one start, coarse to fine (:func:`fit_project_out`), in image coordinates.
+
+    Parameters
+    ----------
+    levels : tuple of ProjectOutLevel
+        Coarse to fine (:func:`project_out_levels`).
     regression : RegressionForm
         The start regression on the coarsest level (no stages: none).
     mean : (N, 2) ndarray
@@ -85,8 +101,8 @@ def fit_single_start(algos, ref_scales, regression: RegressionForm, mean: np.nda
         The fit's region (:func:`aam.fitting.views.fit_region`).
     start : (N, 2) ndarray
         In image coordinates.
-    max_iter, eps
-        Per level, as :func:`aam.fitting.criteria.parse_criteria` gives them.
+    max_iter : int
+        Per level, as :func:`aam.fitting.criteria.parse_criteria` gives it.
     keep_history : bool
 
     Returns
@@ -94,15 +110,12 @@ def fit_single_start(algos, ref_scales, regression: RegressionForm, mean: np.nda
     shape, history, costs, n_iter, status, c, settled
         As :func:`aam.fitting.fitter.fit_levels` returns them.
     """
-    levels = tuple(ProjectOutLevel(float(scale), a.d.warp.pixel_vertices, a.d.warp.barycentric, a.d.template,
-                                   a.update_and_appearance, a.pull, a.d.geometry, step_limits(eps, a.d.ref_scale))
-                   for scale, a in zip(ref_scales, algos))
-    n_levels, n = len(levels), len(mean)
-    outputs = ProjectOutOutputs(np.empty((n, 2)), np.empty((n, 2)), np.zeros(algos[-1].d.n_shape),
+    n_levels, n, finest = len(levels), len(mean), levels[-1]
+    outputs = ProjectOutOutputs(np.empty((n, 2)), np.empty((n, 2)), np.zeros(finest.geometry.scaled_modes.shape[0]),
                                 np.zeros(n_levels, np.int64), np.zeros(n_levels, np.int64),
                                 np.zeros((n_levels, max_iter)), np.empty((n_levels, max(max_iter, 1), n, 2)),
                                 np.zeros(n_levels, np.int64), np.empty(1),
-                                np.empty(algos[-1].d.n_appearance, np.float32))
+                                np.empty(finest.update.shape[0] - finest.pull.shape[0], np.float32))
     local = (start - origin + 0.5) / block - 0.5
     n_run = fit_project_out(gray, local, mean, (VIEW_PAD, 8.0 / block), features == "igo", levels, regression,
                             max_iter, outputs)

@@ -42,7 +42,6 @@ import numpy as np
 
 from ..detection import detect_faces
 from ..errors import ParameterError, ParameterTypeError
-from ..evaluation import face_size
 from ..fitting.criteria import parse_criteria
 from ..fitting.fitter import fitter_settings
 from ..fitting.protocol import MODEL_KINDS, LandmarkModel
@@ -324,7 +323,7 @@ class Tracker:
                 and result.mahalanobis <= self.thresholds["mahalanobis"]):
             return False
         h, w = image_shape[:2]
-        size = face_size(pts)
+        size = 0.5 * float(np.sum(pts.max(axis=0) - pts.min(axis=0)))     # the face size, as evaluation has it
         if size < 8 or size > 4 * max(h, w):
             return False
         inside = np.mean((pts[:, 0] >= -1) & (pts[:, 0] <= w) & (pts[:, 1] >= -1) & (pts[:, 1] <= h))
