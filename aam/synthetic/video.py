@@ -3,7 +3,9 @@
 :func:`make_video` gives a :class:`SyntheticVideo` -- frames, per-frame
 landmarks, the trajectory -- with a sudden jump and a run of frames without
 a face, for testing tracking; :func:`write_video` writes it to a video file
-with its ground truth beside it.
+with its ground truth beside it, and :func:`damage_video` writes a damaged
+copy of an AVI file (corrupt frames, frames cut out, a truncated file, a
+frame count that lies), for testing how a reader copes.
 
 Examples
 --------
@@ -29,7 +31,7 @@ from .arguments import as_count, as_nonnegative, as_parameters, as_size, child_r
 from .faces import Expression, Identity, Pose, face_half_extent, face_shape, sample_identity
 from .render import make_background, make_lighting, muted_colour, render_scene
 
-__all__ = ["SyntheticVideo", "make_video", "write_video"]
+__all__ = ["SyntheticVideo", "make_video", "write_video", "damage_video"]
 
 
 @dataclasses.dataclass(eq=False)
@@ -334,3 +336,98 @@ def write_video(path: str | os.PathLike, video: SyntheticVideo, *, fps: float | 
                         fps=np.float64(rate), image_size=np.array([w, h], dtype=np.int64),
                         jump_at=np.array(video.jump_at, dtype=np.int64))
     return path, gt_path
+
+
+def _avi_chunks(data, start, end):
+    """``(fourcc, offset, size)`` of every chunk of a RIFF file between `start` and `end`, lists descended into."""
+    pos = start
+    while pos + 8 <= end:
+        fourcc, size = bytes(data[pos:pos + 4]), int.from_bytes(data[pos + 4:pos + 8], "little")
+        if fourcc in (b"RIFF", b"LIST"):
+            yield bytes(data[pos + 8:pos + 12]), pos, size
+            yield from _avi_chunks(data, pos + 12, min(pos + 8 + size, end))
+        else:
+            yield fourcc, pos, size
+        pos += 8 + size + (size & 1)
+
+
+def damage_video(path: str | os.PathLike, out: str | os.PathLike, *, corrupt: Sequence[int] = (),
+                 drop: Sequence[int] = (), truncate: float | None = None,
+                 declare_frames: int | None = None) -> str:
+    """Write a damaged copy of the AVI file `path` to `out`, for testing how video readers cope.
+
+    Each kind of damage is one a real file suffers: frames whose bytes are
+    garbage (the chunk is there, the decoder fails on it), frames whose
+    chunks are gone (bytes cut out of the file: the container never delivers
+    them, and its index no longer matches), a file cut short, and a header
+    that declares another number of frames than the file holds.
+
+    Parameters
+    ----------
+    path : str or path-like
+        An AVI file (``.avi`` from :func:`write_video` or :class:`aam.video.VideoWriter`).
+    out : str or path-like
+        The damaged copy.
+    corrupt : sequence of int
+        0-based frames whose data is overwritten with zeros.
+    drop : sequence of int
+        0-based frames whose chunks are cut out of the file.
+    truncate : float, optional
+        Keep only this fraction (0 to 1) of the file's bytes.
+    declare_frames : int, optional
+        The frame count written into the headers.
+
+    Returns
+    -------
+    str
+        `out`.
+
+    Raises
+    ------
+    SyntheticError
+        `path` is not an AVI file, or a frame number or fraction is out of range.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     clip, _ = write_video(f"{folder}/clip.avi", make_video(6, image_size=(64, 48)))
+    ...     bad = damage_video(clip, f"{folder}/bad.avi", corrupt=[2], declare_frames=9)
+    ...     cap = cv2.VideoCapture(bad)
+    ...     reads = [cap.read()[0] for _ in range(6)]
+    ...     int(cap.get(cv2.CAP_PROP_FRAME_COUNT)), reads
+    (9, [True, True, False, True, True, True])
+    """
+    path, out = os.fspath(path), os.fspath(out)
+    with open(path, "rb") as f:
+        data = bytearray(f.read())
+    if data[:4] != b"RIFF" or data[8:12] != b"AVI ":
+        raise SyntheticError(f"path: {path} is not an AVI file")
+    chunks = list(_avi_chunks(data, 0, len(data)))
+    frames = [(pos, size) for fourcc, pos, size in chunks if fourcc[2:] in (b"dc", b"db")]
+    for name, numbers in (("corrupt", corrupt), ("drop", drop)):
+        for i in numbers:
+            if not 0 <= int(i) < len(frames):
+                raise SyntheticError(f"{name}: frame {i} is not inside [0, {len(frames)})")
+    if truncate is not None and not 0 <= truncate <= 1:
+        raise SyntheticError(f"truncate: expected a fraction in [0, 1], got {truncate!r}")
+    if declare_frames is not None:
+        count = as_count(declare_frames, "declare_frames")
+        if count >= 2 ** 32:
+            raise SyntheticError(f"declare_frames: an AVI header holds at most {2 ** 32 - 1}, got {count}")
+        count = count.to_bytes(4, "little")
+        where = {b"avih": 16, b"strh": 32, b"dmlh": 0}      # dwTotalFrames, dwLength, dwTotalFrames
+        for fourcc, pos, _ in chunks:
+            if fourcc in where:
+                data[pos + 8 + where[fourcc]:pos + 12 + where[fourcc]] = count
+    for i in corrupt:
+        pos, size = frames[int(i)]
+        data[pos + 8:pos + 8 + size] = bytes(size)
+    for i in sorted({int(i) for i in drop}, reverse=True):
+        pos, size = frames[i]
+        del data[pos:pos + 8 + size + (size & 1)]
+    if truncate is not None:
+        del data[int(len(data) * truncate):]
+    with open(out, "wb") as f:
+        f.write(data)
+    return out
