@@ -31,7 +31,9 @@ import numpy as np
 
 from .drawing import to_bgr8
 from .errors import ParameterError, ParameterTypeError, VideoError
-from .validation import check_image
+from .limits import MAX_IMAGE_PIXELS
+from .outputs import output_file
+from .validation import as_count, check_image
 
 __all__ = [
     "CODECS",
@@ -67,11 +69,19 @@ def natural_key(name: str) -> list:
 
 
 class VideoReader:
-    """Frames of a video file, a camera or a folder of images, in order.
+    """Frames of a video file, a camera or a folder of images, in order, one per frame position.
 
     Iterating gives BGR ``uint8`` frames, or None for a frame that cannot be
-    decoded (a corrupt image in a folder; a failed read in the middle of a
-    video that later frames follow). Use :func:`open_video` to make one.
+    decoded: a corrupt image in a folder, or a frame of a file that fails to
+    decode or that the container skips. Frames of a file are placed by their
+    timestamps (``CAP_PROP_POS_MSEC`` times the frame rate) where the
+    container has them (MKV, MP4, ...), else by counting reads, so a frame
+    lost in the middle is a None at its position and the frames after it
+    keep their numbers. When the file ends before the frame count its header
+    declares, :attr:`ended_early` says so (a truncated file, or frames lost
+    without a trace: an AVI has no timestamps, so frames cut out of one
+    shift the later ones and only the short count shows it). Use
+    :func:`open_video` to make one.
 
     Attributes
     ----------
@@ -79,17 +89,28 @@ class VideoReader:
     kind : {"file", "camera", "folder"}
     fps : float or None
     frame_count : int or None
-        Exact for a folder, OpenCV's estimate for a file, None for a camera.
+        Exact for a folder, what the header declares for a file, None for a camera.
+    position : int
+        Frames given so far (decoded or None).
+    ended_early : bool
+        True once a file has ended before `frame_count` frames.
     """
 
+    #: Failed reads in a row after which a file or camera is taken to have ended.
     MAX_FAILED_READS = 25
+    #: Largest jump of a timestamp, in frames, taken as frames lost (a larger one is not believed).
+    MAX_TIMESTAMP_GAP = 10_000
 
     def __init__(self, source: str, kind: str, fps: float | None, frame_count: int | None,
-                 capture: cv2.VideoCapture | None = None, files: Sequence[str] | None = None,
-                 first: np.ndarray | None = None):
+                 capture: cv2.VideoCapture | None = None, files: Sequence[str] | None = None):
         self.source, self.kind = source, kind
         self.fps, self.frame_count = fps, frame_count
-        self._capture, self._files, self._first = capture, files, first
+        self.position, self.ended_early = 0, False
+        self._capture, self._files = capture, files
+        self._pending = None                     # (position, frame) read ahead by open_video
+        # timestamps place frames once two clean reads in a row are one frame apart ("unknown" until then)
+        self._timestamps = "unknown" if kind == "file" and fps else "off"
+        self._last_clean = None
 
     def __len__(self) -> int:
         if self.frame_count is None:
@@ -98,32 +119,56 @@ class VideoReader:
 
     def __iter__(self) -> Iterator[np.ndarray | None]:
         if self.kind == "folder":
-            for path in self._files:
-                data = np.fromfile(path, dtype=np.uint8) if os.path.isfile(path) else np.zeros(0, np.uint8)
-                image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
-                yield image
+            for path in self._files[self.position:]:
+                self.position += 1
+                yield _read_frame_file(path)
             return
-        cap = self._capture
-        if self._first is not None:
-            first, self._first = self._first, None
-            yield first
-        failed = 0
+        while True:
+            if self._pending is None:
+                self._pending = self._read()
+            if self._pending is None:
+                break
+            (where, frame), self._pending = self._pending, None
+            while self.position < where:
+                self.position += 1
+                yield None
+            self.position += 1
+            yield frame
+        if self.kind == "file" and self.frame_count is not None and self.position < self.frame_count:
+            self.ended_early = True
+        self.close()
+
+    def _read(self) -> tuple[int, np.ndarray] | None:
+        """The next decoded frame and its position, or None when the source has ended."""
+        cap, failed = self._capture, 0
         while cap.isOpened():
             ok, frame = cap.read()
             if ok and frame is not None:
-                for _ in range(failed):      # failed reads between good frames: missing frames
-                    yield None
-                failed = 0
-                yield frame
-                continue
+                return self._place(cap, failed), frame
             failed += 1
-            known = self.frame_count
-            pos = cap.get(cv2.CAP_PROP_POS_FRAMES)
-            if failed >= self.MAX_FAILED_READS or (known is not None and pos >= known):
+            if failed >= self.MAX_FAILED_READS:
                 break
-            if self.kind == "file" and known is None:
-                break
-        self.close()
+            count = self.frame_count if self.kind == "file" else None
+            if count is not None and self.position <= count < self.position + failed:
+                break                            # past the declared end (unless the header is known to lie)
+        return None
+
+    def _place(self, cap: cv2.VideoCapture, failed: int) -> int:
+        """The position of the frame just decoded after `failed` failed reads."""
+        counted = self.position + failed
+        if self._timestamps == "off":
+            return counted
+        ms = cap.get(cv2.CAP_PROP_POS_MSEC)
+        stamp = round(ms * self.fps / 1000.0) if math.isfinite(ms) and ms >= 0 else -1
+        if self._timestamps == "unknown":
+            previous, self._last_clean = self._last_clean, (stamp, failed)
+            if previous is not None and failed == 0:
+                self._timestamps = "on" if stamp == previous[0] + 1 and stamp > 0 else "off"
+            return counted
+        if stamp < self.position or stamp - self.position > self.MAX_TIMESTAMP_GAP:
+            self._timestamps = "off"             # no timestamps after all, or ones that cannot be true
+            return counted
+        return stamp
 
     def close(self) -> None:
         """Release the file or camera (a folder holds nothing open)."""
@@ -140,11 +185,30 @@ class VideoReader:
         return f"VideoReader({self.source!r}, kind={self.kind!r}, frames={self.frame_count}, fps={self.fps})"
 
 
+def _read_frame_file(path: str) -> np.ndarray | None:
+    """A frame image of a folder as BGR ``uint8``, or None when it cannot be decoded (or is past the limits)."""
+    try:
+        if not os.path.isfile(path) or not 0 < os.path.getsize(path) <= 4 * MAX_IMAGE_PIXELS:
+            return None
+        return cv2.imdecode(np.fromfile(path, dtype=np.uint8), cv2.IMREAD_COLOR)
+    except (OSError, cv2.error):     # unreadable, or a header declaring more pixels than OpenCV decodes
+        return None
+
+
+def _check_frame_size(width: float, height: float, path: str) -> None:
+    """Refuse frames past :data:`aam.limits.MAX_IMAGE_PIXELS` before they are decoded."""
+    if width * height > MAX_IMAGE_PIXELS:
+        raise VideoError(f"{path}: frames of {int(width)}x{int(height)} pixels are too large "
+                         f"(at most {MAX_IMAGE_PIXELS} pixels)")
+
+
 def open_video(source: str | os.PathLike | int) -> VideoReader:
     """Open a video file, a camera (an int or a digit string) or a folder of images.
 
     A folder's images (:data:`FRAME_EXTENSIONS`) are read in natural name
-    order (``frame2`` before ``frame10``).
+    order (``frame2`` before ``frame10``). A file is opened when one of its
+    first :attr:`VideoReader.MAX_FAILED_READS` frames decodes; those before
+    it are given as None.
 
     Parameters
     ----------
@@ -157,8 +221,9 @@ def open_video(source: str | os.PathLike | int) -> VideoReader:
     Raises
     ------
     VideoError
-        The source does not exist, cannot be opened, or holds no frame (an
-        empty video or a folder without images).
+        The source does not exist, cannot be opened, holds no frame (an
+        empty video or a folder without images), or frames larger than
+        :data:`aam.limits.MAX_IMAGE_PIXELS`.
 
     Examples
     --------
@@ -174,6 +239,8 @@ def open_video(source: str | os.PathLike | int) -> VideoReader:
         raise VideoError(f"source: expected a path or a camera index, got {source!r}")
     if isinstance(source, (int, np.integer)) or (isinstance(source, str) and source.strip().isdigit()):
         index = int(source)
+        if index < 0:
+            raise VideoError(f"source: a camera index is >= 0, got {index}")
         cap = cv2.VideoCapture(index)
         if not cap.isOpened():
             cap.release()
@@ -184,6 +251,8 @@ def open_video(source: str | os.PathLike | int) -> VideoReader:
         path = os.fspath(source)
     except TypeError:
         raise VideoError(f"source: expected a path or a camera index, got {type(source).__name__}") from None
+    if not path:
+        raise VideoError("source: an empty path")
     if os.path.isdir(path):
         files = sorted((f for f in os.listdir(path) if os.path.splitext(f)[1].lower() in FRAME_EXTENSIONS),
                        key=natural_key)
@@ -193,18 +262,28 @@ def open_video(source: str | os.PathLike | int) -> VideoReader:
         return VideoReader(path, "folder", None, len(files), files=[os.path.join(path, f) for f in files])
     if not os.path.exists(path):
         raise VideoError(f"{path}: no such video file or folder")
+    if os.path.getsize(path) == 0:
+        raise VideoError(f"{path}: an empty file, not a video")
     cap = cv2.VideoCapture(path)
     if not cap.isOpened():
         cap.release()
         raise VideoError(f"{path}: OpenCV cannot open it as a video")
-    ok, first = cap.read()
-    if not ok or first is None:
+    try:
+        _check_frame_size(cap.get(cv2.CAP_PROP_FRAME_WIDTH), cap.get(cv2.CAP_PROP_FRAME_HEIGHT), path)
+        fps = cap.get(cv2.CAP_PROP_FPS)
+        fps = fps if math.isfinite(fps) and fps > 0 else None
+        count = cap.get(cv2.CAP_PROP_FRAME_COUNT)
+        count = int(count) if math.isfinite(count) and 0 < count < 2 ** 62 else None
+        reader = VideoReader(path, "file", fps, count, capture=cap)
+        reader._pending = reader._read()
+        if reader._pending is None:
+            raise VideoError(f"{path}: the video holds no readable frame (empty, damaged or unsupported)")
+        frame = reader._pending[1]
+        _check_frame_size(frame.shape[1], frame.shape[0], path)
+    except BaseException:
         cap.release()
-        raise VideoError(f"{path}: the video holds no readable frame (empty or unsupported)")
-    fps = cap.get(cv2.CAP_PROP_FPS)
-    count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    return VideoReader(path, "file", fps if fps and fps > 0 else None, count if count > 0 else None,
-                       capture=cap, first=first)
+        raise
+    return reader
 
 
 # ---------------------------------------------------------------------------
@@ -235,6 +314,18 @@ def codecs_for(path: str | os.PathLike, *, kind: str = "video") -> tuple[str, ..
         raise VideoError(f"{path}: unsupported {kind} extension {ext or '(none)'!r} "
                          f"(expected one of {', '.join(sorted(CODECS))})")
     return CODECS[ext]
+
+
+def _frame_size(size) -> tuple[int, int]:
+    """`size` as ``(width, height)``, two positive ints of at most :data:`MAX_IMAGE_PIXELS` pixels."""
+    try:
+        width, height = size
+    except (TypeError, ValueError):
+        raise ParameterError(f"size: expected (width, height), two positive integers, got {size!r}") from None
+    width, height = as_count(width, "size", minimum=1), as_count(height, "size", minimum=1)
+    if width * height > MAX_IMAGE_PIXELS:
+        raise ParameterError(f"size: {width}x{height} is too large (at most {MAX_IMAGE_PIXELS} pixels)")
+    return width, height
 
 
 class VideoWriter:
@@ -270,7 +361,10 @@ class VideoWriter:
     VideoError
         Unsupported extension, or no codec of its list opens (on opening).
     ParameterError
-        `fps` is not a positive number.
+        `fps` is not a positive number, `size` not two positive integers
+        (at most :data:`aam.limits.MAX_IMAGE_PIXELS` pixels), or `path` cannot
+        be written (a folder, under a file, in a read-only folder), checked
+        before any frame.
 
     Examples
     --------
@@ -292,15 +386,15 @@ class VideoWriter:
             raise ParameterError(f"fps: expected a positive number, got {fps!r}") from None
         if not (self.fps > 0 and math.isfinite(self.fps)):
             raise ParameterError(f"fps: expected a positive number, got {fps!r}")
+        if size is not None:
+            size = _frame_size(size)
+        output_file(self.path, name=kind)
         self.size = None
         self._writer = None
         if size is not None:
-            self._open(*(int(v) for v in size))
+            self._open(*size)
 
     def _open(self, width, height):
-        folder = os.path.dirname(self.path)
-        if folder:
-            os.makedirs(folder, exist_ok=True)
         for code in self.codecs:
             writer = cv2.VideoWriter(self.path, cv2.VideoWriter_fourcc(*code), self.fps, (width, height), True)
             if writer.isOpened():
