@@ -27,7 +27,9 @@ import numpy as np
 from ..drawing import draw_label, draw_landmarks, to_bgr8
 from ..errors import ParameterError
 from ..landmarks import write_pts
+from ..outputs import output_file, output_folder
 from ..progress import progress as progress_bar
+from ..validation import as_count
 from ..video import VideoReader, VideoWriter, open_video
 from .tracker import STATES, Tracker
 
@@ -108,44 +110,57 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
     Returns
     -------
     dict
-        ``frames``, ``tracking``, ``reacquired``, ``lost``, ``missing``
-        (counts), ``lost_fraction`` (of decoded frames), ``seconds``,
-        ``fps`` (end to end: decoding, tracking and writing),
-        ``fps_tracking`` (time in :meth:`Tracker.update` only),
-        ``median_update_ms``, ``thresholds`` and the output paths.
+        ``frames`` (rows: one per frame position, decoded or missing),
+        ``tracking``, ``reacquired``, ``lost``, ``missing`` (counts),
+        ``lost_fraction`` (of decoded frames), ``expected_frames`` (the
+        count a file's header declares, else None), ``ended_early`` (the
+        file ended before it: truncated or damaged, see
+        :class:`aam.video.VideoReader`), ``seconds``, ``fps`` (end to end:
+        decoding, tracking and writing), ``fps_tracking`` (time in
+        :meth:`Tracker.update` only), ``median_update_ms``, ``thresholds``
+        and the output paths.
+
+    Raises
+    ------
+    VideoError
+        The source cannot be opened (:func:`open_video`).
+    ParameterError
+        A bad `max_frames`, or an output that cannot be written (a folder
+        where a file is expected or the reverse, a read-only folder, an
+        unknown overlay extension): checked before the first frame.
     """
+    if max_frames is not None:
+        max_frames = as_count(max_frames, "max_frames")
+    if out_csv is not None:
+        output_file(out_csv, name="out_csv")
+    if pts_dir is not None:
+        output_folder(pts_dir, name="pts_dir")
     reader = source if isinstance(source, VideoReader) else open_video(source)
-    if tracker is None:
-        if reader.fps and "fps" not in tracker_options:
-            tracker_options["fps"] = reader.fps
-        tracker = Tracker(model, **tracker_options)
-    elif tracker_options:
-        raise ParameterError("track_video: give a tracker or tracker options, not both")
-    if box is not None:
-        tracker.start(box=box)
-    else:
-        tracker.reset()
     n_points = model.n_points
     contours = getattr(model, "contours", None)
     counts = {s: 0 for s in STATES}
     update_ms = []
-    csv_file = writer = None
-    ov = _Overlay(overlay, reader.fps or 25.0) if overlay is not None else None
-    if pts_dir is not None:
-        os.makedirs(pts_dir, exist_ok=True)
-    if out_csv is not None:
-        folder = os.path.dirname(os.fspath(out_csv))
-        if folder:
-            os.makedirs(folder, exist_ok=True)
-        csv_file = open(out_csv, "w", newline="", encoding="utf-8")
-        writer = csv.writer(csv_file)
-        writer.writerow(csv_header(n_points))
-    total = reader.frame_count if max_frames is None else min(max_frames, reader.frame_count or max_frames)
-    bar = progress_bar(total=total, desc="tracking", enabled=progress, unit="frame")
-
-    t_start = time.perf_counter()
-    n = 0
+    csv_file = writer = ov = bar = None
+    n, t_start = 0, time.perf_counter()
     try:
+        ov = _Overlay(overlay, reader.fps or 25.0) if overlay is not None else None
+        if tracker is None:
+            if reader.fps and "fps" not in tracker_options:
+                tracker_options["fps"] = reader.fps
+            tracker = Tracker(model, **tracker_options)
+        elif tracker_options:
+            raise ParameterError("track_video: give a tracker or tracker options, not both")
+        if box is not None:
+            tracker.start(box=box)
+        else:
+            tracker.reset()
+        if out_csv is not None:
+            csv_file = open(out_csv, "w", newline="", encoding="utf-8")
+            writer = csv.writer(csv_file)
+            writer.writerow(csv_header(n_points))
+        total = reader.frame_count if max_frames is None else min(max_frames, reader.frame_count or max_frames)
+        bar = progress_bar(total=total, desc="tracking", enabled=progress, unit="frame")
+        t_start = time.perf_counter()
         for frame in reader:
             if max_frames is not None and n >= max_frames:
                 break
@@ -174,7 +189,8 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
                 bar.set_postfix(lost=counts["lost"], missing=counts["missing"], refresh=False)
     finally:
         seconds = time.perf_counter() - t_start
-        bar.close()
+        if bar is not None:
+            bar.close()
         if csv_file is not None:
             csv_file.close()
         if ov is not None:
@@ -190,6 +206,8 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
         "lost": counts["lost"],
         "missing": counts["missing"],
         "lost_fraction": counts["lost"] / decoded if decoded else float("nan"),
+        "expected_frames": reader.frame_count if reader.kind == "file" else None,
+        "ended_early": reader.ended_early,
         "seconds": seconds,
         "fps": n / seconds if seconds > 0 else float("nan"),
         "fps_tracking": n / busy if busy > 0 else float("nan"),
