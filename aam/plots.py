@@ -1,4 +1,15 @@
-"""Plots (matplotlib, written to PNG files without a display)."""
+"""Plots (matplotlib, written to PNG files without a display).
+
+The output path of a plot is checked before it is drawn
+(:func:`aam.outputs.output_file`): one of :data:`PLOT_EXTENSIONS`, not a
+folder, in a folder that can be written (missing folders are created).
+
+Examples
+--------
+>>> plot_ced({"aic": [0.01]}, "ced.xyz")
+Traceback (most recent call last):
+aam.errors.ParameterError: path ced.xyz: unsupported extension '.xyz' (expected one of .png, ...)
+"""
 
 from __future__ import annotations
 
@@ -9,8 +20,24 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .evaluation import ced_curve
+from .outputs import output_file
 
-__all__ = ["plot_ced", "plot_convergence", "pyplot"]
+__all__ = ["PLOT_EXTENSIONS", "check_plot_path", "plot_ced", "plot_convergence", "pyplot"]
+
+#: File extensions a plot can be written to (matplotlib's Agg backend; compared lower-case).
+PLOT_EXTENSIONS = (".png", ".pdf", ".svg", ".svgz", ".eps", ".ps", ".jpg", ".jpeg", ".tif", ".tiff")
+
+
+def check_plot_path(path: str | os.PathLike, *, name: str = "path") -> str:
+    """Check, before drawing, that a plot can be written to `path`; returns it.
+
+    Raises
+    ------
+    ParameterError
+        Naming `name`: an extension not in :data:`PLOT_EXTENSIONS`, a folder,
+        or a folder that cannot be created or written in.
+    """
+    return output_file(path, name=name, extensions=PLOT_EXTENSIONS)
 
 
 def pyplot() -> ModuleType:
@@ -37,7 +64,7 @@ def plot_ced(errors_by_name: dict[str, ArrayLike], path: str | os.PathLike, *, m
         Method name -> its normalised errors (one per image), a curve each
         (:func:`aam.evaluation.ced_curve`).
     path : str or path-like
-        The PNG file to write.
+        The file to write (PNG, or another of :data:`PLOT_EXTENSIONS`).
     max_error : float
         Right end of the error axis.
     title : str
@@ -51,6 +78,7 @@ def plot_ced(errors_by_name: dict[str, ArrayLike], path: str | os.PathLike, *, m
     ...     os.path.getsize(path) > 0
     True
     """
+    check_plot_path(path)
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
     for name, errors in errors_by_name.items():
@@ -86,6 +114,7 @@ def plot_convergence(result: dict, path: str | os.PathLike, *,
     ...     os.path.getsize(path) > 0
     True
     """
+    check_plot_path(path)
     plt = pyplot()
     thresholds = result["thresholds"]
     fig, axes = plt.subplots(1, len(thresholds), figsize=(5.5 * len(thresholds), 4.2), dpi=110, squeeze=False)
