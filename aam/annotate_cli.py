@@ -72,6 +72,17 @@ def server_module() -> ModuleType:
     return module
 
 
+def _port(text: str) -> int:
+    """An argparse type: a TCP port, 0 .. 65535 (the message names --port)."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port 0 .. 65535, got {port}")
+    return port
+
+
 def _add_arguments(p):
     """Add the command's arguments to parser `p`; returns it."""
     p.add_argument("images_dir", help="folder of images; .pts files are written next to them")
@@ -79,7 +90,7 @@ def _add_arguments(p):
                    help="the points to place (a .pts file) or a trained model (its mean shape, contours and "
                         "'propose'); default: the point count of the folder's .pts files, else the 68-point "
                         "iBUG markup")
-    p.add_argument("--port", type=int, default=8765, help="port on 127.0.0.1 (0 picks a free one; default 8765)")
+    p.add_argument("--port", type=_port, default=8765, help="port on 127.0.0.1 (0 picks a free one; default 8765)")
     p.add_argument("--open", action="store_true", help="also open the page in the default browser")
     p.add_argument("--verbose", action="store_true", help="log every request")
     return p
@@ -110,6 +121,9 @@ def run(args: argparse.Namespace) -> int:
     """
     if args.port is not None and not 0 <= args.port <= 65535:
         raise ParameterError(f"--port {args.port}: expected 0 .. 65535")
+    if not os.path.isdir(args.images_dir):
+        raise ParameterError(f"{args.images_dir}: not a folder" if os.path.exists(args.images_dir)
+                             else f"{args.images_dir}: no such folder")
     return server_module().run(args)
 
 
@@ -118,7 +132,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Examples
     --------
-    >>> main(["no/such/folder", "--port", "0"])          # stderr: aam annotate: error: no/such/folder: not a folder
+    >>> main(["no/such/folder", "--port", "0"])          # stderr: aam annotate: error: no/such/folder: no such folder
     2
     """
     args = _add_arguments(argparse.ArgumentParser(prog="aam annotate")).parse_args(argv)
@@ -126,6 +140,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run(args)
     except AAMError as exc:
         print(f"aam annotate: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"aam annotate: error: {exc.filename + ': ' if exc.filename else ''}{exc.strerror or exc}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

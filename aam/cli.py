@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -23,20 +24,56 @@ from . import annotate_cli
 from .asm import ASM
 from .detection import detect_faces
 from .drawing import draw_fit
-from .errors import AAMError
+from .errors import AAMError, DatasetError, ParameterError
 from .evaluation import bounding_box, normalised_error, perturbed_box, read_boxes, summarise_errors
 from .figures import write_figures
 from .fitting.result import FitResult
 from .landmarks import IMAGE_EXTENSIONS, Dataset, load_dataset, write_pts
+from .landmarks.text import write_text_atomic
+from .limits import MAX_FRAME_PIXELS, MAX_IMAGE_PIXELS, MAX_STARTS
 from .loading import load_model
 from .model import AAM
-from .plots import plot_ced
+from .outputs import output_file, output_folder
+from .plots import check_plot_path, plot_ced
 from .progress import progress
 from .synthetic import write_dataset
 from .tracking import calibrate_tracking, track_video
 from .validation import read_image
+from .video import CODECS
 
 __all__ = ["main", "build_parser", "summary"]
+
+
+def _integer(minimum: int, maximum: int | None = None):
+    """An argparse type: an integer in ``minimum .. maximum`` (the message names the option)."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            bounds = f"{minimum} .. {maximum}" if maximum is not None else f">= {minimum}"
+            raise argparse.ArgumentTypeError(f"expected an integer {bounds}, got {value}")
+        return value
+    return parse
+
+
+def _number(text, *, low=0.0, high=math.inf, low_open=False, what="a number >= 0"):
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and (value > low if low_open else value >= low) and value <= high):
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+    return value
+
+
+def _nonnegative(text):
+    return _number(text)
+
+
+def _fraction(text):
+    return _number(text, high=1.0, low_open=True, what="a fraction in (0, 1]")
 
 
 def _size(text):
@@ -46,29 +83,43 @@ def _size(text):
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
     if w <= 0 or h <= 0:
         raise argparse.ArgumentTypeError(f"size must be positive, got {text!r}")
+    if w * h > MAX_IMAGE_PIXELS:
+        raise argparse.ArgumentTypeError(f"{text} is too large (at most {MAX_IMAGE_PIXELS} pixels)")
     return w, h
 
 
-def _floats(text):
+def _scales(text):
     try:
-        return tuple(float(v) for v in text.split(","))
+        scales = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) and 0 < v <= 1 for v in scales):
+        raise argparse.ArgumentTypeError(f"expected resolutions in (0, 1], got {text!r}")
+    return scales
+
+
+def _box(text):
+    try:
+        box = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        box = ()
+    if len(box) != 4 or not all(math.isfinite(v) for v in box) or box[2] <= 0 or box[3] <= 0:
+        raise argparse.ArgumentTypeError(f"expected x,y,w,h (finite, with positive w and h), got {text!r}")
+    return box
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
+    output_file(args.out, name="--out")              # before training, not after it
     data = load_dataset(args.data_dir)
     print(f"{len(data)} images with {data.shapes[0].shape[0]} landmarks from {args.data_dir}")
     if args.asm:
-
         model = ASM.train(data.images, data.shapes, contours=data.contours, shape_variance=args.shape_variance)
     else:
         model = AAM.train(data.images, data.shapes, scales=args.scales, frame_pixels=args.frame_pixels,
                           shape_variance=args.shape_variance, texture_variance=args.texture_variance,
                           contours=data.contours, features=args.features, progress=not args.quiet)
     if args.tracking:
-
         calibrate_tracking(model, data.images, data.shapes)       # thresholds go into model.meta
     model.save(args.out)
     print(summary(model))
@@ -112,19 +163,10 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
+    output_folder(args.out, name="OUT")
     paths = write_dataset(args.out, args.n, seed=args.seed, image_size=args.size, progress=not args.quiet)
     print(f"wrote {len(paths)} synthetic faces to {args.out}")
     return 0
-
-
-def _box(text):
-    try:
-        box = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        box = ()
-    if len(box) != 4 or box[2] <= 0 or box[3] <= 0:
-        raise argparse.ArgumentTypeError(f"expected x,y,w,h with positive w and h, got {text!r}")
-    return box
 
 
 def _image_files(path):
@@ -139,11 +181,11 @@ def _fit_options(args, model=None):
     """Fit keyword arguments from the command line; an ASM model file means method "asm"."""
     if getattr(model, "kind", None) == "ASM" or args.method == "asm":
         if getattr(model, "kind", "ASM") != "ASM":
-            raise AAMError(f"--method asm needs an ASM model file (train one with 'aam train --asm'), "
-                           f"got a {model.kind}")
+            raise ParameterError(f"--method asm needs an ASM model file (train one with 'aam train --asm'), "
+                                 f"got a {model.kind}")
         return {"method": "asm"}
     if getattr(model, "kind", "AAM") != "AAM":
-        raise AAMError(f"--method {args.method} needs an AAM model file, got a {model.kind}")
+        raise ParameterError(f"--method {args.method} needs an AAM model file, got a {model.kind}")
     opts = {"method": args.method, "prior": not args.no_prior}
     if args.starts is not None:
         opts["n_starts"] = args.starts
@@ -151,10 +193,14 @@ def _fit_options(args, model=None):
 
 
 def cmd_fit(args: argparse.Namespace) -> int:
+    output_folder(args.out, name="--out")
+    if not os.path.exists(args.image):
+        raise AAMError(f"{args.image}: no such image file or folder")
+    files = _image_files(args.image)
+    if not files:
+        raise AAMError(f"{args.image}: the folder holds no image files ({', '.join(IMAGE_EXTENSIONS)})")
     model = load_model(args.model)
     boxes = read_boxes(args.boxes) if args.boxes else None
-    os.makedirs(args.out, exist_ok=True)
-    files = _image_files(args.image)
     failures = 0
     for path in progress(files, desc="fitting", enabled=not args.quiet and len(files) > 1):
         name = os.path.basename(path)
@@ -175,12 +221,14 @@ def cmd_fit(args: argparse.Namespace) -> int:
                 box, kind = faces[0], "detector" if model.meta.get("box_init", {}).get("detector") else "landmarks"
             result = model.fit(image, initial_shape=model.shape_from_box(box, kind=kind),
                                **_fit_options(args, model))
-        except AAMError as exc:
+            write_pts(os.path.join(args.out, stem + ".pts"), result.points)
+            overlay = os.path.join(args.out, stem + "_fit.png")
+            if not cv2.imwrite(overlay, draw_fit(image, result, model.contours)):
+                raise AAMError(f"{overlay}: OpenCV could not write the overlay")
+        except (AAMError, OSError) as exc:
             failures += 1
-            print(f"aam fit: {exc}", file=sys.stderr)
+            print(f"aam fit: {_one_line(exc)}", file=sys.stderr)
             continue
-        write_pts(os.path.join(args.out, stem + ".pts"), result.points)
-        cv2.imwrite(os.path.join(args.out, stem + "_fit.png"), draw_fit(image, result, model.contours))
         if args.quiet or len(files) == 1:
             print(f"{name}: {result.status} in {result.time_ms:.1f} ms, residual {result.residual:.3f}, "
                   f"mahalanobis {result.mahalanobis:.2f}")
@@ -221,6 +269,9 @@ def _eval_boxes(args, dataset):
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
+    check_plot_path(args.ced, name="--ced")          # the outputs before the fits, not after them
+    if args.json:
+        output_file(args.json, name="--json")
     model = load_model(args.model)
     data = load_dataset(args.test_dir, read_images=False)
     if data.n_points != model.n_points:
@@ -238,9 +289,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     plot_ced({"start": initial, opts["method"]: errors}, args.ced, title=f"CED on {args.test_dir}")
     print(f"CED curve written to {args.ced}")
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as f:
-            json.dump({"summary": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts,
-                       "starts": how, "per_image": dict(zip(data.names, map(float, errors)))}, f, indent=1)
+        write_text_atomic(args.json, json.dumps(
+            {"summary": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts,
+             "starts": how, "per_image": dict(zip(data.names, map(float, errors)))}, indent=1))
     return 0
 
 
@@ -248,8 +299,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     data_dir = Path(args.data)
     if not (data_dir / "train").is_dir() or not (data_dir / "test").is_dir():
         raise AAMError(f"{data_dir}: expected train/ and test/ folders (see data/synthetic/README.md)")
-    out = Path(args.out)
-    (out / "overlays").mkdir(parents=True, exist_ok=True)
+    out = Path(output_folder(args.out, name="--out"))
+    output_folder(out / "overlays", name="--out")
     train, test = load_dataset(data_dir / "train"), load_dataset(data_dir / "test")
     print(f"training on {len(train)} images of {data_dir / 'train'}")
     model = AAM.train(train.images, train.shapes, contours=train.contours, progress=not args.quiet)
@@ -269,15 +320,20 @@ def cmd_demo(args: argparse.Namespace) -> int:
             f"start (perturbed ground-truth box): mean error {s0['mean']:.4f}, failure rate {s0['failure_rate']:.2f}\n"
             f"{opts['method']} fit: mean error {s['mean']:.4f}, median {s['median']:.4f}, "
             f"failure rate {s['failure_rate']:.2f}, median fit time {np.median(times):.1f} ms\n")
-    (out / "summary.txt").write_text(text)
-    with open(out / "summary.json", "w", encoding="utf-8") as f:
-        json.dump({"fit": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts}, f, indent=1)
+    write_text_atomic(out / "summary.txt", text)
+    write_text_atomic(out / "summary.json", json.dumps(
+        {"fit": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts}, indent=1))
     print(text, end="")
     print(f"model, overlays, CED plot and summary written to {out}/")
     return 0
 
 
 def cmd_track(args: argparse.Namespace) -> int:
+    output_file(args.out, name="--out")
+    if args.pts_dir:
+        output_folder(args.pts_dir, name="--pts-dir")
+    if args.overlay:
+        output_file(args.overlay, name="--overlay", extensions=tuple(CODECS))
     model = load_model(args.model)
     options = {"smoothing": "one_euro" if args.smooth else None}
     if args.method:
@@ -288,10 +344,16 @@ def cmd_track(args: argparse.Namespace) -> int:
     print(f"{summary['frames']} frames: {summary['lost']} lost, {summary['missing']} missing; "
           f"{summary['fps']:.0f} frames/s end to end, {summary['fps_tracking']:.0f} frames/s tracking; "
           f"landmarks in {args.out}")
+    if summary["ended_early"]:
+        print(f"aam track: warning: {summary['source']}: the video ended after {summary['frames']} of the "
+              f"{summary['expected_frames']} frames its header declares (a truncated or damaged file)",
+              file=sys.stderr)
+        return 1
     return 0
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
+    output_folder(args.out, name="--out")
     paths = write_figures(args.out, data_dir=args.data, seed=args.seed)
     for path in paths:
         print(path)
@@ -301,7 +363,8 @@ def cmd_figures(args: argparse.Namespace) -> int:
 def _add_fit_options(p):
     p.add_argument("--method", choices=("poic", "sic", "aic", "asm"), default="aic",
                    help="AAM fitter (an ASM model file always uses asm)")
-    p.add_argument("--starts", type=int, default=None, help="starts tried at the coarsest level")
+    p.add_argument("--starts", type=_integer(1, MAX_STARTS), default=None,
+                   help="starts tried at the coarsest level")
     p.add_argument("--no-prior", action="store_true", help="switch the shape/appearance prior off")
 
 
@@ -312,10 +375,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train an AAM on a folder of images with landmark files")
     p.add_argument("data_dir")
     p.add_argument("--out", required=True, help="model file to write (.npz)")
-    p.add_argument("--scales", type=_floats, default=(0.5, 1.0), help="level resolutions, e.g. 0.5,1")
-    p.add_argument("--frame-pixels", type=int, default=2500, help="pixels of the finest reference frame")
-    p.add_argument("--shape-variance", type=float, default=0.98)
-    p.add_argument("--texture-variance", type=float, default=0.98)
+    p.add_argument("--scales", type=_scales, default=(0.5, 1.0), help="level resolutions in (0, 1], e.g. 0.5,1")
+    p.add_argument("--frame-pixels", type=_integer(1, MAX_FRAME_PIXELS), default=2500,
+                   help="pixels of the finest reference frame")
+    p.add_argument("--shape-variance", type=_fraction, default=0.98, help="fraction of the shape variance kept")
+    p.add_argument("--texture-variance", type=_fraction, default=0.98, help="fraction of the texture variance kept")
     p.add_argument("--features", default="igo", choices=("igo", "intensity"))
     p.add_argument("--asm", action="store_true", help="train an Active Shape Model instead of an AAM")
     p.add_argument("--tracking", action="store_true",
@@ -329,8 +393,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("synth", help="write synthetic faces with exact landmarks")
     p.add_argument("out")
-    p.add_argument("--n", type=int, default=60)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n", type=_integer(1), default=60, help="number of faces")
+    p.add_argument("--seed", type=_integer(0), default=0)
     p.add_argument("--size", type=_size, default=(256, 256), help="image size WIDTHxHEIGHT")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_synth)
@@ -352,9 +416,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("test_dir")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--boxes", help="JSON file of start boxes per image name")
-    g.add_argument("--perturb", type=float, nargs=2, metavar=("S", "T"),
+    g.add_argument("--perturb", type=_nonnegative, nargs=2, metavar=("S", "T"),
                    help="start from ground-truth boxes perturbed by log-scale sigma S and shift sigma T")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=_integer(0), default=1)
     p.add_argument("--json", help="write the summary and per-image errors here")
     p.add_argument("--ced", default="ced.png", help="CED plot to write (PNG)")
     _add_fit_options(p)
@@ -364,7 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="train on data/synthetic, fit its test faces, write overlays and a CED plot")
     p.add_argument("--data", default="data/synthetic", help="folder with train/ and test/")
     p.add_argument("--out", default="aam-demo")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_integer(0), default=0)
     _add_fit_options(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_demo)
@@ -384,26 +448,50 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("figures", help="draw the model and a fit: modes, shape space, bases, successive guesses")
     p.add_argument("--out", required=True)
     p.add_argument("--data", default="data/synthetic", help="folder with train/ and test/")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_integer(0), default=0)
     p.set_defaults(func=cmd_figures)
-
 
     annotate_cli.add_parser(sub)
     return parser
 
 
+def _one_line(exc: BaseException) -> str:
+    """The message of `exc` on one line (a dataset's problems joined, the first few of them)."""
+    if isinstance(exc, DatasetError):
+        shown = "; ".join(" ".join(str(p).split()) for p in exc.problems[:3])
+        more = f"; and {len(exc.problems) - 3} more" if len(exc.problems) > 3 else ""
+        return f"{exc.folder}: {len(exc.problems)} problem(s) in the dataset: {shown}{more}"
+    if isinstance(exc, OSError) and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}" if exc.filename else exc.strerror
+    return " ".join(str(exc).split())
+
+
+def _quiet_opencv() -> None:
+    """Keep OpenCV's and FFmpeg's own warnings (a damaged frame, a missing camera) off stderr, where the
+    command reports each problem once, in its own words (unless the user set their log levels)."""
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+    if "OPENCV_LOG_LEVEL" not in os.environ:
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``aam`` command with `argv` (default ``sys.argv[1:]``); the exit status."""
+    """Run the ``aam`` command with `argv` (default ``sys.argv[1:]``); the exit status.
+
+    0 on success; 1 when some of the work failed and the rest was done (an
+    image of ``aam fit DIR``, a video that ended early); 2 for an error,
+    reported as one line on stderr. argparse's own errors exit with status 2
+    and the usage (``SystemExit``).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
+    _quiet_opencv()
     try:
         return args.func(args)
     except AAMError as exc:
-        print(f"aam {args.command}: error: {exc}", file=sys.stderr)
+        print(f"aam {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:                  # a file that cannot be written, a full disk, ...
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"aam {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        print(f"aam {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
