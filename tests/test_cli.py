@@ -50,7 +50,8 @@ def test_errors_are_reported_not_raised(tmp_path, capsys):
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "a.png").write_bytes(b"not a png")
     assert main(["train", str(tmp_path / "bad"), "--out", str(tmp_path / "m.npz")]) == 2
-    assert "a.png" in capsys.readouterr().err
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a.png" in err[0]            # a dataset's problems on one line
 
 
 def test_synth_writes_a_dataset(tmp_path):

@@ -122,6 +122,7 @@ def test_decode_failure_in_folder(model, video, tmp_path):
     summary = track_video(model, folder, out_csv=out, pts_dir=tmp_path / "pts", overlay=tmp_path / "ov.avi",
                           progress=False)
     assert summary["frames"] == 12 and summary["missing"] == 1 and summary["lost"] == 0
+    assert summary["expected_frames"] is None and summary["ended_early"] is False
     rows = list(csv.reader(out.open()))
     assert rows[0] == csv_header(68)
     assert len(rows) == 13
@@ -152,6 +153,7 @@ def test_csv_format_on_video_file(model, video, tmp_path):
             assert all(v != "" for v in r[2:]) and 0 <= float(r[2]) <= 1
     assert [r[1] for r in rows[11:15]] == ["lost"] * 4
     assert summary["lost"] == 4 and summary["fps"] > 0 and summary["fps_tracking"] > 0
+    assert summary["expected_frames"] == 30 and summary["ended_early"] is False
 
 
 def test_no_face_video_is_all_lost(model, tmp_path):
