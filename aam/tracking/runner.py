@@ -75,6 +75,16 @@ def csv_header(n_points: int) -> list[str]:
     return ["frame", "state", "quality"] + [f"{a}{i}" for i in range(n_points) for a in ("x", "y")]
 
 
+def _csv_row(result, n_points: int) -> list:
+    """One CSV row of :func:`track_video` (see :func:`csv_header`)."""
+    if result.points is not None:
+        coords = [f"{v:.3f}" for v in np.asarray(result.points).ravel().tolist()]
+    else:
+        coords = [""] * (2 * n_points)
+    q = f"{result.quality:.4f}" if np.isfinite(result.quality) and result.state != "missing" else ""
+    return [result.frame_index, result.state, q] + coords
+
+
 def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_dir: str | os.PathLike | None = None,
                 overlay: str | os.PathLike | None = None, box=None, progress: bool = True,
                 tracker: Tracker | None = None, max_frames: int | None = None, on_frame=None,
@@ -169,12 +179,7 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
             counts[result.state] += 1
             update_ms.append(result.time_ms)
             if writer is not None:
-                if result.points is not None:
-                    coords = [f"{v:.3f}" for v in np.asarray(result.points).ravel().tolist()]
-                else:
-                    coords = [""] * (2 * n_points)
-                q = f"{result.quality:.4f}" if np.isfinite(result.quality) and result.state != "missing" else ""
-                writer.writerow([result.frame_index, result.state, q] + coords)
+                writer.writerow(_csv_row(result, n_points))
             if pts_dir is not None and result.points is not None:
                 write_pts(os.path.join(pts_dir, f"{result.frame_index:06d}.pts"), result.points)
             if ov is not None:
@@ -196,6 +201,13 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
         if ov is not None:
             ov.close()
         reader.close()
+    outputs = {"csv": out_csv, "pts_dir": pts_dir, "overlay": overlay}
+    return _summary(reader, counts, n, seconds, update_ms, tracker, outputs)
+
+
+def _summary(reader: VideoReader, counts: dict, n: int, seconds: float, update_ms: list, tracker: Tracker,
+             outputs: dict) -> dict:
+    """The dict :func:`track_video` returns."""
     decoded = n - counts["missing"]
     busy = sum(update_ms) / 1e3
     return {
@@ -213,7 +225,5 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
         "fps_tracking": n / busy if busy > 0 else float("nan"),
         "median_update_ms": float(np.median(update_ms)) if update_ms else float("nan"),
         "thresholds": dict(tracker.thresholds),
-        "csv": None if out_csv is None else os.fspath(out_csv),
-        "pts_dir": None if pts_dir is None else os.fspath(pts_dir),
-        "overlay": None if overlay is None else os.fspath(overlay),
+        **{key: None if path is None else os.fspath(path) for key, path in outputs.items()},
     }
