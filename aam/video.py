@@ -110,7 +110,7 @@ class VideoReader:
         self._pending = None                     # (position, frame) read ahead by open_video
         # timestamps place frames once two clean reads in a row are one frame apart ("unknown" until then)
         self._timestamps = "unknown" if kind == "file" and fps else "off"
-        self._last_clean = None
+        self._first_stamp = None
 
     def __len__(self) -> int:
         if self.frame_count is None:
@@ -161,9 +161,9 @@ class VideoReader:
         ms = cap.get(cv2.CAP_PROP_POS_MSEC)
         stamp = round(ms * self.fps / 1000.0) if math.isfinite(ms) and ms >= 0 else -1
         if self._timestamps == "unknown":
-            previous, self._last_clean = self._last_clean, (stamp, failed)
+            previous, self._first_stamp = self._first_stamp, stamp
             if previous is not None and failed == 0:
-                self._timestamps = "on" if stamp == previous[0] + 1 and stamp > 0 else "off"
+                self._timestamps = "on" if stamp == previous + 1 and stamp > 0 else "off"
             return counted
         if stamp < self.position or stamp - self.position > self.MAX_TIMESTAMP_GAP:
             self._timestamps = "off"             # no timestamps after all, or ones that cannot be true
@@ -196,7 +196,7 @@ def _read_frame_file(path: str) -> np.ndarray | None:
 
 
 def _check_frame_size(width: float, height: float, path: str) -> None:
-    """Refuse frames past :data:`aam.limits.MAX_IMAGE_PIXELS` before they are decoded."""
+    """Refuse frames past :data:`aam.limits.MAX_IMAGE_PIXELS` (as the header declares them, then as decoded)."""
     if width * height > MAX_IMAGE_PIXELS:
         raise VideoError(f"{path}: frames of {int(width)}x{int(height)} pixels are too large "
                          f"(at most {MAX_IMAGE_PIXELS} pixels)")
