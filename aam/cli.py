@@ -9,12 +9,13 @@ on (exit status 1 if any did).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import cv2
@@ -108,6 +109,16 @@ def _box(text):
     return box
 
 
+@contextlib.contextmanager
+def _writing(target: str | os.PathLike) -> Iterator[None]:
+    """An OSError while writing `target` reported as one about `target`, not the temporary file an atomic
+    writer was filling."""
+    try:
+        yield
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), os.fspath(target)) from None
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     output_file(args.out, name="--out")              # before training, not after it
@@ -121,7 +132,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                           contours=data.contours, features=args.features, progress=not args.quiet)
     if args.tracking:
         calibrate_tracking(model, data.images, data.shapes)       # thresholds go into model.meta
-    model.save(args.out)
+    with _writing(args.out):
+        model.save(args.out)
     print(summary(model))
     print(f"trained in {time.perf_counter() - t0:.1f} s, saved to {args.out}")
     return 0
@@ -221,7 +233,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
                 box, kind = faces[0], "detector" if model.meta.get("box_init", {}).get("detector") else "landmarks"
             result = model.fit(image, initial_shape=model.shape_from_box(box, kind=kind),
                                **_fit_options(args, model))
-            write_pts(os.path.join(args.out, stem + ".pts"), result.points)
+            with _writing(os.path.join(args.out, stem + ".pts")):
+                write_pts(os.path.join(args.out, stem + ".pts"), result.points)
             overlay = os.path.join(args.out, stem + "_fit.png")
             if not cv2.imwrite(overlay, draw_fit(image, result, model.contours)):
                 raise AAMError(f"{overlay}: OpenCV could not write the overlay")
@@ -289,9 +302,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
     plot_ced({"start": initial, opts["method"]: errors}, args.ced, title=f"CED on {args.test_dir}")
     print(f"CED curve written to {args.ced}")
     if args.json:
-        write_text_atomic(args.json, json.dumps(
-            {"summary": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts,
-             "starts": how, "per_image": dict(zip(data.names, map(float, errors)))}, indent=1))
+        with _writing(args.json):
+            write_text_atomic(args.json, json.dumps(
+                {"summary": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts,
+                 "starts": how, "per_image": dict(zip(data.names, map(float, errors)))}, indent=1))
     return 0
 
 
@@ -304,15 +318,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     train, test = load_dataset(data_dir / "train"), load_dataset(data_dir / "test")
     print(f"training on {len(train)} images of {data_dir / 'train'}")
     model = AAM.train(train.images, train.shapes, contours=train.contours, progress=not args.quiet)
-    model.save(out / "model.npz")
+    with _writing(out / "model.npz"):
+        model.save(out / "model.npz")
     print(summary(model))
     rng = np.random.default_rng(args.seed)
     boxes = [perturbed_box(gt, rng) for gt in test.shapes]
     opts = _fit_options(args)
     errors, initial, times, results = evaluate(model, test, boxes, opts, show_progress=not args.quiet)
     for name, (image, gt), result in zip(test.names, test, results):
-        write_pts(out / "overlays" / f"{name}.pts", result.points)
-        cv2.imwrite(str(out / "overlays" / f"{name}_fit.png"), draw_fit(image, result, model.contours, gt))
+        with _writing(out / "overlays" / f"{name}.pts"):
+            write_pts(out / "overlays" / f"{name}.pts", result.points)
+        if not cv2.imwrite(str(out / "overlays" / f"{name}_fit.png"), draw_fit(image, result, model.contours, gt)):
+            raise AAMError(f"{out / 'overlays' / f'{name}_fit.png'}: OpenCV could not write the overlay")
     plot_ced({"start (perturbed box)": initial, opts["method"]: errors}, out / "ced.png",
              title="aam demo: synthetic test faces")
     s, s0 = summarise_errors(errors), summarise_errors(initial)
@@ -320,9 +337,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
             f"start (perturbed ground-truth box): mean error {s0['mean']:.4f}, failure rate {s0['failure_rate']:.2f}\n"
             f"{opts['method']} fit: mean error {s['mean']:.4f}, median {s['median']:.4f}, "
             f"failure rate {s['failure_rate']:.2f}, median fit time {np.median(times):.1f} ms\n")
-    write_text_atomic(out / "summary.txt", text)
-    write_text_atomic(out / "summary.json", json.dumps(
-        {"fit": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts}, indent=1))
+    with _writing(out / "summary.txt"):
+        write_text_atomic(out / "summary.txt", text)
+    with _writing(out / "summary.json"):
+        write_text_atomic(out / "summary.json", json.dumps(
+            {"fit": s, "start": s0, "median_time_ms": float(np.median(times)), "options": opts}, indent=1))
     print(text, end="")
     print(f"model, overlays, CED plot and summary written to {out}/")
     return 0

@@ -389,6 +389,18 @@ def test_eval_json_into_a_missing_folder(model_path, tmp_path):
     assert target.read_text().startswith("{") and (tmp_path / "plots" / "c.png").exists()
 
 
+def test_a_failed_write_names_the_target_not_the_temporary_file(model_path, tmp_path, capsys, monkeypatch):
+    def refuse(path, text):
+        raise PermissionError(13, "Permission denied", os.path.join(os.path.dirname(path), ".e.json.3f2a.tmp"))
+
+    monkeypatch.setattr("aam.cli.write_text_atomic", refuse)
+    target = tmp_path / "e.json"
+    assert main(["eval", str(model_path), str(SYNTHETIC / "test"), "--json", str(target), "--ced",
+                 str(tmp_path / "c.png"), "--quiet"]) == 2
+    line = _one_line_error(capsys, 2, str(target), "Permission denied")
+    assert ".tmp" not in line
+
+
 def test_user_errors_are_one_line(model_path, tmp_path, capsys):
     (tmp_path / "boxes.json").write_text("{not json")
     (tmp_path / "garbage.avi").write_text("not a video")
