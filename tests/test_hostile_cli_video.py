@@ -200,6 +200,9 @@ def test_track_video_checks_its_outputs_first(model, clip, tmp_path):
         with pytest.raises(aam.AAMError):
             track_video(model, clip, progress=False, on_frame=lambda f, r: seen.append(r), **kwargs)
         assert seen == [], kwargs
+    for not_a_model in ("model.npz", None, 42):
+        with pytest.raises(aam.AAMError, match="model"):
+            track_video(not_a_model, clip, progress=False)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -220,6 +223,18 @@ def test_video_writer_refuses_bad_sizes_and_paths(tmp_path):
     with VideoWriter(tmp_path / "new" / "v.avi", size=(64, 48)) as writer:     # a missing folder is made
         writer.write(np.zeros((48, 64, 3), np.uint8))
     assert (tmp_path / "new" / "v.avi").stat().st_size > 0
+
+
+def test_write_video_checks_its_arguments_and_both_files(video, tmp_path):
+    (tmp_path / "clip_gt.npz").mkdir()
+    with pytest.raises(ParameterError, match="clip_gt.npz: is a folder"):
+        write_video(tmp_path / "clip.avi", video)
+    assert not (tmp_path / "clip.avi").exists()                 # refused before the video was written
+    for fps in ("fast", float("nan"), 0, -1, float("inf")):
+        with pytest.raises(aam.AAMError, match="fps"):
+            write_video(tmp_path / "other.avi", video, fps=fps)
+    with pytest.raises(aam.AAMError, match="AVI"):
+        damage_video(__file__, tmp_path / "d.avi")
 
 
 def test_plot_paths_are_checked_before_drawing(tmp_path):

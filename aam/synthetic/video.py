@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from ..errors import SyntheticError, VideoError
+from ..outputs import output_file
 from ..video import VideoWriter, codecs_for
 from .arguments import as_count, as_nonnegative, as_parameters, as_size, child_rngs
 from .faces import Expression, Identity, Pose, face_half_extent, face_shape, sample_identity
@@ -305,6 +306,9 @@ def write_video(path: str | os.PathLike, video: SyntheticVideo, *, fps: float | 
     VideoError
         Unknown extension, no working codec, or the written file does not
         read back (an `ImageError`, as before).
+    ParameterError
+        The video or its ground-truth file cannot be written (a folder, under
+        a file, a read-only folder), checked before any frame is.
 
     Examples
     --------
@@ -318,9 +322,13 @@ def write_video(path: str | os.PathLike, video: SyntheticVideo, *, fps: float | 
     codecs_for(path)                    # the extension is checked before the other arguments
     if not isinstance(video, SyntheticVideo):
         raise SyntheticError(f"video: expected a SyntheticVideo, got {type(video).__name__}")
-    rate = float(video.fps if fps is None else fps)
-    if not rate > 0:
+    try:
+        rate = float(video.fps if fps is None else fps)
+    except (TypeError, ValueError):
+        rate = math.nan
+    if not (rate > 0 and math.isfinite(rate)):
         raise SyntheticError(f"fps: expected a positive number, got {fps!r}")
+    gt_path = output_file(f"{os.path.splitext(path)[0]}_gt.npz", name="path")   # both files, before writing
     w, h = video.image_size
     with VideoWriter(path, rate, size=(w, h)) as writer:
         for frame in video.frames:
@@ -330,7 +338,6 @@ def write_video(path: str | os.PathLike, video: SyntheticVideo, *, fps: float | 
     cap.release()
     if not ok:
         raise VideoError(f"{path}: the video was written but OpenCV cannot read it back")
-    gt_path = f"{os.path.splitext(path)[0]}_gt.npz"
     np.savez_compressed(gt_path, points=np.asarray(video.points, dtype=np.float64),
                         face_present=np.asarray(video.face_present, dtype=bool),
                         fps=np.float64(rate), image_size=np.array([w, h], dtype=np.int64),

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from ..drawing import draw_label, draw_landmarks, to_bgr8
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterTypeError
 from ..landmarks import write_pts
 from ..outputs import output_file, output_folder
 from ..progress import progress as progress_bar
@@ -134,11 +134,15 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
     ------
     VideoError
         The source cannot be opened (:func:`open_video`).
+    ParameterTypeError
+        `model` is not a model.
     ParameterError
         A bad `max_frames`, or an output that cannot be written (a folder
         where a file is expected or the reverse, a read-only folder, an
         unknown overlay extension): checked before the first frame.
     """
+    if not (hasattr(model, "fit") and hasattr(model, "n_points")):
+        raise ParameterTypeError(f"model: expected an aam.AAM or aam.ASM, got {type(model).__name__}")
     if max_frames is not None:
         max_frames = as_count(max_frames, "max_frames")
     if out_csv is not None:
