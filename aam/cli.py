@@ -116,7 +116,8 @@ def _writing(target: str | os.PathLike) -> Iterator[None]:
     try:
         yield
     except OSError as exc:
-        raise OSError(exc.errno, exc.strerror or str(exc), os.fspath(target)) from None
+        exc.filename, exc.filename2 = os.fspath(target), None
+        raise
 
 
 def cmd_train(args: argparse.Namespace) -> int:
