@@ -25,9 +25,11 @@ import cv2
 import numpy as np
 
 from ..drawing import draw_label, draw_landmarks, to_bgr8
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterTypeError
 from ..landmarks import write_pts
+from ..outputs import output_file, output_folder
 from ..progress import progress as progress_bar
+from ..validation import as_count
 from ..video import VideoReader, VideoWriter, open_video
 from .tracker import STATES, Tracker
 
@@ -73,6 +75,16 @@ def csv_header(n_points: int) -> list[str]:
     return ["frame", "state", "quality"] + [f"{a}{i}" for i in range(n_points) for a in ("x", "y")]
 
 
+def _csv_row(result, n_points: int) -> list:
+    """One CSV row of :func:`track_video` (see :func:`csv_header`)."""
+    if result.points is not None:
+        coords = [f"{v:.3f}" for v in np.asarray(result.points).ravel().tolist()]
+    else:
+        coords = [""] * (2 * n_points)
+    q = f"{result.quality:.4f}" if np.isfinite(result.quality) and result.state != "missing" else ""
+    return [result.frame_index, result.state, q] + coords
+
+
 def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_dir: str | os.PathLike | None = None,
                 overlay: str | os.PathLike | None = None, box=None, progress: bool = True,
                 tracker: Tracker | None = None, max_frames: int | None = None, on_frame=None,
@@ -108,44 +120,61 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
     Returns
     -------
     dict
-        ``frames``, ``tracking``, ``reacquired``, ``lost``, ``missing``
-        (counts), ``lost_fraction`` (of decoded frames), ``seconds``,
-        ``fps`` (end to end: decoding, tracking and writing),
-        ``fps_tracking`` (time in :meth:`Tracker.update` only),
-        ``median_update_ms``, ``thresholds`` and the output paths.
+        ``frames`` (rows: one per frame position, decoded or missing),
+        ``tracking``, ``reacquired``, ``lost``, ``missing`` (counts),
+        ``lost_fraction`` (of decoded frames), ``expected_frames`` (the
+        count a file's header declares, else None), ``ended_early`` (the
+        file ended before it: truncated or damaged, see
+        :class:`aam.video.VideoReader`), ``seconds``, ``fps`` (end to end:
+        decoding, tracking and writing), ``fps_tracking`` (time in
+        :meth:`Tracker.update` only), ``median_update_ms``, ``thresholds``
+        and the output paths.
+
+    Raises
+    ------
+    VideoError
+        The source cannot be opened (:func:`open_video`).
+    ParameterTypeError
+        `model` is not a model.
+    ParameterError
+        A bad `max_frames`, or an output that cannot be written (a folder
+        where a file is expected or the reverse, a read-only folder, an
+        unknown overlay extension): checked before the first frame.
     """
+    if not (hasattr(model, "fit") and hasattr(model, "n_points")):
+        raise ParameterTypeError(f"model: expected an aam.AAM or aam.ASM, got {type(model).__name__}")
+    if max_frames is not None:
+        max_frames = as_count(max_frames, "max_frames")
+    if out_csv is not None:
+        output_file(out_csv, name="out_csv")
+    if pts_dir is not None:
+        output_folder(pts_dir, name="pts_dir")
     reader = source if isinstance(source, VideoReader) else open_video(source)
-    if tracker is None:
-        if reader.fps and "fps" not in tracker_options:
-            tracker_options["fps"] = reader.fps
-        tracker = Tracker(model, **tracker_options)
-    elif tracker_options:
-        raise ParameterError("track_video: give a tracker or tracker options, not both")
-    if box is not None:
-        tracker.start(box=box)
-    else:
-        tracker.reset()
     n_points = model.n_points
     contours = getattr(model, "contours", None)
     counts = {s: 0 for s in STATES}
     update_ms = []
-    csv_file = writer = None
-    ov = _Overlay(overlay, reader.fps or 25.0) if overlay is not None else None
-    if pts_dir is not None:
-        os.makedirs(pts_dir, exist_ok=True)
-    if out_csv is not None:
-        folder = os.path.dirname(os.fspath(out_csv))
-        if folder:
-            os.makedirs(folder, exist_ok=True)
-        csv_file = open(out_csv, "w", newline="", encoding="utf-8")
-        writer = csv.writer(csv_file)
-        writer.writerow(csv_header(n_points))
-    total = reader.frame_count if max_frames is None else min(max_frames, reader.frame_count or max_frames)
-    bar = progress_bar(total=total, desc="tracking", enabled=progress, unit="frame")
-
-    t_start = time.perf_counter()
-    n = 0
+    csv_file = writer = ov = bar = None
+    n, t_start = 0, time.perf_counter()
     try:
+        ov = _Overlay(overlay, reader.fps or 25.0) if overlay is not None else None
+        if tracker is None:
+            if reader.fps and "fps" not in tracker_options:
+                tracker_options["fps"] = reader.fps
+            tracker = Tracker(model, **tracker_options)
+        elif tracker_options:
+            raise ParameterError("track_video: give a tracker or tracker options, not both")
+        if box is not None:
+            tracker.start(box=box)
+        else:
+            tracker.reset()
+        if out_csv is not None:
+            csv_file = open(out_csv, "w", newline="", encoding="utf-8")
+            writer = csv.writer(csv_file)
+            writer.writerow(csv_header(n_points))
+        total = reader.frame_count if max_frames is None else min(max_frames, reader.frame_count or max_frames)
+        bar = progress_bar(total=total, desc="tracking", enabled=progress, unit="frame")
+        t_start = time.perf_counter()
         for frame in reader:
             if max_frames is not None and n >= max_frames:
                 break
@@ -154,12 +183,7 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
             counts[result.state] += 1
             update_ms.append(result.time_ms)
             if writer is not None:
-                if result.points is not None:
-                    coords = [f"{v:.3f}" for v in np.asarray(result.points).ravel().tolist()]
-                else:
-                    coords = [""] * (2 * n_points)
-                q = f"{result.quality:.4f}" if np.isfinite(result.quality) and result.state != "missing" else ""
-                writer.writerow([result.frame_index, result.state, q] + coords)
+                writer.writerow(_csv_row(result, n_points))
             if pts_dir is not None and result.points is not None:
                 write_pts(os.path.join(pts_dir, f"{result.frame_index:06d}.pts"), result.points)
             if ov is not None:
@@ -174,12 +198,20 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
                 bar.set_postfix(lost=counts["lost"], missing=counts["missing"], refresh=False)
     finally:
         seconds = time.perf_counter() - t_start
-        bar.close()
+        if bar is not None:
+            bar.close()
         if csv_file is not None:
             csv_file.close()
         if ov is not None:
             ov.close()
         reader.close()
+    outputs = {"csv": out_csv, "pts_dir": pts_dir, "overlay": overlay}
+    return _summary(reader, counts, n, seconds, update_ms, tracker, outputs)
+
+
+def _summary(reader: VideoReader, counts: dict, n: int, seconds: float, update_ms: list, tracker: Tracker,
+             outputs: dict) -> dict:
+    """The dict :func:`track_video` returns."""
     decoded = n - counts["missing"]
     busy = sum(update_ms) / 1e3
     return {
@@ -190,12 +222,12 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
         "lost": counts["lost"],
         "missing": counts["missing"],
         "lost_fraction": counts["lost"] / decoded if decoded else float("nan"),
+        "expected_frames": reader.frame_count if reader.kind == "file" else None,
+        "ended_early": reader.ended_early,
         "seconds": seconds,
         "fps": n / seconds if seconds > 0 else float("nan"),
         "fps_tracking": n / busy if busy > 0 else float("nan"),
         "median_update_ms": float(np.median(update_ms)) if update_ms else float("nan"),
         "thresholds": dict(tracker.thresholds),
-        "csv": None if out_csv is None else os.fspath(out_csv),
-        "pts_dir": None if pts_dir is None else os.fspath(pts_dir),
-        "overlay": None if overlay is None else os.fspath(overlay),
+        **{key: None if path is None else os.fspath(path) for key, path in outputs.items()},
     }
