@@ -21,7 +21,16 @@ that an edit of the ``.pts`` by another program wins over a stale draft.
 Refused: a ``Host`` or ``Origin`` other than this server's loopback address,
 cross-site fetches, paths with ``..``/``/``/NUL in a name, hidden files,
 files that are not images, links leading out of the folder, bodies over
-`MAX_BODY` bytes, POST bodies that are not JSON.
+`MAX_BODY` bytes, POST bodies that are not JSON (`parse_json`: bounded
+nesting and numbers, no ``NaN``) or not of the expected fields, a GET or
+HEAD with a body, ``Transfer-Encoding``, repeated or malformed framing
+headers.  Every refusal or error closes the connection (what the client
+still sends is drained, never parsed as a request), so nothing can be
+smuggled behind a refused request.
+
+On start, temporary files of saves killed mid-write (``.NAME.pts.HEX.tmp``,
+``.NAME.annotate.json.HEX.tmp`` for the folder's images) older than
+`STALE_TEMP_SECONDS` are removed.
 """
 
 import hashlib
@@ -29,8 +38,13 @@ import http.server
 import json
 import math
 import os
+import re
+import shutil
+import socket
+import stat
 import sys
 import threading
+import time
 import urllib.parse
 import webbrowser
 from collections import Counter
@@ -42,11 +56,12 @@ from aam.detection import detect_faces
 from aam.errors import AAMError, LandmarkFileError
 from aam.landmarks import IMAGE_EXTENSIONS, IBUG68_CONTOURS, default_contours, read_pts, write_pts
 from aam.landmarks.text import write_text_atomic
+from aam.limits import MAX_JSON_DEPTH, MAX_NUMBER_DIGITS, MAX_TEXT_BYTES
 from aam.loading import load_model
 from aam.synthetic import face_shape
 from aam.validation import read_image
 
-__all__ = ["Template", "Workspace", "Refused", "make_server", "serve", "point_names", "MAX_BODY"]
+__all__ = ["Template", "Workspace", "Refused", "make_server", "serve", "point_names", "parse_json", "MAX_BODY"]
 
 STATIC_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "static")
 MAX_BODY = 1 << 20                 # bytes of a POST body: 68 points are ~3 KB
@@ -54,6 +69,11 @@ SIDECAR_SUFFIX = ".annotate.json"
 SIDECAR_FORMAT = "aam-annotate"
 SIDECAR_VERSION = 1
 MAX_COORD = 1e6                    # |x|, |y| accepted from the page
+REQUEST_TIMEOUT = 30.0             # seconds a connection may stay silent (mid-request or idle) before it is closed
+LINGER_SECONDS = 2.0               # after a refusal: how long what the client still sends is drained
+STALE_TEMP_SECONDS = 60.0          # a save's temporary file this old was left by a killed server
+SAVE_FIELDS = ("points", "occluded", "replace_malformed")
+PROPOSE_FIELDS = ("box",)
 BROWSER_IMAGES = {".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".png": "image/png", ".bmp": "image/bmp"}
 STATIC_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
                 ".css": "text/css; charset=utf-8", ".png": "image/png", ".svg": "image/svg+xml"}
@@ -67,6 +87,110 @@ class Refused(AAMError):
     def __init__(self, status, message):
         self.status = status
         super().__init__(message)
+
+
+# ---------------------------------------------------------------------------
+# JSON, bounded
+
+_ESCAPE = re.compile(r"\\.", re.S)
+_STRING = re.compile(r'"[^"]*"')
+_NOT_BRACKET = re.compile(r"[^\[\]{}]+")
+
+
+def _json_depth(text):
+    """How deep arrays and objects nest in JSON `text` (brackets inside strings do not count).
+
+    Linear in the text and without recursion, so it can be asked before
+    `json.loads` (which recurses once a level): escapes are dropped, then
+    strings, then all but the brackets, whose running count is the depth.
+    Never less than the depth `json.loads` would reach.
+    """
+    brackets = _NOT_BRACKET.sub("", _STRING.sub("", _ESCAPE.sub("", text)))
+    if not brackets:
+        return 0
+    codes = np.frombuffer(brackets.encode("ascii"), np.uint8)
+    return int(np.cumsum(np.where((codes == ord("[")) | (codes == ord("{")), 1, -1)).max())
+
+
+def parse_json(data: bytes, what: str = "body") -> object:
+    """The JSON value of UTF-8 `data`, or `Refused` (400) saying what is wrong with it.
+
+    Refused: bytes that are not UTF-8, nesting deeper than `MAX_JSON_DEPTH`,
+    numbers of more than `MAX_NUMBER_DIGITS` digits or beyond the float64
+    range, and ``NaN`` / ``Infinity`` (which Python's `json` accepts).
+    Every number of the result is an ``int`` or ``float`` with a finite
+    float64 value.
+
+    Parameters
+    ----------
+    data : bytes
+        The text.
+    what : str
+        What it is, for the messages (``"body"``, a file name).
+
+    Examples
+    --------
+    >>> parse_json(b'{"points": [[1, 2.5], null], "name": "]]\\\\\\\\"}')
+    {'points': [[1, 2.5], None], 'name': ']]\\\\'}
+    >>> try:
+    ...     parse_json(b"[NaN]")
+    ... except Refused as exc:
+    ...     print(exc.status, exc)
+    400 body: NaN is not a number (JSON has no NaN or Infinity)
+    """
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise Refused(400, f"{what} is not UTF-8 text (byte {exc.start})") from None
+    depth = _json_depth(text)
+    if depth > MAX_JSON_DEPTH:
+        raise Refused(400, f"{what} nests arrays or objects {depth} deep (at most {MAX_JSON_DEPTH})")
+
+    def number(token, convert):
+        digits = len(token) - sum(token.count(c) for c in "+-.eE")
+        if digits > MAX_NUMBER_DIGITS:
+            raise Refused(400, f"{what}: a number of {digits} digits (at most {MAX_NUMBER_DIGITS})")
+        value = convert(token)
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:              # an int past float64
+            finite = False
+        if not finite:
+            raise Refused(400, f"{what}: the number {token[:24]}{'...' if len(token) > 24 else ''} "
+                               f"is beyond the float64 range")
+        return value
+
+    def constant(token):
+        raise Refused(400, f"{what}: {token} is not a number (JSON has no NaN or Infinity)")
+
+    try:
+        return json.loads(text, parse_int=lambda t: number(t, int), parse_float=lambda t: number(t, float),
+                          parse_constant=constant)
+    except ValueError as exc:
+        raise Refused(400, f"{what} is not valid JSON ({exc})") from None
+
+
+def _is_regular(entry):
+    """Whether `os.DirEntry` `entry` is a regular file (links followed), never raising."""
+    try:
+        return entry.is_file()
+    except OSError:
+        return False
+
+
+def _is_coordinate(value):
+    """Whether `value` is a number (not a bool) of magnitude at most `MAX_COORD` (so finite)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) <= MAX_COORD
+
+
+def _is_point(value):
+    """Whether `value` is ``[x, y]`` of two coordinates."""
+    return isinstance(value, list) and len(value) == 2 and all(_is_coordinate(v) for v in value)
+
+
+def _is_list_of(value, n, check):
+    """Whether `value` is a list of `n` items, each passing `check`."""
+    return isinstance(value, list) and len(value) == n and all(check(v) for v in value)
 
 
 # ---------------------------------------------------------------------------
@@ -151,9 +275,10 @@ class Template:
     def for_folder(cls, folder, limit=500):
         """The count (and layout) of the folder's ``.pts`` files, else `builtin`."""
         found = []
-        for name in sorted(os.listdir(folder)):
-            if name.startswith(".") or not name.lower().endswith(".pts"):
-                continue
+        with os.scandir(folder) as it:
+            files = sorted(e.name for e in it
+                           if not e.name.startswith(".") and e.name.lower().endswith(".pts") and _is_regular(e))
+        for name in files:                      # regular files only: a named pipe would block the start
             try:
                 found.append((name, read_pts(os.path.join(folder, name))))
             except (LandmarkFileError, OSError):
@@ -193,13 +318,29 @@ def load_template(spec):
 # the folder
 
 def _sha256(path):
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()
+    return hashlib.sha256(_read_limited(path)).hexdigest()
 
 
 def _write_json_atomic(path, obj):
     """Write `obj` as JSON next to the image: temporary file, fsync, rename."""
     write_text_atomic(path, json.dumps(obj, indent=1) + "\n")
+
+
+_TEMP_NAME = re.compile(r"\.(.+)\.[0-9a-f]{12}\.tmp", re.S)    # write_text_atomic's: ".NAME.<12 hex>.tmp"
+
+
+def _read_limited(path):
+    """The bytes of regular file `path`, or `Refused` (413) when it is something else or over `MAX_TEXT_BYTES`.
+
+    Opened without blocking, so a named pipe under a landmark file's name cannot hang the server.
+    """
+    with open(os.open(path, os.O_RDONLY | os.O_NONBLOCK), "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise Refused(413, f"{os.path.basename(path)} is not a regular file")
+        if st.st_size > MAX_TEXT_BYTES:
+            raise Refused(413, f"{os.path.basename(path)} is {st.st_size} bytes (at most {MAX_TEXT_BYTES})")
+        return f.read(MAX_TEXT_BYTES + 1)
 
 
 def _stat_key(path):
@@ -229,6 +370,7 @@ class Workspace:
         self._save_lock = threading.Lock()
         self._fit_lock = threading.Lock()
         self._status_cache = {}
+        self.removed_temporaries = self.remove_stale_temporaries()
 
     # -- names -------------------------------------------------------------
     def _inside(self, path):
@@ -250,6 +392,34 @@ class Workspace:
                     continue
                 out.append(name)
         return sorted(out)
+
+    def remove_stale_temporaries(self, age: float = STALE_TEMP_SECONDS) -> list[str]:
+        """Remove the temporary files that saves killed mid-write left; the names removed.
+
+        Only regular files named exactly as `aam.landmarks.text.write_text_atomic`
+        names them for a ``.pts`` or sidecar of an image of the folder
+        (``.NAME.pts.HEX.tmp``, ``.NAME.annotate.json.HEX.tmp``), last written
+        more than `age` seconds ago: a save in progress (of this server or another
+        one on the folder) is left alone.
+        """
+        targets = set()
+        for name in self.images():
+            stem = os.path.splitext(name)[0]
+            targets |= {stem + ".pts", stem + SIDECAR_SUFFIX}
+        removed, now = [], time.time()
+        for name in os.listdir(self.folder):
+            m = _TEMP_NAME.fullmatch(name)
+            if m is None or m.group(1) not in targets:
+                continue
+            path = os.path.join(self.folder, name)
+            try:
+                st = os.lstat(path)
+                if stat.S_ISREG(st.st_mode) and now - st.st_mtime > age:
+                    os.unlink(path)
+                    removed.append(name)
+            except OSError:
+                continue
+        return sorted(removed)
 
     def image_path(self, name):
         """The path of image `name` of the folder, or `Refused`."""
@@ -286,6 +456,8 @@ class Workspace:
             sha = _sha256(path)
         except OSError as exc:
             return None, f"{base} cannot be read ({exc.strerror or exc})", None
+        except Refused as exc:
+            return None, f"{exc}; it is left alone", None
         try:
             points = read_pts(path)
         except LandmarkFileError as exc:
@@ -303,21 +475,19 @@ class Workspace:
         if not self._inside(path):
             return None, f"{base} is a link out of the folder; it is ignored"
         try:
-            with open(path, encoding="utf-8") as f:
-                data = json.load(f)
-        except (OSError, ValueError) as exc:
-            return None, f"{base} is not readable JSON ({exc}); it will be rewritten on the next change"
+            data = parse_json(_read_limited(path), base)
+        except OSError as exc:
+            return None, f"{base} cannot be read ({exc.strerror or exc}); it will be rewritten on the next change"
+        except Refused as exc:
+            return None, f"{exc}; it will be rewritten on the next change"
         n = self.template.n_points
-        try:
-            ok = (data.get("format") == SIDECAR_FORMAT and data.get("n_points") == n
-                  and len(data["points"]) == n and len(data["occluded"]) == n)
-            points = [None if p is None else [float(p[0]), float(p[1])] for p in data["points"]]
-            occluded = [bool(v) for v in data["occluded"]]
-        except (AttributeError, KeyError, TypeError, ValueError, IndexError):
-            ok = False
-        if not ok:
+        if not (isinstance(data, dict) and data.get("format") == SIDECAR_FORMAT and data.get("n_points") == n
+                and _is_list_of(data.get("points"), n, lambda p: p is None or _is_point(p))
+                and _is_list_of(data.get("occluded"), n, lambda v: isinstance(v, bool))
+                and isinstance(data.get("pts_sha256"), (str, type(None)))):
             return None, f"{base} is not a {n}-point annotation sidecar; it is ignored"
-        return {"points": points, "occluded": occluded, "pts_sha256": data.get("pts_sha256")}, None
+        points = [None if p is None else [float(p[0]), float(p[1])] for p in data["points"]]
+        return {"points": points, "occluded": data["occluded"], "pts_sha256": data["pts_sha256"]}, None
 
     def load(self, name):
         """The landmarks of image `name` as the page wants them (0-based, ``None`` = not placed)."""
@@ -362,23 +532,14 @@ class Workspace:
         n = self.template.n_points
         if not isinstance(points, list) or len(points) != n:
             raise Refused(400, f"points: expected a list of {n} entries ([x, y] or null)")
-        clean = []
         for i, p in enumerate(points):
-            if p is None:
-                clean.append(None)
-                continue
-            if (not isinstance(p, list) or len(p) != 2
-                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in p)):
-                raise Refused(400, f"points[{i}]: expected [x, y] or null")
-            x, y = float(p[0]), float(p[1])
-            if not (math.isfinite(x) and math.isfinite(y)) or abs(x) > MAX_COORD or abs(y) > MAX_COORD:
-                raise Refused(400, f"points[{i}]: not a finite coordinate")
-            clean.append([x, y])
+            if p is not None and not _is_point(p):
+                raise Refused(400, f"points[{i}]: expected [x, y] (numbers, |x|, |y| <= {MAX_COORD:g}) or null")
         if occluded is None:
             occluded = [False] * n
-        if not isinstance(occluded, list) or len(occluded) != n or not all(isinstance(v, bool) for v in occluded):
+        if not _is_list_of(occluded, n, lambda v: isinstance(v, bool)):
             raise Refused(400, f"occluded: expected a list of {n} booleans")
-        return clean, occluded
+        return [None if p is None else [float(p[0]), float(p[1])] for p in points], occluded
 
     def save(self, name, points, occluded=None, replace_malformed=False):
         """Save the page's state of image `name`.
@@ -389,6 +550,8 @@ class Workspace:
         """
         pts_path, side_path = self._paths(name)
         points, occluded = self._check_points(points, occluded)
+        if not isinstance(replace_malformed, bool):
+            raise Refused(400, "replace_malformed: expected true or false")
         complete = all(p is not None for p in points)
         with self._save_lock:
             _, error, sha = self._read_pts(pts_path)
@@ -417,11 +580,8 @@ class Workspace:
         if self.model is None:
             raise Refused(409, "no model: start with --template MODEL.npz to use propose")
         path = self.image_path(name)
-        if box is not None:
-            if (not isinstance(box, list) or len(box) != 4
-                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in box)
-                    or not all(math.isfinite(v) for v in box) or box[2] < 2 or box[3] < 2):
-                raise Refused(400, "box: expected [x, y, w, h] with w, h >= 2")
+        if box is not None and not (_is_list_of(box, 4, _is_coordinate) and box[2] >= 2 and box[3] >= 2):
+            raise Refused(400, f"box: expected [x, y, w, h] with w, h >= 2 (numbers, at most {MAX_COORD:g})")
         with self._fit_lock:
             image = read_image(path)
             if box is None:
@@ -454,15 +614,24 @@ class Workspace:
 # HTTP
 
 class Handler(http.server.BaseHTTPRequestHandler):
+    """One connection: requests are answered one after the other; any refusal or error ends it."""
+
     server_version = "aam-annotate"
     sys_version = ""
     protocol_version = "HTTP/1.1"
 
+    def setup(self):
+        self.timeout = self.server.request_timeout       # socket timeout of every read and write
+        super().setup()
+
     # -- responses ---------------------------------------------------------
-    def _send(self, status, body, ctype, extra=None):
+    def _send_head(self, status, length, ctype, extra=None):
+        if status >= 400:
+            self.close_connection = True                  # no keep-alive after an error
+        self._responded = True
         self.send_response(status)
         self.send_header("Content-Type", ctype)
-        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Content-Length", str(length))
         self.send_header("X-Content-Type-Options", "nosniff")
         self.send_header("Referrer-Policy", "no-referrer")
         self.send_header("X-Frame-Options", "DENY")
@@ -473,11 +642,14 @@ class Handler(http.server.BaseHTTPRequestHandler):
         if self.close_connection:
             self.send_header("Connection", "close")
         self.end_headers()
-        if self.command != "HEAD":
+        return self.command != "HEAD"
+
+    def _send(self, status, body, ctype, extra=None):
+        if self._send_head(status, len(body), ctype, extra):
             self.wfile.write(body)
 
     def _json(self, status, obj):
-        self._send(status, json.dumps(obj).encode("utf-8"), "application/json; charset=utf-8")
+        self._send(status, json.dumps(obj, allow_nan=False).encode("utf-8"), "application/json; charset=utf-8")
 
     def _error(self, status, message):
         self._json(status, {"error": message})
@@ -487,6 +659,30 @@ class Handler(http.server.BaseHTTPRequestHandler):
             sys.stderr.write("aam annotate: %s - %s\n" % (self.address_string(), fmt % args))
 
     # -- checks ------------------------------------------------------------
+    def _framing(self):
+        """The declared body length (None: no Content-Length), or `Refused` for any other framing."""
+        headers = self.headers
+        if headers.defects:          # a line that is not a header ends the headers: those after it are lost
+            raise Refused(400, "malformed request headers")
+        for name in ("Host", "Origin", "Sec-Fetch-Site", "Content-Type", "Content-Length", "Transfer-Encoding"):
+            if len(headers.get_all(name, ())) > 1:
+                raise Refused(400, f"{name} given more than once")
+        length = headers.get("Content-Length")
+        if headers.get("Transfer-Encoding") is not None:
+            if length is not None:
+                raise Refused(400, "both Transfer-Encoding and Content-Length given")
+            raise Refused(411 if self.command == "POST" else 400, "chunked bodies are refused: send Content-Length")
+        if length is None:
+            return None
+        value = length.strip(" \t")
+        if re.fullmatch(r"[0-9]+", value) is None:
+            raise Refused(400, f"bad Content-Length {length[:40]!r}")
+        if value.strip("0") and self.command != "POST":
+            raise Refused(400, f"{self.command} requests carry no body")
+        if len(value) > 20:
+            raise Refused(413, f"body of a {len(value)}-digit length refused (at most {MAX_BODY} bytes)")
+        return int(value)
+
     def _check_origin(self):
         port = self.server.server_address[1]
         hosts = {f"127.0.0.1:{port}", f"localhost:{port}"}
@@ -516,59 +712,67 @@ class Handler(http.server.BaseHTTPRequestHandler):
                 raise Refused(403, "paths outside the folder are refused")
         return parts
 
-    def _body(self):
-        if self.headers.get("Transfer-Encoding"):
-            self.close_connection = True
-            raise Refused(411, "chunked bodies are refused: send Content-Length")
-        length = self.headers.get("Content-Length")
+    def _body(self, length):
+        """The JSON object of a POST body of `length` bytes (checked by `_framing`)."""
         if length is None:
-            self.close_connection = True
             raise Refused(411, "Content-Length required")
-        try:
-            n = int(length)
-        except ValueError:
-            n = -1
-        if n < 0:
-            self.close_connection = True
-            raise Refused(400, "bad Content-Length")
-        if n > MAX_BODY:
-            self.close_connection = True
-            raise Refused(413, f"body of {n} bytes refused (at most {MAX_BODY})")
+        if length > MAX_BODY:
+            raise Refused(413, f"body of {length} bytes refused (at most {MAX_BODY})")
         ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
-        data = self.rfile.read(n)
         if ctype != "application/json":
             raise Refused(415, "POST bodies must be application/json")
-        try:
-            return json.loads(data.decode("utf-8")) if data else {}
-        except (UnicodeDecodeError, ValueError):
-            raise Refused(400, "body is not valid JSON") from None
+        data = self.rfile.read(length)
+        if len(data) < length:
+            raise Refused(400, f"the body ended after {len(data)} of its {length} bytes")
+        body = parse_json(data) if data else {}
+        if not isinstance(body, dict):
+            raise Refused(400, "body must be a JSON object")
+        return body
+
+    @staticmethod
+    def _fields(body, allowed):
+        unknown = sorted(set(body) - set(allowed))
+        if unknown:
+            raise Refused(400, f"unknown field {unknown[0]!r} (expected {', '.join(allowed)})")
+        return body
 
     # -- routing -----------------------------------------------------------
     def _handle(self, method):
+        self._responded = False
         try:
+            length = self._framing()
             self._check_origin()
             parts = self._segments()
             ws = self.server.workspace
             if method == "GET":
                 self._get(ws, parts)
             else:
-                body = self._body()
-                if not isinstance(body, dict):
-                    raise Refused(400, "body must be a JSON object")
-                self._post(ws, parts, body)
+                self._post(ws, parts, self._body(length))
         except Refused as exc:
             self.server.refusals.append((exc.status, self.command, self.path, str(exc)))
             del self.server.refusals[:-100]
             if self.server.verbose:
                 self.log_message("refused %d: %s", exc.status, exc)
-            self._error(exc.status, str(exc))
+            self._fail(exc.status, str(exc))
         except AAMError as exc:
-            self._error(422, str(exc))
+            self._fail(422, str(exc))
         except (BrokenPipeError, ConnectionResetError):
             self.close_connection = True
+        except TimeoutError:
+            self._fail(408, f"the request did not arrive within {self.server.request_timeout:g} s")
         except Exception as exc:  # keep serving; tell the page
             self.log_error("internal error: %r", exc)
-            self._error(500, f"internal error: {type(exc).__name__}: {exc}")
+            self._fail(500, f"internal error: {type(exc).__name__}: {exc}")
+
+    def _fail(self, status, message):
+        """Answer an error, unless a response was begun; either way the connection ends."""
+        self.close_connection = True
+        if self._responded:
+            return
+        try:
+            self._error(status, message)
+        except OSError:
+            pass
 
     def _get(self, ws, parts):
         if parts == [""] or parts == ["index.html"]:
@@ -585,10 +789,11 @@ class Handler(http.server.BaseHTTPRequestHandler):
 
     def _post(self, ws, parts, body):
         if len(parts) == 3 and parts[:2] == ["api", "landmarks"]:
+            body = self._fields(body, SAVE_FIELDS)
             return self._json(200, ws.save(parts[2], body.get("points"), body.get("occluded"),
-                                           bool(body.get("replace_malformed", False))))
+                                           body.get("replace_malformed", False)))
         if len(parts) == 3 and parts[:2] == ["api", "propose"]:
-            return self._json(200, ws.propose(parts[2], body.get("box")))
+            return self._json(200, ws.propose(parts[2], self._fields(body, PROPOSE_FIELDS).get("box")))
         raise Refused(404, "not found")
 
     def _static(self, name):
@@ -604,13 +809,14 @@ class Handler(http.server.BaseHTTPRequestHandler):
         path = ws.image_path(name)
         ext = os.path.splitext(name)[1].lower()
         if ext in BROWSER_IMAGES:
-            with open(path, "rb") as f:
-                body = f.read()
-            return self._send(200, body, BROWSER_IMAGES[ext])
+            with open(path, "rb") as f:                           # streamed: an image is never held whole
+                if self._send_head(200, os.fstat(f.fileno()).st_size, BROWSER_IMAGES[ext]):
+                    shutil.copyfileobj(f, self.wfile)
+            return None
         ok, buf = cv2.imencode(".png", read_image(path))          # TIFF: browsers do not show it, send PNG
         if not ok:
             raise Refused(422, f"{name}: cannot be converted for the browser")
-        self._send(200, buf.tobytes(), "image/png")
+        return self._send(200, buf.tobytes(), "image/png")
 
     def do_GET(self):
         self._handle("GET")
@@ -622,22 +828,52 @@ class Handler(http.server.BaseHTTPRequestHandler):
         self._handle("POST")
 
     def _refuse_method(self):
-        self.close_connection = True
-        self._error(405, f"method {self.command} not allowed")
+        self._responded = False
+        self._fail(405, f"method {self.command} not allowed")
 
     do_PUT = do_DELETE = do_PATCH = do_OPTIONS = do_TRACE = do_CONNECT = _refuse_method
 
 
 class AnnotateServer(http.server.ThreadingHTTPServer):
+    """The HTTP server of a `Workspace` on 127.0.0.1, a thread a connection.
+
+    `request_timeout` (seconds, default `REQUEST_TIMEOUT`) bounds how long a
+    connection may stay silent, mid-request or idle.
+    """
+
     daemon_threads = True
     allow_reuse_address = True
 
     def __init__(self, workspace, port=0, verbose=False):
         self.workspace = workspace
         self.verbose = verbose
+        self.request_timeout = REQUEST_TIMEOUT
         self.refusals = []        # the last (status, method, path, reason) refused, for tests and logs
         self.static_files = frozenset(n for n in os.listdir(STATIC_DIR) if not n.startswith("."))
         super().__init__(("127.0.0.1", port), Handler)
+
+    def shutdown_request(self, request):
+        """End a connection without a reset: stop sending, drain what the client still sends, close.
+
+        Closing a socket with unread bytes (the body of a refused request)
+        resets the connection, and the client may lose the response; what is
+        drained is at most ``2 * MAX_BODY`` bytes in `LINGER_SECONDS`, never parsed.
+        """
+        try:
+            request.shutdown(socket.SHUT_WR)
+            deadline, drained = time.monotonic() + LINGER_SECONDS, 0
+            while drained <= 2 * MAX_BODY:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                request.settimeout(left)
+                chunk = request.recv(1 << 16)
+                if not chunk:
+                    break
+                drained += len(chunk)
+        except OSError:
+            pass
+        self.close_request(request)
 
     @property
     def url(self):
@@ -666,6 +902,10 @@ def serve(server, open_browser=False, out=sys.stdout):
     print(f"aam annotate: {ws.folder}: {counts['total']} images ({counts['done']} annotated), "
           f"{ws.template.n_points}-point template ({ws.template.source})"
           + (f", model {ws.model.kind} for propose" if ws.model is not None else ""), file=out)
+    if ws.removed_temporaries:
+        print(f"aam annotate: removed {len(ws.removed_temporaries)} temporary file(s) of interrupted saves "
+              f"({', '.join(ws.removed_temporaries[:3])}{', ...' if len(ws.removed_temporaries) > 3 else ''})",
+              file=out)
     print(f"aam annotate: open {server.url} in a browser (Ctrl+C stops)", file=out, flush=True)
     if open_browser:
 
