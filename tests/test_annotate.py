@@ -4,9 +4,11 @@ driven by Playwright; skipped with a message when either is missing)."""
 
 import http.client
 import http.server
+import io
 import json
 import os
 import shutil
+import socket
 import subprocess
 import sys
 import threading
@@ -18,7 +20,11 @@ import pytest
 
 import aam
 from aam import annotate_cli
+from aam.limits import MAX_JSON_DEPTH, MAX_NUMBER_DIGITS
 from conftest import ROOT, SYNTHETIC
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from hostile_cases import server as hostile  # noqa: E402  (raw requests and hostile inputs, shared)
 
 server = annotate_cli.server_module()
 
@@ -209,6 +215,145 @@ def test_oversized_and_non_json_bodies_are_refused(folder):
 
 
 # ---------------------------------------------------------------------------
+# HTTP: smuggling, framing, hostile bodies (raw sockets; helpers and catalogues from
+# benchmarks/hostile_cases/server.py, which the hostile-input harness runs too)
+
+def test_save_smuggled_in_a_cross_site_text_plain_post_is_not_served(folder):
+    """A browser sends a cross-site text/plain POST without a preflight: its body, a whole
+    same-origin save, must not be parsed as a second request."""
+    with Running(folder) as s:
+        inner = hostile.save_request(s.port, "face_0000.jpg")
+        raw = hostile.raw_request("POST", "/api/landmarks/face_0000.jpg", s.port, inner,
+                                  headers=[("Content-Type", "text/plain"), ("Origin", "http://evil.example")])
+        responses, closed = hostile.exchange(s.port, raw)
+        assert [r[0] for r in responses] == [403] and closed
+        assert responses[0][1]["connection"] == "close"
+        assert s.server.refusals[-1][0] == 403 and "Origin" in s.server.refusals[-1][3]
+        assert s.request("GET", "/api/state")[0] == 200
+    assert not (folder / "face_0000.pts").exists() and not (folder / "face_0000.annotate.json").exists()
+
+
+SMUGGLING_NAMES = [name for name, _, _ in hostile.SMUGGLING(0)]
+
+
+@pytest.mark.parametrize("index", range(len(SMUGGLING_NAMES)), ids=SMUGGLING_NAMES)
+def test_every_refusal_answers_once_and_closes_the_connection(tmp_path, index):
+    folder = hostile.write_images(tmp_path / "images")
+    with Running(folder) as s:
+        before = hostile.snapshot(folder)
+        name, raw, head = hostile.SMUGGLING(s.port)[index]
+        responses, closed = hostile.exchange(s.port, raw, head=head)
+        assert len(responses) == 1 and 400 <= responses[0][0] < 500, (name, responses)
+        assert closed and responses[0][1]["connection"] == "close", name
+        if not head:
+            assert json.loads(responses[0][2])["error"]
+        assert hostile.snapshot(folder) == before
+        assert s.request("GET", "/api/state")[0] == 200
+
+
+def test_pipelined_requests_are_served_until_a_refusal(folder):
+    with Running(folder) as s:
+        ok = hostile.raw_request("GET", "/api/state", s.port)
+        last = hostile.raw_request("GET", "/api/image/face_0001.jpg", s.port, headers=[("Connection", "close")])
+        responses, closed = hostile.exchange(s.port, ok + last)
+        assert [r[0] for r in responses] == [200, 200] and closed
+        assert responses[1][2] == (folder / "face_0001.jpg").read_bytes()
+        head = hostile.raw_request("HEAD", "/api/image/face_0001.jpg", s.port, headers=[("Connection", "close")])
+        responses, closed = hostile.exchange(s.port, head, head=True)
+        assert [r[0] for r in responses] == [200] and closed and responses[0][2] == b""
+        assert int(responses[0][1]["content-length"]) == (folder / "face_0001.jpg").stat().st_size
+        # a GET with an empty body is fine and keeps the connection
+        responses, closed = hostile.exchange(s.port, hostile.raw_request("GET", "/api/state", s.port, length="0")
+                                             + last)
+        assert [r[0] for r in responses] == [200, 200]
+        # after a refusal nothing more of the connection is read
+        refused = hostile.raw_request("GET", "/api/image/..%2fsecret.png", s.port)
+        responses, closed = hostile.exchange(s.port, refused + hostile.save_request(s.port, "face_0000.jpg"))
+        assert [r[0] for r in responses] == [403] and closed
+    assert not (folder / "face_0000.pts").exists()
+
+
+def test_errors_close_the_connection_too(folder):
+    (folder / "broken.tif").write_bytes(b"II*\x00 not a tiff")
+    with Running(folder) as s:
+        save = hostile.save_request(s.port, "face_0000.jpg")
+        responses, closed = hostile.exchange(s.port, hostile.raw_request("GET", "/api/image/broken.tif", s.port)
+                                             + save)
+        assert [r[0] for r in responses] == [422] and closed               # an AAMError of the library
+        s.server.workspace.state = lambda: 1 / 0                            # an internal error
+        responses, closed = hostile.exchange(s.port, hostile.raw_request("GET", "/api/state", s.port) + save)
+        assert [r[0] for r in responses] == [500] and closed
+        assert "ZeroDivisionError" in json.loads(responses[0][2])["error"]
+    assert not (folder / "face_0000.pts").exists()
+
+def test_a_stalled_request_is_dropped_and_does_not_block_others(folder):
+    with Running(folder) as s:
+        s.server.request_timeout = 1.0
+        raw = hostile.save_request(s.port, "face_0000.jpg")
+        t0 = time.monotonic()
+        responses, closed = hostile.exchange(s.port, raw, pause=(len(raw) - 10, 3.0))
+        assert [r[0] for r in responses] == [408] and closed and time.monotonic() - t0 < 8
+        with socket.create_connection(("127.0.0.1", s.port), timeout=10) as idle:
+            idle.sendall(b"GET /api/state HTTP/1.1\r\n")          # headers never finished
+            assert s.request("GET", "/api/state")[0] == 200       # others are served meanwhile
+            assert idle.recv(1 << 16) == b""                       # closed after the timeout
+    assert not (folder / "face_0000.pts").exists()
+
+
+@pytest.mark.parametrize("kind", list(hostile.HOSTILE_BODIES))
+def test_hostile_bodies_are_400_and_change_nothing(folder, kind):
+    gt = truth("face_0000.jpg")
+    aam.write_pts(folder / "face_0000.pts", gt)
+    before = hostile.snapshot(folder)
+    with Running(folder) as s:
+        for body in hostile.HOSTILE_BODIES[kind]:
+            for name in ("face_0000.jpg", "face_0001.jpg"):
+                status, data = s.request("POST", f"/api/landmarks/{name}", body)
+                assert status == 400, (body[:60], data[:200])
+                message = json.loads(data)["error"]
+                assert message and "internal" not in message
+            assert s.request("GET", "/api/state")[0] == 200
+        assert all(r[0] == 400 for r in s.server.refusals)
+        assert hostile.snapshot(folder) == before
+        status, r = s.json("POST", "/api/landmarks/face_0001.jpg", {"points": full(truth("face_0001.jpg"))})
+        assert status == 200 and r["pts_written"]                  # and it still saves
+
+
+def test_hostile_body_messages_name_the_limit(folder):
+    with Running(folder) as s:
+        def error(body):
+            status, r = s.json("POST", "/api/landmarks/face_0000.jpg", body)
+            assert status == 400
+            return r["error"]
+
+        assert f"at most {MAX_JSON_DEPTH}" in error(b"[" * 100_000)
+        assert f"at most {MAX_NUMBER_DIGITS}" in error(b"[" + b"1" * 5000 + b"]")
+        assert "float64 range" in error(b'{"points": [[' + b"1" * 400 + b", 2]]}")
+        assert "NaN" in error(b'{"points": [[NaN, 2]]}')
+        assert "not UTF-8" in error(b'{"points": "\xff"}')
+        assert "points[0]" in error({"points": [[True, 1]] + [None] * 67})
+        assert "points[3]" in error({"points": [None] * 3 + [[1e7, 1]] + [None] * 64})
+        assert "unknown field 'pts'" in error({"pts": []})
+        assert "replace_malformed" in error({"points": [None] * 68, "replace_malformed": "yes"})
+
+
+def test_parse_json_bounds_depth_and_numbers():
+    deep = b"[" * (MAX_JSON_DEPTH - 4) + b'{"a": "[[[[", "b": ["\\"[", [{}]]}' + b"]" * (MAX_JSON_DEPTH - 4)
+    assert server.parse_json(deep) is not None                   # 64 deep: brackets in strings do not count
+    with pytest.raises(server.Refused, match=f"65 deep .at most {MAX_JSON_DEPTH}"):
+        server.parse_json(b"[" + deep + b"]")
+    with pytest.raises(server.Refused, match="deep"):             # an escaped backslash ends no string
+        server.parse_json(b'["\\\\", ' + b"[" * 64 + b"]" * 64 + b"]")
+    assert server.parse_json(b"[" * 64 + b"]" * 64) is not None
+    assert server.parse_json(b'{"n": 12, "x": -1.5e3, "s": "[\\u005b"}') == {"n": 12, "x": -1500.0, "s": "[["}
+    for bad in (b"[" * 65 + b"]" * 65, b"[" * 100_000, b"[1e309]", b"[-" + b"9" * 400 + b"]", b"[NaN]",
+                b"[Infinity]", b"[0." + b"0" * 1000 + b"1]", b'"\\', b"\xc3(", b"[1,]"):
+        with pytest.raises(server.Refused) as info:
+            server.parse_json(bad, "x.json")
+        assert info.value.status == 400 and str(info.value).startswith("x.json")
+
+
+# ---------------------------------------------------------------------------
 # saving
 
 def test_saving_partial_then_complete_and_occlusion_sidecar(folder):
@@ -267,6 +412,71 @@ def test_existing_file_loaded_and_malformed_not_replaced(folder):
     (folder / "face_0000.jpg").unlink()
     ds = aam.load_dataset(folder, read_images=False)      # sidecars do not disturb the library's loader
     assert ds.names == ["face_0001", "face_0002"]
+
+
+def test_stale_temporary_files_removed_on_start_fresh_and_others_kept(folder):
+    now = time.time()
+    stale = [".face_0000.pts.0123456789ab.tmp", ".face_0000.annotate.json.0123456789ab.tmp",
+             ".face_0002.pts.fedcba987654.tmp"]
+    kept = [".face_0001.pts.ba9876543210.tmp",           # fresh: a save of another server going on
+            ".face_0001.annotate.json.aaaaaaaaaaaa.tmp",  # fresh
+            ".other.pts.0123456789ab.tmp",                # no such image
+            ".face_0000.pts.0123456789.tmp", ".face_0000.pts.XYZXYZXYZXYZ.tmp",   # not the pattern
+            "face_0000.pts.0123456789ab.tmp", ".face_0000.jpg.0123456789ab.tmp",
+            ".face_0000.pts.0123456789ab.tmp~", "notes.tmp"]
+    for name in stale + kept:
+        (folder / name).write_text("half a file")
+        age = 0 if name in kept[:2] else 3600
+        os.utime(folder / name, (now - age, now - age))
+    (folder / ".face_0002.annotate.json.0123456789ab.tmp").mkdir()      # a folder is left alone
+    (folder / ".face_0001.pts.0123456789ab.tmp").symlink_to(folder.parent / "secret.pts")   # a link too
+    for name in (".face_0002.annotate.json.0123456789ab.tmp", ".face_0001.pts.0123456789ab.tmp"):
+        os.utime(folder / name, (now - 3600, now - 3600), follow_symlinks=False)
+    srv = server.make_server(folder)
+    try:
+        assert srv.workspace.removed_temporaries == sorted(stale)
+        left = set(os.listdir(folder))
+        assert not left & set(stale) and set(kept) <= left
+        assert {".face_0002.annotate.json.0123456789ab.tmp", ".face_0001.pts.0123456789ab.tmp"} <= left
+        assert (folder.parent / "secret.pts").read_text() == "SECRET-OUTSIDE\n"
+        assert srv.workspace.remove_stale_temporaries() == []
+        assert srv.workspace.remove_stale_temporaries(age=-1) == sorted(kept[:2])   # fresh ones, when asked
+        srv.workspace.removed_temporaries = stale
+        threading.Timer(0.5, srv.shutdown).start()
+        out = io.StringIO()
+        server.serve(srv, out=out)
+        assert "removed 3 temporary file(s) of interrupted saves" in out.getvalue()
+    finally:
+        srv.server_close()
+
+
+def test_hostile_sidecars_and_special_files_are_reported_not_served(folder):
+    sidecar = {"format": "aam-annotate", "version": 1, "image": "face_0000.jpg", "n_points": 68, "complete": False,
+               "pts_sha256": None, "occluded": [False] * 68, "points": [[1.0, 2.0]] * 68}
+    good = json.dumps(sidecar).encode()
+    texts = [b"[" * 100_000, good.replace(b"[1.0, 2.0]", b"[1e999, 2.0]", 1),
+             good.replace(b"[1.0, 2.0]", b"[NaN, 2.0]", 1), good.replace(b"[1.0, 2.0]", b"[" + b"1" * 400 + b", 2]", 1),
+             good.replace(b"[1.0, 2.0]", b"[true, 2.0]", 1), good.replace(b"[1.0, 2.0]", b'["1", 2.0]', 1),
+             good.replace(b"[1.0, 2.0]", b"[1.0, 2.0, 3.0]", 1), good.replace(b"[false", b"[0", 1), b"\xff\xfe",
+             json.dumps(dict(sidecar, pts_sha256=5)).encode()]
+    with Running(folder) as s:
+        for text in texts:
+            (folder / "face_0000.annotate.json").write_bytes(text)
+            status, rec = s.json("GET", "/api/landmarks/face_0000.jpg")
+            assert status == 200 and rec["warning"] and rec["source"] == "none", text[:60]
+            assert rec["points"] == [None] * 68
+        (folder / "face_0000.annotate.json").write_bytes(good)
+        assert s.json("GET", "/api/landmarks/face_0000.jpg")[1]["source"] == "sidecar"
+        # named pipes under the names of landmark files neither block nor are read
+        (folder / "face_0000.annotate.json").unlink()
+        os.mkfifo(folder / "face_0000.annotate.json")
+        os.mkfifo(folder / "face_0000.pts")
+        status, rec = s.json("GET", "/api/landmarks/face_0000.jpg")
+        assert status == 200 and "not a regular file" in rec["error"] and "not a regular file" in rec["warning"]
+        assert s.json("GET", "/api/state")[1]["images"][0]["status"] == "malformed"
+    os.mkfifo(folder / "zz.pts")
+    with Running(folder) as s:                        # the start reads the folder's .pts files: not the pipes
+        assert s.request("GET", "/api/state")[0] == 200
 
 
 def test_templates_from_pts_from_folder_and_names(tmp_path, folder):
@@ -346,6 +556,11 @@ def test_propose_over_http(folder, model_path):
         status, r = s.json("POST", "/api/propose/face_0001.jpg", {})     # detector box, or a clear refusal
         assert (status == 200 and len(r["points"]) == 68) or (status == 422 and "draw a box" in r["error"])
         assert s.json("POST", "/api/propose/face_0001.jpg", {"box": [1, 2, 0, 5]})[0] == 400
+        for box in (b"[" + b"9" * 400 + b", 2, 30, 30]", b"[1, 2, 1e308, 30]", b"[true, 2, 30, 30]", b"[1, 2, 30]",
+                    b"[NaN, 2, 30, 30]", b'"box"'):
+            status, r = s.json("POST", "/api/propose/face_0001.jpg", b'{"box": ' + box + b"}")
+            assert status == 400 and "internal" not in r["error"], box
+        assert s.json("POST", "/api/propose/face_0001.jpg", {"box": None, "extra": 1})[0] == 400
     with Running(folder) as s:
         assert s.json("POST", "/api/propose/face_0001.jpg", {"box": [x0, y0, x1 - x0, y1 - y0]})[0] == 409
 
