@@ -221,6 +221,7 @@ def SMUGGLING(port):
     n = str(len(inner))
     post = "/api/landmarks/a.png"
     text = [("Content-Type", "text/plain")]
+    js = [("Content-Type", "application/json")]
     cases = [
         ("cross-site text/plain POST", raw_request(
             "POST", post, port, inner, headers=text + [("Origin", "http://evil.example")]), False),
@@ -228,29 +229,31 @@ def SMUGGLING(port):
             "POST", post, port, inner, headers=text + [("Sec-Fetch-Site", "cross-site")]), False),
         ("foreign Host POST", raw_request("POST", post, port, inner, headers=text, host="evil.example"), False),
         ("same-origin text/plain POST (415)", raw_request("POST", post, port, inner, headers=text), False),
-        ("POST to an unknown path (404)", raw_request("POST", "/api/nothing", port, inner), False),
-        ("POST of an image that is not there (404)", raw_request("POST", "/api/landmarks/zz.png", port, inner),
-         False),
+        ("POST to an unknown path (404), then a save", raw_request("POST", "/api/nothing", port, b"{}", headers=js) + inner, False),
+        ("POST of an image that is not there (404), then a save", raw_request(
+            "POST", "/api/landmarks/zz.png", port, b"{}", headers=js) + inner, False),
         ("GET with a Content-Length", raw_request("GET", "/api/state", port, inner), False),
         ("HEAD with a Content-Length", raw_request("HEAD", "/api/state", port, inner), True),
         ("GET with Transfer-Encoding", raw_request(
             "GET", "/api/state", port, b"0\r\n\r\n" + inner, headers=[("Transfer-Encoding", "chunked")],
             length=None), False),
         ("POST with Transfer-Encoding and Content-Length", raw_request(
-            "POST", post, port, b"0\r\n\r\n" + inner, headers=[("Transfer-Encoding", "chunked")],
+            "POST", post, port, b"0\r\n\r\n" + inner, headers=js + [("Transfer-Encoding", "chunked")],
             length="5"), False),
         ("POST with two Content-Lengths", raw_request(
-            "POST", post, port, inner, headers=[("Content-Type", "application/json"), ("Content-Length", "0")],
+            "POST", post, port, inner, headers=js + [("Content-Length", "0")],
             length=n), False),
         ("GET with a header line hiding its Content-Length", raw_request(
             "GET", "/api/state", port, inner, headers=[("X-Bad ", "1")]), False),
-        ("POST without Content-Length (411)", raw_request("POST", post, port, inner, length=None), False),
-        ("POST of bad JSON, then a save", raw_request("POST", post, port, b"{not json") + inner, False),
+        ("POST without Content-Length (411)", raw_request("POST", post, port, inner, headers=js, length=None),
+         False),
+        ("POST of bad JSON, then a save", raw_request(
+            "POST", post, port, b"{not json", headers=js) + inner, False),
         ("PUT with a body (405)", raw_request("PUT", post, port, inner), False),
     ]
     for value in ("+2", "0x2", "2 2", "0_2", "-0", "1e1", "9" * 30):       # int() takes "+2" and "0_2"
         cases.append((f"POST with Content-Length {value!r}", raw_request(
-            "POST", post, port, b"{}" + inner, headers=[("Content-Type", "application/json")], length=value),
+            "POST", post, port, b"{}" + inner, headers=js, length=value),
             False))
     return cases
 
@@ -382,6 +385,21 @@ _SIDECARS = [
 ]
 
 
+def _check_pipes(folder):
+    def run():
+        for name in ("a.pts", "a.annotate.json", "zz.pts"):
+            os.mkfifo(os.path.join(folder, name))
+        with running(folder) as srv:                           # the start reads the folder's .pts files
+            port = srv.server_address[1]
+            responses, _ = exchange(port, raw_request("GET", "/api/landmarks/a.png", port,
+                                                      headers=[("Connection", "close")]))
+            assert [r[0] for r in responses] == [200], f"answers {[r[0] for r in responses]}"
+            record = json.loads(responses[0][2])
+            assert record["error"] and record["warning"], f"record {record!r:.300}"
+            still_serving(port)
+    return run
+
+
 def cases(folder):
     folder = Path(folder)
     out = []
@@ -400,6 +418,7 @@ def cases(folder):
         Case("pipelined GETs are both served", _check_pipelined_gets(write_images(folder / "pipe")), "ok"),
         Case("a refused request, then a pipelined save", _check_refused_then_pipelined(
             write_images(folder / "pipe2")), "ok"),
+        Case("named pipes as landmark files", _check_pipes(write_images(folder / "pipes")), "ok"),
         Case("a body that never ends", _check_stalled_body(write_images(folder / "stall")), "ok"),
         Case("stale temporary files removed on start, others kept", _check_temp_cleanup(
             write_images(folder / "temp")), "ok"),
