@@ -17,9 +17,10 @@ import decimal
 import math
 import os
 import re
-import secrets
 
 from ..errors import LandmarkFileError
+from ..files import check_path, read_text_file, short_repr, write_atomic
+from ..limits import MAX_NUMBER_DIGITS
 
 __all__ = ["FLOAT_RE", "INT_RE", "format_float", "parse_float", "parse_int",
            "read_lines", "read_text", "write_text_atomic"]
@@ -34,27 +35,15 @@ def read_text(path: str | os.PathLike) -> str:
     Raises
     ------
     LandmarkFileError
-        For a missing file, a folder, an unreadable file, or bytes that are
-        not UTF-8 text (naming the line).
+        For a missing file, a folder, a FIFO, a device or anything else that is not a regular
+        file, a file of more than ``MAX_TEXT_BYTES``, an unreadable file, or bytes that are not
+        UTF-8 text (naming the line).
+    ParameterTypeError
+        When `path` is not a file name.
     """
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except FileNotFoundError:
-        raise LandmarkFileError(path, "no such file") from None
-    except IsADirectoryError:
-        raise LandmarkFileError(path, "is a folder, not a landmark file") from None
-    except OSError as exc:
-        raise LandmarkFileError(path, f"cannot be read ({exc.strerror or exc})") from None
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise LandmarkFileError(path, "not a text file (invalid UTF-8)", line) from None
-    if "\x00" in text:
-        raise LandmarkFileError(path, "not a text file (contains NUL bytes)",
-                                text[:text.index("\x00")].count("\n") + 1)
-    return text
+    path = check_path(path)
+    return read_text_file(path, kind="landmark file",
+                          error=lambda message, line=None: LandmarkFileError(path, message, line))
 
 
 def read_lines(path: str | os.PathLike) -> list[str]:
@@ -80,39 +69,27 @@ def read_lines(path: str | os.PathLike) -> list[str]:
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
     """Write `text` (UTF-8, ``\\n`` line ends) to `path`, atomically.
 
-    The text goes to a temporary file in the same folder, is flushed to the
-    disk, and then replaces `path` in one step (``os.replace``): a reader
-    sees the old file or the new one, never a mix.  On any failure the
-    temporary file is removed and `path` is left as it was.
+    The text goes to a temporary file in the same folder, is flushed to the disk, and then
+    replaces `path` in one step (`aam.files.write_atomic`): a reader sees the old file or the
+    new one, never a mix.  On any failure the temporary file is removed and `path` is left
+    as it was.
     """
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    tmp = os.path.join(folder, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
-    # os.open with mode 0o666 lets the umask decide the permissions, as open() would.
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    data = text.encode("utf-8")
+    write_atomic(path, lambda f: f.write(data))
 
 
 # ---------------------------------------------------------------------------
 # numbers: decimal text <-> float64, with an exact +-1
 
-#: A number as the landmark formats write it (no ``nan`` / ``inf``).
-FLOAT_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
-#: An integer, optionally signed.
-INT_RE = re.compile(r"[+-]?\d+\Z")
+#: A number as the landmark formats write it (no ``nan`` / ``inf``; ASCII digits only).
+FLOAT_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?P<exp>[eE][+-]?\d+)?\Z", re.ASCII)
+#: An integer, optionally signed (ASCII digits only).
+INT_RE = re.compile(r"[+-]?\d+\Z", re.ASCII)
 
 _NONFINITE = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
+# Exponents of this many digits or more put any number of MAX_NUMBER_DIGITS digits at 0 or
+# beyond float64 (10 ** -(10 ** 6) is far below the smallest float64, 10 ** (10 ** 6) far above).
+_FAR_EXPONENT_DIGITS = 6
 # Enough digits for x + 1 to be exact for every float64 repr (about 650 digits).
 _EXACT = decimal.Context(prec=1000, Emax=decimal.MAX_EMAX, Emin=decimal.MIN_EMIN,
                          traps=[decimal.Inexact, decimal.InvalidOperation])
@@ -153,8 +130,9 @@ def parse_float(path: str | os.PathLike, token: str, line: int, *, what: str = "
     Raises
     ------
     LandmarkFileError
-        When `token` is not a number, is ``nan`` / ``inf``, or is beyond the
-        float64 range (after the shift).
+        When `token` is not a number (ASCII digits only), is ``nan`` / ``inf``, is written
+        with more than ``MAX_NUMBER_DIGITS`` characters, or is beyond the float64 range
+        (after the shift).
 
     Examples
     --------
@@ -167,25 +145,41 @@ def parse_float(path: str | os.PathLike, token: str, line: int, *, what: str = "
     ...
     aam.errors.LandmarkFileError: a.pts, line 4: coordinate 'nan' is not finite
     """
-    if FLOAT_RE.match(token) is None:
+    _check_length(path, token, line, what)
+    match = FLOAT_RE.match(token)
+    if match is None:
         if token.lower() in _NONFINITE:
             raise LandmarkFileError(path, f"{what} {token!r} is not finite", line)
         raise LandmarkFileError(path, f"{what} {token!r} is not a number", line)
-    if shift:
+    if not shift:
+        value = float(token)
+    elif match["exp"] is not None and len(match["exp"][1:].lstrip("+-").lstrip("0")) > _FAR_EXPONENT_DIGITS:
+        # 10 ** (a million or more): Decimal refuses such exponents; the value is 0, or too small
+        # to change the shift, or beyond float64 (the mantissa has at most MAX_NUMBER_DIGITS digits)
+        zero = token[:match.start("exp")].strip("+-.0") == ""
+        value = float(shift) if zero or match["exp"][1] == "-" else math.inf
+    else:
         shifted = _exact_add(decimal.Decimal(token), decimal.Decimal(shift))
         value = float(shifted) if shifted is not None else math.inf
-    else:
-        value = float(token)
     if not math.isfinite(value):
         raise LandmarkFileError(path, f"{what} {token!r} is beyond the float64 range", line)
     return value
 
 
 def parse_int(path: str | os.PathLike, token: str, line: int, *, what: str) -> int:
-    """The integer written as `token` on `line` of `path`, or `LandmarkFileError` naming `what`."""
+    """The integer written as `token` on `line` of `path`, or `LandmarkFileError` naming `what`
+    (also for more than ``MAX_NUMBER_DIGITS`` characters)."""
+    _check_length(path, token, line, what)
     if INT_RE.match(token) is None:
         raise LandmarkFileError(path, f"{what} {token!r} is not an integer", line)
     return int(token)
+
+
+def _check_length(path, token, line, what):
+    """Refuse a number written with more than MAX_NUMBER_DIGITS characters."""
+    if len(token) > MAX_NUMBER_DIGITS:
+        raise LandmarkFileError(path, f"{what} {short_repr(token)} has {len(token)} characters, more than "
+                                      f"{MAX_NUMBER_DIGITS} digits (MAX_NUMBER_DIGITS)", line)
 
 
 def format_float(value: float, *, shift: int = 0) -> str:
