@@ -19,6 +19,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ImageError, LandmarkFileError, ShapeError
+from ..files import check_path, short_repr
+from ..limits import MAX_NUMBER_DIGITS, MAX_POINTS
 from ..validation import as_points, read_image
 from .contours import Contour, default_contours, validate_contours
 from .text import FLOAT_RE, INT_RE, parse_float, parse_int, read_lines, write_text_atomic
@@ -28,6 +30,8 @@ __all__ = ["AsfFile", "read_asf", "read_asf_file", "write_asf"]
 # Relative coordinates may leave [0, 1] a little (points off the image);
 # far outside, the file most likely holds pixels instead.
 _ASF_REL_RANGE = (-1.0, 2.0)
+# The most columns a point row has (7, and 3 user columns).
+_MAX_COLUMNS = 10
 
 
 @dataclasses.dataclass(eq=False)
@@ -99,10 +103,10 @@ class AsfFile:
 def _image_size_arg(image_size):
     try:
         w, h = (float(v) for v in image_size)
-    except (TypeError, ValueError):
-        raise ImageError(f"image_size: expected (width, height), got {image_size!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ImageError(f"image_size: expected (width, height), got {short_repr(image_size)}") from None
     if not (np.isfinite(w) and np.isfinite(h) and w > 0 and h > 0):
-        raise ImageError(f"image_size: width and height must be positive, got {image_size!r}")
+        raise ImageError(f"image_size: width and height must be positive, got {short_repr(image_size)}")
     return w, h
 
 
@@ -126,7 +130,9 @@ def read_asf_file(path: str | os.PathLike) -> AsfFile:
         Naming the file and line: missing point count, fewer or more point
         rows than the count, wrong number of columns, non-numeric or
         non-finite values, point numbers out of order, connections to
-        points that do not exist, relative coordinates far outside [0, 1].
+        points that do not exist, relative coordinates far outside [0, 1],
+        a point count past ``MAX_POINTS``; a missing file, one that is not a
+        regular file or one past ``MAX_TEXT_BYTES``.
 
     Examples
     --------
@@ -141,7 +147,7 @@ def read_asf_file(path: str | os.PathLike) -> AsfFile:
     >>> asf.points_rel[1].tolist(), asf.points((640, 480))[1].tolist()
     ([0.5, 0.5], [320.0, 240.0])
     """
-    path = os.fspath(path)
+    path = check_path(path)
     lines = read_lines(path)
     rows, host = _split_asf(path, lines)
     values, ints, user = _parse_point_rows(path, rows)
@@ -168,14 +174,16 @@ def _split_asf(path, lines):
     if not content:
         raise LandmarkFileError(path, "no point count (empty or not an .asf file)", max(len(lines), 1))
     count_line, s = content[0]
-    if INT_RE.match(s) is None or int(s) < 0:
+    if len(s) > MAX_NUMBER_DIGITS or INT_RE.match(s) is None or int(s) < 0:
         raise LandmarkFileError(path, f"expected the number of model points, got {s[:40]!r}", count_line)
     n = int(s)
+    if n > MAX_POINTS:
+        raise LandmarkFileError(path, f"{n} model points, more than {MAX_POINTS} (MAX_POINTS)", count_line)
 
     body = content[1:]
     rows = []
     for line, r in body[:n]:
-        parts = r.split()
+        parts = r.split(None, _MAX_COLUMNS)     # one more than a row may have: a hostile line may hold millions
         if FLOAT_RE.match(parts[0]) is None:     # the host image name, or other text
             break
         rows.append((line, parts))
@@ -192,7 +200,7 @@ def _split_asf(path, lines):
     host = None
     if rest:
         line, s = rest[0]
-        if _is_asf_row(s.split()):
+        if _is_asf_row(s.split(None, _MAX_COLUMNS)):
             raise LandmarkFileError(
                 path, f"more point rows than the point count {n} on line {count_line}", line)
         host = s
@@ -209,8 +217,9 @@ def _parse_point_rows(path, rows):
     ints = np.empty((n, 5), dtype=np.int64)
     user = []
     for k, (line, parts) in enumerate(rows):
-        if not 7 <= len(parts) <= 10:
-            raise LandmarkFileError(path, f"expected 7 to 10 columns, got {len(parts)}", line)
+        if not 7 <= len(parts) <= _MAX_COLUMNS:
+            got = len(parts) if len(parts) <= _MAX_COLUMNS else f"more than {_MAX_COLUMNS}"
+            raise LandmarkFileError(path, f"expected 7 to {_MAX_COLUMNS} columns, got {got}", line)
         if n_cols is None:
             n_cols = len(parts)
         elif len(parts) != n_cols:
@@ -279,7 +288,7 @@ def read_asf(path: str | os.PathLike, image_size: Sequence[float] | None = None)
         try:
             image = read_image(asf.host_image_path)
         except ImageError as exc:
-            raise LandmarkFileError(path, f"host image {asf.host_image!r}: {exc}") from None
+            raise LandmarkFileError(path, f"host image {short_repr(asf.host_image)}: {exc}") from None
         image_size = (image.shape[1], image.shape[0])
     return asf.points(image_size)
 

@@ -22,8 +22,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import LandmarkFileError
+from ..files import check_path, short_repr
+from ..limits import MAX_NUMBER_DIGITS, MAX_POINTS
 from ..validation import as_points
-from .text import INT_RE, format_float, parse_float, read_lines, write_text_atomic
+from .text import FLOAT_RE, INT_RE, format_float, parse_float, read_lines, write_text_atomic
 
 __all__ = ["read_pts", "write_pts"]
 
@@ -46,9 +48,10 @@ def read_pts(path: str | os.PathLike) -> np.ndarray:
     Raises
     ------
     LandmarkFileError
-        Naming the file and line: missing file, missing or malformed header,
-        truncated file, point count disagreeing with ``n_points``, a line
-        that is not two finite numbers.
+        Naming the file and line: missing file (or not a regular file, or past
+        ``MAX_TEXT_BYTES``), missing or malformed header, truncated file, point
+        count disagreeing with ``n_points`` or past ``MAX_POINTS``, a line that
+        is not two finite numbers.
 
     Examples
     --------
@@ -59,7 +62,7 @@ def read_pts(path: str | os.PathLike) -> np.ndarray:
     >>> points.shape, points[0].tolist()
     ((68, 2), [59.77708339691162, 124.28875160217285])
     """
-    path = os.fspath(path)
+    path = check_path(path)
     lines = read_lines(path)
     if not any(s.strip() for s in lines):
         raise LandmarkFileError(path, "empty file (expected 'version: 1', 'n_points: N', '{')", 1)
@@ -89,24 +92,22 @@ def _read_header(path, lines):
             raise LandmarkFileError(
                 path, f"malformed header line {s[:40]!r}: expected 'key: value' or '{{'", i + 1)
         if key in header:
-            raise LandmarkFileError(path, f"header key {key!r} given twice", i + 1)
+            raise LandmarkFileError(path, f"header key {short_repr(key)} given twice", i + 1)
         header[key] = (value.strip(), i + 1)
     if brace is None:
         raise LandmarkFileError(path, "no '{' opening the point list (truncated or not a .pts file)",
                                 len(lines))
     if "version" in header:
         text, line = header["version"]
-        try:
-            ok = float(text) == 1.0
-        except ValueError:
-            ok = False
-        if not ok:
-            raise LandmarkFileError(path, f"unsupported version {text!r} (only version 1 is known)", line)
+        if not (len(text) <= MAX_NUMBER_DIGITS and FLOAT_RE.match(text) and float(text) == 1.0):
+            raise LandmarkFileError(path, f"unsupported version {short_repr(text)} (only version 1 is known)", line)
     if "n_points" not in header:
         raise LandmarkFileError(path, "header has no 'n_points: N' line before '{'", brace + 1)
     text, n_line = header["n_points"]
-    if INT_RE.match(text) is None or int(text) < 0:
-        raise LandmarkFileError(path, f"n_points {text!r} is not a non-negative integer", n_line)
+    if len(text) > MAX_NUMBER_DIGITS or INT_RE.match(text) is None or int(text) < 0:
+        raise LandmarkFileError(path, f"n_points {short_repr(text)} is not a non-negative integer", n_line)
+    if int(text) > MAX_POINTS:
+        raise LandmarkFileError(path, f"n_points {text} is more than {MAX_POINTS} points (MAX_POINTS)", n_line)
     return brace, int(text), n_line
 
 
@@ -121,9 +122,10 @@ def _read_point_lines(path, lines, brace, n_points, n_line):
         if s == "}":
             close = i
             break
-        parts = s.split()
+        parts = s.split(None, 2)             # at most 3: a hostile line may hold millions
         if len(parts) != 2:
-            raise LandmarkFileError(path, f"expected 2 values 'x y', got {len(parts)}", i + 1)
+            got = len(parts) if len(parts) < 3 else len(s.split()) if len(s) < 10_000 else "many more"
+            raise LandmarkFileError(path, f"expected 2 values 'x y', got {got}", i + 1)
         if len(tokens) == n_points:
             raise LandmarkFileError(
                 path, f"more point lines than n_points: {n_points} (line {n_line})", i + 1)
