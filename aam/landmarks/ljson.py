@@ -18,7 +18,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import LandmarkFileError, ShapeError
+from ..errors import LandmarkFileError, ParameterTypeError, ShapeError
+from ..files import check_path, short_repr
+from ..jsonfile import parse_json
+from ..limits import MAX_POINTS
 from ..validation import as_points
 from .contours import contours_to_edges, looks_like_contours, validate_contours
 from .text import read_text, write_text_atomic
@@ -50,8 +53,14 @@ def read_ljson(path: str | os.PathLike, *, group: str | None = None,
     Raises
     ------
     LandmarkFileError
-        For invalid JSON (with its line), an unknown version, a missing
-        key, null (missing) or non-finite points, edges out of range.
+        For invalid JSON (with its line), JSON nested deeper than
+        ``MAX_JSON_DEPTH`` or numbers longer than ``MAX_NUMBER_DIGITS``, an
+        unknown version, a missing key, null (missing), non-finite or
+        non-number points, more than ``MAX_POINTS`` points, edges that are
+        not integer pairs of point indices; a missing file, one that is not a
+        regular file or one past ``MAX_TEXT_BYTES``.
+    ParameterTypeError
+        For a `group` that is not a string.
 
     Examples
     --------
@@ -64,27 +73,26 @@ def read_ljson(path: str | os.PathLike, *, group: str | None = None,
     array([[20., 10.],
            [40., 30.]])
     """
-    path = os.fspath(path)
-    text = read_text(path)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise LandmarkFileError(path, f"not valid JSON ({exc.msg}, column {exc.colno})", exc.lineno) from None
+    path = check_path(path)
+    if group is not None and not isinstance(group, str):
+        raise ParameterTypeError(f"group: expected a group name (str), got {type(group).__name__}")
+    doc = parse_json(read_text(path), lambda message, line=None: LandmarkFileError(path, message, line))
     if not isinstance(doc, dict):
         raise LandmarkFileError(path, "not an ljson object (expected {\"version\": ..., ...})")
     version = doc.get("version")
-    if isinstance(version, bool):
-        version = repr(version)
+    if isinstance(version, bool) or not isinstance(version, (int, float, type(None))):
+        version = short_repr(version)
     try:
         if version == 2 or version == 3:
             points, edges = _read_one_group(path, doc, version, group)
         elif version == 1:
             points, edges = _read_version_1(path, doc)
         else:
-            raise LandmarkFileError(path, f"unknown ljson version {version!r} (expected 1, 2 or 3)")
+            raise LandmarkFileError(path, f"unknown ljson version {version if isinstance(version, str) else short_repr(version)} "
+                                          "(expected 1, 2 or 3)")
     except (KeyError, TypeError, AttributeError) as exc:
         key = exc.args[0] if isinstance(exc, KeyError) else exc
-        raise LandmarkFileError(path, f"version {version}: missing or malformed entry {key!r}") from None
+        raise LandmarkFileError(path, f"version {version}: missing or malformed entry {short_repr(key)}") from None
     return (points, edges) if return_connectivity else points
 
 
@@ -97,7 +105,7 @@ def _read_one_group(path, doc, version, group):
         if group is None:
             group = next(iter(groups))
         if group not in groups:
-            raise LandmarkFileError(path, f"no landmark group {group!r} (has {sorted(groups)})")
+            raise LandmarkFileError(path, f"no landmark group {short_repr(group)} (has {short_repr(sorted(groups))})")
         body, where = groups[group]["landmarks"], f"group {group!r}"
     else:
         body, where = doc["landmarks"], "landmarks"
@@ -109,11 +117,13 @@ def _read_version_1(path, doc):
     """Points and edges of all groups of a version 1 file, one after the other."""
     parts, edge_parts, offset = [], [], 0
     for g in doc["groups"]:
-        where = f"group {g.get('label', len(parts))!r}"
+        where = f"group {short_repr(g.get('label', len(parts)))}"
         pts = _ljson_points(path, [lm["point"] for lm in g["landmarks"]], where)
         parts.append(pts)
         edge_parts.append((g.get("connectivity"), offset, where))
         offset += len(pts)
+        if offset > MAX_POINTS:
+            raise LandmarkFileError(path, f"{where}: more than {MAX_POINTS} points in all (MAX_POINTS)")
     points = np.concatenate(parts) if parts else np.zeros((0, 2))
     edges = np.concatenate(
         [_ljson_edges(path, raw, offset, where, off) for raw, off, where in edge_parts]
@@ -125,20 +135,33 @@ def _ljson_points(path, raw, where):
     """menpo ``(y, x)`` point lists -> ``(x, y)`` float64, rejecting null / NaN."""
     if not isinstance(raw, list):
         raise LandmarkFileError(path, f"{where}: expected a list of points")
+    if len(raw) > MAX_POINTS:
+        raise LandmarkFileError(path, f"{where}: {len(raw)} points, more than {MAX_POINTS} (MAX_POINTS)")
     for k, p in enumerate(raw):
         if not isinstance(p, list) or len(p) != 2:
-            raise LandmarkFileError(path, f"{where}: point {k} is not a 2-D point [y, x]: {p!r}"[:200])
+            raise LandmarkFileError(path, f"{where}: point {k} is not a 2-D point [y, x]: {short_repr(p)}")
         for v in p:
             if v is None:
                 raise LandmarkFileError(path, f"{where}: point {k} is null (a missing landmark)")
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise LandmarkFileError(path, f"{where}: point {k} has a non-number {v!r}")
-    arr = np.array(raw, dtype=np.float64).reshape(-1, 2)
+                raise LandmarkFileError(path, f"{where}: point {k} has a non-number {short_repr(v)}")
+    try:
+        arr = np.array(raw, dtype=np.float64).reshape(-1, 2)
+    except OverflowError:                          # an integer beyond float64 (a few hundred digits)
+        arr = np.array([[_float_or_inf(v) for v in p] for p in raw], dtype=np.float64).reshape(-1, 2)
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
-        raise LandmarkFileError(path, f"{where}: point {k} is not finite ({raw[k]!r})")
+        raise LandmarkFileError(path, f"{where}: point {k} is not finite ({short_repr(raw[k])})")
     return np.ascontiguousarray(arr[:, ::-1])
+
+
+def _float_or_inf(v):
+    """`v` as a float, infinite when it is an integer beyond the float64 range."""
+    try:
+        return float(v)
+    except OverflowError:
+        return np.inf
 
 
 def _ljson_edges(path, raw, n, where, offset=0):
@@ -146,15 +169,18 @@ def _ljson_edges(path, raw, n, where, offset=0):
     if raw is None:
         return np.zeros((0, 2), dtype=np.int64)
     try:
-        edges = np.array(raw, dtype=np.float64).reshape(-1, 2)
+        edges = np.array(raw)
+        if not isinstance(raw, list) or edges.dtype.kind not in "biuf":       # strings, objects, huge ints
+            raise TypeError
+        edges = edges.astype(np.float64).reshape(-1, 2)
     except (TypeError, ValueError):
         raise LandmarkFileError(path, f"{where}: connectivity is not a list of [i, j] pairs") from None
-    if not np.all(edges == np.round(edges)):
+    if not np.all(np.isfinite(edges) & (edges == np.round(edges))):
         raise LandmarkFileError(path, f"{where}: connectivity holds non-integers")
-    edges = edges.astype(np.int64) + offset
+    edges = edges + offset
     if edges.size and (edges.min() < 0 or edges.max() >= n):
         raise LandmarkFileError(path, f"{where}: connectivity refers to a point beyond the {n} points")
-    return edges
+    return edges.astype(np.int64)
 
 
 def write_ljson(path: str | os.PathLike, points: ArrayLike, *,
