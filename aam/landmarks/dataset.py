@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import (DatasetError, ImageError, LandmarkFileError, ParameterError, ParameterIndexError,
                       ParameterTypeError)
+from ..files import check_path
 from ..validation import read_image
 from .asf import read_asf, read_asf_file
 from .contours import default_contours
@@ -57,8 +58,8 @@ def read_landmarks(path: str | os.PathLike, *, image_size: Sequence[float] | Non
     >>> read_landmarks("data/synthetic/train/face_0000.pts").shape
     (68, 2)
     """
-    path = os.fspath(path)
-    ext = os.path.splitext(path)[1].lower()
+    path = check_path(path)
+    ext = os.path.splitext(os.fsdecode(path))[1].lower()
     if ext == ".pts":
         return read_pts(path)
     if ext == ".asf":
@@ -233,7 +234,9 @@ def load_dataset(folder: str | os.PathLike, *, read_images: bool = True) -> Data
         Listing every problem at once, each naming its file: an image
         without landmarks, landmarks without an image, a bad landmark file
         (with its line), an unreadable image, point counts disagreeing with
-        the majority; or a folder that is missing or holds no pairs.
+        the majority; or a folder that is missing, cannot be read or holds no
+        pairs.  A FIFO, a device or a broken link among the files is a bad
+        file like any other (it is never read from).
 
     Examples
     --------
@@ -241,12 +244,15 @@ def load_dataset(folder: str | os.PathLike, *, read_images: bool = True) -> Data
     >>> len(ds), ds.n_points, ds.names[0], ds.landmark_paths[0]
     (60, 68, 'face_0000', 'data/synthetic/train/face_0000.pts')
     """
-    folder = os.fspath(folder)
+    folder = os.fsdecode(check_path(folder, "folder"))
     if not os.path.exists(folder):
         raise DatasetError(folder, ["the folder does not exist"])
     if not os.path.isdir(folder):
         raise DatasetError(folder, ["not a folder"])
-    images, marks = _scan_folder(folder)
+    try:
+        images, marks = _scan_folder(folder)
+    except OSError as exc:
+        raise DatasetError(folder, [f"cannot be read ({exc.strerror or exc})"]) from None
     problems = _pairing_problems(folder, images, marks)
     samples, read_problems = _read_samples(images, marks, read_images)
     problems += read_problems
@@ -265,11 +271,15 @@ def load_dataset(folder: str | os.PathLike, *, read_images: bool = True) -> Data
 
 
 def _scan_folder(folder):
-    """``{stem: [image paths]}`` and ``{stem: {landmark extension: path}}`` of `folder`."""
+    """``{stem: [image paths]}`` and ``{stem: {landmark extension: path}}`` of `folder`.
+
+    Every entry but a folder counts: a FIFO, a device or a broken link named like an image or
+    a landmark file is paired like a file, so that reading it reports what it is.
+    """
     images, marks = {}, {}
     with os.scandir(folder) as it:
         for entry in sorted(it, key=lambda e: e.name):
-            if entry.name.startswith(".") or not entry.is_file():
+            if entry.name.startswith(".") or _is_folder(entry):
                 continue
             stem, ext = os.path.splitext(entry.name)
             ext = ext.lower()
@@ -278,6 +288,15 @@ def _scan_folder(folder):
             elif ext in LANDMARK_EXTENSIONS:
                 marks.setdefault(stem, {}).setdefault(ext, entry.path)
     return images, marks
+
+
+def _is_folder(entry):
+    """Whether a scandir entry is a folder (or a link to one); False for one that cannot be
+    followed (a symlink loop), which its reader reports."""
+    try:
+        return entry.is_dir()
+    except OSError:
+        return False
 
 
 def _pairing_problems(folder, images, marks):
