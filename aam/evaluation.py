@@ -19,7 +19,6 @@ Examples
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Sequence
 from typing import Any
@@ -28,7 +27,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import AAMError, ParameterError, ParameterIndexError, ShapeError
+from .files import check_path, short_repr
 from .geometry import fit_similarity
+from .jsonfile import read_json_file
 from .progress import progress as progress_bar
 from .shape_model import ShapeModel
 from .validation import as_count, as_points
@@ -208,7 +209,10 @@ def read_boxes(path: str | os.PathLike) -> dict[str, np.ndarray]:
     Raises
     ------
     AAMError
-        Naming `path`, when it cannot be read, is not JSON, or holds a bad box.
+        Naming `path`, when it is missing, not a regular file, past ``MAX_TEXT_BYTES``, not
+        UTF-8 text, not JSON (or nested deeper than ``MAX_JSON_DEPTH``, or with numbers longer
+        than ``MAX_NUMBER_DIGITS``), or holds a box that is not four finite numbers with a
+        positive width and height.
 
     Examples
     --------
@@ -221,27 +225,36 @@ def read_boxes(path: str | os.PathLike) -> dict[str, np.ndarray]:
     >>> boxes["face_0000.jpg"].tolist(), boxes["face_0000"].tolist()
     ([80.0, 40.0, 120.0, 110.0], [80.0, 40.0, 120.0, 110.0])
     """
-    try:
-        with open(path, encoding="utf-8") as f:
-            raw = json.load(f)
-    except OSError as exc:
-        raise AAMError(f"{path}: cannot read boxes file ({exc})") from None
-    except ValueError as exc:
-        raise AAMError(f"{path}: not valid JSON ({exc})") from None
+    path = check_path(path)
+
+    def error(message, line=None):
+        return AAMError(f"{path}{'' if line is None else f', line {line}'}: {message}")
+
+    raw = read_json_file(path, kind="boxes file", error=error, missing="no such boxes file")
     table = raw.get("boxes", raw) if isinstance(raw, dict) else None
     if not isinstance(table, dict):
         raise AAMError(f"{path}: expected an object of name -> [x, y, w, h]")
     boxes = {}
     for name, box in table.items():
-        try:
-            b = np.asarray(box, dtype=np.float64)
-        except (TypeError, ValueError):
-            b = np.zeros(0)
-        if b.shape != (4,) or not np.all(np.isfinite(b)) or b[2] <= 0 or b[3] <= 0:
-            raise AAMError(f"{path}: box of {name!r} is not a valid [x, y, w, h]: {box!r}")
+        b = _box(box)
+        if b is None:
+            raise AAMError(f"{path}: box of {short_repr(name)} is not a valid [x, y, w, h]: {short_repr(box)}")
         boxes[name] = b
         boxes.setdefault(os.path.splitext(name)[0], b)
     return boxes
+
+
+def _box(value):
+    """A boxes file's ``[x, y, w, h]`` as a float64 array, or None unless it is four finite numbers
+    with a positive width and height."""
+    if not (isinstance(value, list) and len(value) == 4
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        return None
+    try:
+        b = np.array(value, dtype=np.float64)
+    except OverflowError:                      # an integer beyond float64
+        return None
+    return b if np.all(np.isfinite(b)) and b[2] > 0 and b[3] > 0 else None
 
 
 def shifted_start(shape_model: ShapeModel, truth: ArrayLike, magnitude: float, rng: np.random.Generator, *,
