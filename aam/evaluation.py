@@ -230,7 +230,7 @@ def read_boxes(path: str | os.PathLike) -> dict[str, np.ndarray]:
     def error(message, line=None):
         return AAMError(f"{path}{'' if line is None else f', line {line}'}: {message}")
 
-    raw = read_json_file(path, kind="boxes file", error=error, missing="no such boxes file")
+    raw = read_json_file(path, kind="a boxes file", error=error, missing="no such boxes file")
     table = raw.get("boxes", raw) if isinstance(raw, dict) else None
     if not isinstance(table, dict):
         raise AAMError(f"{path}: expected an object of name -> [x, y, w, h]")

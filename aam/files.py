@@ -19,17 +19,17 @@ Examples
 >>> tmp = tempfile.mkdtemp()
 >>> path = os.path.join(tmp, "a.txt")
 >>> write_atomic(path, lambda f: f.write(b"hello\\n"))
->>> read_file(path, max_bytes=100, limit="MAX_TEXT_BYTES", kind="text file", error=error)
+>>> read_file(path, max_bytes=100, limit="MAX_TEXT_BYTES", kind="a text file", error=error)
 b'hello\\n'
->>> read_file(path, max_bytes=3, limit="MAX_TEXT_BYTES", kind="text file", error=error)
+>>> read_file(path, max_bytes=3, limit="MAX_TEXT_BYTES", kind="a text file", error=error)
 Traceback (most recent call last):
 ...
 aam.errors.AAMError: is 6 bytes, more than the 3 a text file may have (MAX_TEXT_BYTES)
->>> read_file(tmp, max_bytes=100, limit="MAX_TEXT_BYTES", kind="text file", error=error)
+>>> read_file(tmp, max_bytes=100, limit="MAX_TEXT_BYTES", kind="a text file", error=error)
 Traceback (most recent call last):
 ...
 aam.errors.AAMError: is a folder, not a text file
->>> read_file("/dev/zero", max_bytes=100, limit="MAX_TEXT_BYTES", kind="text file", error=error)
+>>> read_file("/dev/zero", max_bytes=100, limit="MAX_TEXT_BYTES", kind="a text file", error=error)
 Traceback (most recent call last):
 ...
 aam.errors.AAMError: is a character device, not a text file (only regular files are read)
@@ -113,7 +113,7 @@ def open_regular_file(path: str | os.PathLike, *, max_bytes: int, limit: str, ki
     limit : str
         The name of that limit (``"MAX_TEXT_BYTES"``), for the message.
     kind : str
-        What the file should be (``"landmark file"``), for the messages.
+        What the file should be, with its article (``"a landmark file"``), for the messages.
     error : callable
         ``error(message)`` builds the exception raised; the message does not repeat the path.
     missing : str
@@ -130,7 +130,7 @@ def open_regular_file(path: str | os.PathLike, *, max_bytes: int, limit: str, ki
     except FileNotFoundError:
         raise error(missing) from None
     except IsADirectoryError:
-        raise error(f"is a folder, not a {kind}") from None
+        raise error(f"is a folder, not {kind}") from None
     except OSError as exc:
         raise error(f"cannot be read ({exc.strerror or exc})") from None
     except ValueError:                            # a NUL byte in the name
@@ -138,12 +138,12 @@ def open_regular_file(path: str | os.PathLike, *, max_bytes: int, limit: str, ki
     try:
         info = os.fstat(fd)
         if stat.S_ISDIR(info.st_mode):
-            raise error(f"is a folder, not a {kind}")
+            raise error(f"is a folder, not {kind}")
         if not stat.S_ISREG(info.st_mode):
             what = next((w for test, w in _NOT_REGULAR if test(info.st_mode)), "not a regular file")
-            raise error(f"is {what}, not a {kind} (only regular files are read)")
+            raise error(f"is {what}, not {kind} (only regular files are read)")
         if info.st_size > max_bytes:
-            raise error(f"is {info.st_size} bytes, more than the {max_bytes} a {kind} may have ({limit})")
+            raise error(f"is {info.st_size} bytes, more than the {max_bytes} {kind} may have ({limit})")
         f = io.open(fd, "rb", closefd=True)
     except BaseException:
         os.close(fd)
@@ -172,7 +172,7 @@ def read_file(path: str | os.PathLike, *, max_bytes: int, limit: str, kind: str,
         except OSError as exc:
             raise error(f"cannot be read ({exc.strerror or exc})") from None
     if len(data) > max_bytes:
-        raise error(f"is more than the {max_bytes} bytes a {kind} may have ({limit})")
+        raise error(f"is more than the {max_bytes} bytes {kind} may have ({limit})")
     return data
 
 

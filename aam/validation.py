@@ -21,9 +21,16 @@ from numpy.typing import ArrayLike
 
 from .errors import ImageError, ParameterError, ShapeError
 from .features.resize import block_average
+from .files import check_path, read_file
+from .image_header import declared_size
+from .limits import MAX_IMAGE_PIXELS
 
 __all__ = ["as_points", "check_image", "as_gray", "as_gray_region", "read_image", "check_training_set",
-           "per_level_counts", "as_count"]
+           "per_level_counts", "as_count", "MAX_IMAGE_FILE_BYTES"]
+
+#: Bytes of an image file `read_image` reads (2 GiB): an uncompressed 16-bit, four-channel
+#: image of MAX_IMAGE_PIXELS pixels (aam/limits.py has no file-size limit for images).
+MAX_IMAGE_FILE_BYTES = 8 * MAX_IMAGE_PIXELS
 
 
 def as_points(points: ArrayLike, n_points: int | None = None, name: str = "points",
@@ -142,14 +149,49 @@ def _check_finite(image, gray, name):
 
 
 def read_image(path: str | os.PathLike) -> np.ndarray:
-    """Read an image file as OpenCV does, raising `ImageError` naming the file."""
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise ImageError(f"{path}: no such image file")
-    data = np.fromfile(path, dtype=np.uint8)
-    image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    """Read an image file as OpenCV does (``cv2.IMREAD_COLOR``: BGR uint8), raising `ImageError` naming the file.
+
+    Only a regular file of at most ``MAX_IMAGE_FILE_BYTES`` is read, and an image whose header
+    declares more than ``MAX_IMAGE_PIXELS`` pixels is refused before it is decoded
+    (`aam.image_header.declared_size`); one whose header is not read there is refused after.
+
+    Raises
+    ------
+    ImageError
+        For a missing file, a folder, a FIFO or device, a file past ``MAX_IMAGE_FILE_BYTES``,
+        an image past ``MAX_IMAGE_PIXELS``, or bytes OpenCV cannot decode.
+    ParameterTypeError
+        When `path` is not a file name.
+
+    Examples
+    --------
+    >>> read_image("data/synthetic/train/face_0000.jpg").shape
+    (256, 256, 3)
+    >>> read_image("data/synthetic/train")
+    Traceback (most recent call last):
+    ...
+    aam.errors.ImageError: data/synthetic/train: is a folder, not an image file
+    """
+    path = check_path(path)
+
+    def error(message, line=None):
+        return ImageError(f"{path}: {message}")
+
+    data = read_file(path, max_bytes=MAX_IMAGE_FILE_BYTES, limit="MAX_IMAGE_FILE_BYTES", kind="an image file",
+                     error=error, missing="no such image file")
+    size = declared_size(data)
+    if size is not None and size[0] * size[1] > MAX_IMAGE_PIXELS:
+        raise error(f"declares {size[0]} x {size[1]} pixels, more than {MAX_IMAGE_PIXELS} (MAX_IMAGE_PIXELS)")
+    try:
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if data else None
+    except cv2.error as exc:
+        if "MAX_IMAGE_PIXELS" in str(exc):
+            raise error("declares more pixels than OpenCV decodes (OPENCV_IO_MAX_IMAGE_PIXELS)") from None
+        raise error(f"not a readable image (OpenCV: {getattr(exc, 'err', '') or 'cannot decode it'})") from None
     if image is None:
-        raise ImageError(f"{path}: not a readable image (corrupt or unsupported format)")
+        raise error("not a readable image (corrupt or unsupported format)")
+    if image.shape[0] * image.shape[1] > MAX_IMAGE_PIXELS:
+        raise error(f"has {image.shape[1]} x {image.shape[0]} pixels, more than {MAX_IMAGE_PIXELS} (MAX_IMAGE_PIXELS)")
     return image
 
 

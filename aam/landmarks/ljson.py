@@ -169,12 +169,12 @@ def _ljson_edges(path, raw, n, where, offset=0):
     if raw is None:
         return np.zeros((0, 2), dtype=np.int64)
     try:
-        edges = np.array(raw)
-        if not isinstance(raw, list) or edges.dtype.kind not in "biuf":       # strings, objects, huge ints
-            raise TypeError
-        edges = edges.astype(np.float64).reshape(-1, 2)
-    except (TypeError, ValueError):
-        raise LandmarkFileError(path, f"{where}: connectivity is not a list of [i, j] pairs") from None
+        edges = np.array(raw) if isinstance(raw, list) else None
+    except ValueError:                                        # ragged
+        edges = None
+    if edges is None or edges.dtype.kind not in "biuf" or edges.size % 2:   # strings, objects, huge ints
+        raise LandmarkFileError(path, f"{where}: connectivity is not a list of [i, j] pairs")
+    edges = edges.astype(np.float64).reshape(-1, 2)
     if not np.all(np.isfinite(edges) & (edges == np.round(edges))):
         raise LandmarkFileError(path, f"{where}: connectivity holds non-integers")
     edges = edges + offset

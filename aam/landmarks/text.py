@@ -42,7 +42,7 @@ def read_text(path: str | os.PathLike) -> str:
         When `path` is not a file name.
     """
     path = check_path(path)
-    return read_text_file(path, kind="landmark file",
+    return read_text_file(path, kind="a landmark file",
                           error=lambda message, line=None: LandmarkFileError(path, message, line))
 
 
