@@ -11,7 +11,8 @@ declares at most `MAX_MODEL_MEMBERS` members, every member is a plainly named,
 unencrypted, deflated ``.npy`` whose header declares a plain dtype, at most
 ``MAX_ARRAY_VALUES`` values and exactly the bytes the member holds (no more
 than its compressed size can inflate to), all of them together at most
-`MAX_MODEL_DATA_BYTES`; the metadata is one JSON string, parsed with bounded
+`MAX_INFLATION` times the file's size (or `MAX_INFLATION_FLOOR`, for small
+files) and at most `MAX_MODEL_DATA_BYTES`; the metadata is one JSON string, parsed with bounded
 nesting (`aam.jsonfile`).
 
 Examples
@@ -46,7 +47,8 @@ from .files import check_path, open_regular_file, short_repr, write_atomic
 from .jsonfile import parse_json
 from .limits import MAX_ARRAY_VALUES, MAX_MODEL_FILE_BYTES
 
-__all__ = ["FORMAT_VERSION", "MAX_MODEL_MEMBERS", "MAX_MODEL_DATA_BYTES", "write_model_file", "read_model_file"]
+__all__ = ["FORMAT_VERSION", "MAX_MODEL_MEMBERS", "MAX_MODEL_DATA_BYTES", "MAX_INFLATION", "MAX_INFLATION_FLOOR",
+           "write_model_file", "read_model_file"]
 
 FORMAT = "aam-model"
 FORMAT_VERSION = 1
@@ -58,6 +60,11 @@ MAX_MODEL_MEMBERS = 1000
 #: Bytes of all the arrays of a model file together, inflated (8 GiB): float data deflates
 #: little, so four times MAX_MODEL_FILE_BYTES is room for any model and the bound on a zip bomb.
 MAX_MODEL_DATA_BYTES = 4 * MAX_MODEL_FILE_BYTES
+#: Bytes of array data per byte of the file, beyond MAX_INFLATION_FLOOR: model data (floats)
+#: deflates little -- the models trained here inflate 1.1 to 1.4 times -- zeros 1000 times.
+MAX_INFLATION = 64
+#: Bytes of array data any model file may inflate to, whatever its size (256 MiB).
+MAX_INFLATION_FLOOR = 2 ** 28
 # deflate gives at most 1032 bytes per compressed byte: a member declaring more lies.
 _DEFLATE_RATIO = 1032
 # A member: a plain name (no folders, no '..' path), then .npy.
@@ -119,7 +126,8 @@ def read_model_file(path: str | os.PathLike, *,
     Every limit is checked before what it bounds is read: the file's size
     (``MAX_MODEL_FILE_BYTES``), its number of members (``MAX_MODEL_MEMBERS``), and each
     array's declared values (``MAX_ARRAY_VALUES``) and bytes, also against what its
-    compressed size can give and against ``MAX_MODEL_DATA_BYTES`` for all arrays together.
+    compressed size can give, and all arrays' bytes together against `MAX_INFLATION` times
+    the file's size (at least `MAX_INFLATION_FLOOR`, at most `MAX_MODEL_DATA_BYTES`).
 
     Parameters
     ----------
@@ -162,7 +170,13 @@ def _accepted_kinds(kind):
 def _read_arrays(path, f):
     """Every array of the open model file `f`, each checked from its header before it is read."""
     try:
-        _check_directory(path, f)
+        size = _check_directory(path, f)
+        if MAX_INFLATION * size < min(MAX_MODEL_DATA_BYTES, MAX_INFLATION_FLOOR):
+            most, limit = min(MAX_MODEL_DATA_BYTES, MAX_INFLATION_FLOOR), "MAX_INFLATION_FLOOR"
+        elif MAX_INFLATION * size < MAX_MODEL_DATA_BYTES:
+            most, limit = MAX_INFLATION * size, f"MAX_INFLATION = {MAX_INFLATION} times the file's {size} bytes"
+        else:
+            most, limit = MAX_MODEL_DATA_BYTES, "MAX_MODEL_DATA_BYTES"
         with zipfile.ZipFile(f) as archive:
             members, total = [], 0
             for info in archive.infolist():
@@ -170,14 +184,16 @@ def _read_arrays(path, f):
                 if any(key == k for k, _ in members):
                     raise ModelFileError(f"{path}: holds two arrays named {key!r} (a damaged or forged file)")
                 total += nbytes
-                if total > MAX_MODEL_DATA_BYTES:
-                    raise ModelFileError(f"{path}: its arrays declare more than {MAX_MODEL_DATA_BYTES} bytes "
-                                         "together (MAX_MODEL_DATA_BYTES)")
+                if total > most:
+                    raise ModelFileError(f"{path}: its arrays declare more than {most} bytes together ({limit}): "
+                                         "a zip bomb, or not a model file")
                 members.append((key, info))
             arrays = {}
             for key, info in members:
                 with archive.open(info) as member:
                     arrays[key] = npy_format.read_array(member, allow_pickle=False)
+    except ModelFileError:
+        raise
     except ValueError as exc:
         if "pickle" in str(exc).lower():
             raise ModelFileError(f"{path}: holds pickled objects; refused (model files hold plain arrays only)") from None
@@ -188,14 +204,15 @@ def _read_arrays(path, f):
 
 
 def _check_directory(path, f):
-    """Refuse a zip whose end record declares more members, or a bigger central directory,
-    than MAX_MODEL_MEMBERS allows (zipfile would build an object for each one)."""
+    """The size of the file `f`, after refusing a zip whose end record declares more members,
+    or a bigger central directory, than MAX_MODEL_MEMBERS allows (zipfile would build an object
+    for each one)."""
     size = f.seek(0, os.SEEK_END)
     f.seek(max(size - 22 - 65535, 0))
     tail = f.read()
     at = tail.rfind(b"PK\x05\x06")
     if at < 0 or len(tail) - at < 22:
-        return                                            # not a zip: zipfile says so
+        return size                                       # not a zip: zipfile says so
     entries, directory = struct.unpack_from("<HI", tail, at + 10)
     locator = at - 20
     if (entries == 0xFFFF or directory == 0xFFFFFFFF) and locator >= 0 and tail[locator:locator + 4] == b"PK\x06\x07":
@@ -207,6 +224,7 @@ def _check_directory(path, f):
         raise ModelFileError(f"{path}: declares {entries} arrays in a {directory}-byte directory, more than "
                              f"{MAX_MODEL_MEMBERS} (MAX_MODEL_MEMBERS)")
     f.seek(0)
+    return size
 
 
 def _check_member(path, archive, info):
