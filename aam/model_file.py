@@ -69,6 +69,8 @@ MAX_INFLATION_FLOOR = 2 ** 28
 _DEFLATE_RATIO = 1032
 # A member: a plain name (no folders, no '..' path), then .npy.
 _MEMBER_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*\.npy\Z", re.ASCII)
+# A kind of model is a short name ("AAM", "ASM").
+_MAX_KIND_CHARS = 100
 # numpy dtype kinds of the arrays a model file holds: numbers and strings, never objects.
 _ARRAY_KINDS = "biufcSU"
 
@@ -195,7 +197,7 @@ def _read_arrays(path, f):
     except ModelFileError:
         raise
     except ValueError as exc:
-        if "pickle" in str(exc).lower():
+        if "Object arrays cannot be loaded" in str(exc):         # numpy's words for allow_pickle=False
             raise ModelFileError(f"{path}: holds pickled objects; refused (model files hold plain arrays only)") from None
         raise ModelFileError(f"{path}: not a readable model file ({exc})") from None
     except (zipfile.BadZipFile, EOFError, OSError, KeyError, struct.error, zlib.error) as exc:
@@ -287,6 +289,7 @@ def _read_meta(path, arrays):
     if isinstance(version, bool) or version != FORMAT_VERSION:
         raise ModelFileError(f"{path}: model file format version {short_repr(version)}; this aam reads version "
                              f"{FORMAT_VERSION} only (re-train the model or use a matching aam)")
-    if not isinstance(meta.get("kind"), str):
-        raise ModelFileError(f"{path}: not an aam model file (its kind {short_repr(meta.get('kind'))} is not a name)")
+    kind = meta.get("kind")
+    if not isinstance(kind, str) or not 0 < len(kind) <= _MAX_KIND_CHARS:
+        raise ModelFileError(f"{path}: not an aam model file (its kind {short_repr(kind)} is not a name)")
     return meta

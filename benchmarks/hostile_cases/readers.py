@@ -515,9 +515,9 @@ def cases(folder):
         ("central_directory_lie", model_zip()[:-22] + struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, 65535, 65535,
                                                                    2 ** 31, 0, 0)),
     ]
-    # files read_model_file reads (a model of a kind it need not know; a zip with bytes after its
-    # end record, as zip tools allow) but that hold no model load_model can build
-    readable = {"meta_huge_kind", "zip_garbage_end"}
+    # a file read_model_file reads (a zip with bytes after its end record, as zip tools allow)
+    # but that holds no model load_model can build
+    readable = {"zip_garbage_end"}
     for name, data in model_cases:
         p = put(f"models/{name}.npz", data)
         case(f"model {name}", lambda p=p: read_model_file(p), "ok" if name in readable else "error")
