@@ -105,6 +105,8 @@ ASF_ROWS = ["0 0 0.1 0.2 0 2 1", "0 0 0.5 0.6 1 0 2", "0 0 0.9 0.2 2 1 0"]
     ("3", "0 0 1E1000000000000000000 0.2 0 2 1", "beyond the float64 range"),
     ("3", "0 0 \u0660.\u0661 0.2 0 2 1", "not a number"),
     ("3", "0 0 0.1 0.2 0 2 1" + " 1" * 1_000_000, "columns, got more than 10"),
+    ("3", "0 9223372036854775808 0.1 0.2 0 2 1", "point type 9223372036854775808 is beyond 64 bits"),  # OverflowError
+    ("3", "99999999999999999999 0 0.1 0.2 0 2 1", "path number .* is beyond 64 bits"),
 ])
 def test_asf_numbers_and_columns(tmp_path, count, row, words):
     text = f"# x\n{count}\n" + "\n".join([row] + ASF_ROWS[1:]) + "\n"
@@ -200,7 +202,7 @@ def test_boxes_zero_with_a_far_exponent_and_a_bom(tmp_path):
 
 @pytest.mark.parametrize("meta,words", [
     ('{"format": "aam-model", "version": 1, "kind": "AAM", "x": ' + "9" * 5000 + "}", "MAX_NUMBER_DIGITS"),
-    ('{"format": "aam-model", "version": ' + "1" * 400 + ', "kind": "AAM"}', "format version"),
+    ('{"format": "aam-model", "version": ' + "1" * 400 + ', "kind": "AAM"}', "beyond 64 bits"),   # OverflowError later
     ('{"format": "aam-model", "version": NaN, "kind": "AAM"}', "format version nan"),
     ('{"format": "aam-model", "version": true, "kind": "AAM"}', "format version True"),
     ('{"format": "aam-model", "version": 1, "kind": ["AAM"]}', "is not a name"),      # unhashable

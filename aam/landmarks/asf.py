@@ -235,6 +235,9 @@ def _parse_point_rows(path, rows):
             raise LandmarkFileError(path, f"point number {num} out of order (expected {k})", line)
         if pid < 0:
             raise LandmarkFileError(path, f"negative path number {pid}", line)
+        for what, v in (("path number", pid), ("point type", typ)):
+            if not -2 ** 63 <= v < 2 ** 63:                  # the columns are kept as int64
+                raise LandmarkFileError(path, f"{what} {v} is beyond 64 bits", line)
         for what, c in (("connects from", cf), ("connects to", ct)):
             if not 0 <= c < n:
                 raise LandmarkFileError(path, f"'{what}' {c} is not a point of this file (0..{n - 1})", line)

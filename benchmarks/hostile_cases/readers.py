@@ -299,6 +299,8 @@ def cases(folder):
         ("count_unicode", asf(good_rows, n="\u0663"), "error"),
         ("path_5000_digits", asf(["9" * 5000 + " 0 0.1 0.2 0 2 1"] + good_rows[1:]), "error"),
         ("connect_5000_digits", asf([good_rows[0][:-1] + "1" * 5000] + good_rows[1:]), "error"),
+        ("type_past_int64", asf(["0 9223372036854775808 0.1 0.2 0 2 1"] + good_rows[1:]), "error"),
+        ("path_past_int64", asf(["99999999999999999999 0 0.1 0.2 0 2 1"] + good_rows[1:]), "error"),
         ("x_exp_huge", asf(["0 0 1E1000000000000000000 0.2 0 2 1"] + good_rows[1:]), "error"),
         ("x_exp_zero_huge", asf(["0 0 0E1000000000000000000 0.2 0 2 1"] + good_rows[1:]), "ok"),
         ("x_2000_digits", asf(["0 0 0." + "1" * 2000 + " 0.2 0 2 1"] + good_rows[1:]), "error"),
