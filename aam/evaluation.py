@@ -19,6 +19,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from typing import Any
@@ -247,14 +248,15 @@ def read_boxes(path: str | os.PathLike) -> dict[str, np.ndarray]:
 def _box(value):
     """A boxes file's ``[x, y, w, h]`` as a float64 array, or None unless it is four finite numbers
     with a positive width and height."""
-    if not (isinstance(value, list) and len(value) == 4
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+    if not (isinstance(value, list) and len(value) == 4):
         return None
     try:
-        b = np.array(value, dtype=np.float64)
+        x, y, w, h = (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan for v in value)
     except OverflowError:                      # an integer beyond float64
         return None
-    return b if np.all(np.isfinite(b)) and b[2] > 0 and b[3] > 0 else None
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
+        return None
+    return np.array([x, y, w, h])
 
 
 def shifted_start(shape_model: ShapeModel, truth: ArrayLike, magnitude: float, rng: np.random.Generator, *,

@@ -37,6 +37,9 @@ __all__ = ["parse_json", "read_json_file"]
 # A JSON string, closed or not (an unclosed one runs to the end): linear, never backtracks.
 _STRING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"?', re.S)
 _CHUNK = 2 ** 20
+# +1 for [ and {, -1 (255 as int8) for ] and }, 0 for every other byte (or, with _NOT_BRACKETS, dropped)
+_BRACKET_STEPS = bytes(1 if b in b"[{" else 255 if b in b"]}" else 0 for b in range(256))
+_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
 
 class _LongNumber(Exception):
     """Raised from inside ``json.loads`` by the number hooks (caught in `parse_json`)."""
@@ -45,24 +48,35 @@ class _LongNumber(Exception):
 def _deepest(text):
     """The 1-based line where `text` first nests deeper than MAX_JSON_DEPTH, or None.
 
-    Strings are blanked out (brackets in them do not count), then the depth is the running sum
-    of +1 for ``[ {`` and -1 for ``] }``, a chunk at a time: no recursion, bounded memory.
+    Strings are dropped (brackets in them do not count), then the depth is the running sum of
+    +1 for ``[ {`` and -1 for ``] }`` over the brackets alone: no recursion, and little work
+    for a valid file. Only past the limit is the pass redone, keeping positions, for the line.
     """
     if text.count("[") + text.count("{") <= MAX_JSON_DEPTH:
         return None
-    if '"' in text:
-        text = _STRING.sub(lambda m: " " * len(m.group()), text)
-    data = np.frombuffer(text.encode("utf-8", "replace"), np.uint8)
+    bare = _STRING.sub("", text) if '"' in text else text
+    if _past_limit(bare.encode("utf-8", "surrogatepass").translate(_BRACKET_STEPS, _NOT_BRACKETS)) is None:
+        return None
+    data = (_STRING.sub(lambda m: " " * len(m.group()), text) if '"' in text else text).encode("utf-8", "surrogatepass")
+    return data.count(b"\n", 0, _past_limit(data.translate(_BRACKET_STEPS))) + 1
+
+
+def _past_limit(steps):
+    """The first offset where the running sum of `steps` (bytes read as int8) passes
+    MAX_JSON_DEPTH, or None; a chunk at a time, in bounded memory."""
     depth = 0
-    for start in range(0, len(data), _CHUNK):
-        chunk = data[start:start + _CHUNK]
-        step = ((chunk == 91) | (chunk == 123)).astype(np.int32) - ((chunk == 93) | (chunk == 125))
-        running = np.cumsum(step) + depth
+    for start in range(0, len(steps), _CHUNK):
+        running = np.cumsum(np.frombuffer(steps, np.int8, min(_CHUNK, len(steps) - start), start), dtype=np.int32)
+        running += depth
         if running.max() > MAX_JSON_DEPTH:
-            at = start + int(np.argmax(running > MAX_JSON_DEPTH))
-            return int(np.count_nonzero(data[:at] == 10)) + 1
+            return start + int(np.argmax(running > MAX_JSON_DEPTH))
         depth = int(running[-1])
     return None
+
+
+def _has_long_number(text):
+    """Whether `text` has a run of digits as long as a number past MAX_NUMBER_DIGITS must have."""
+    return _LONG_RUN in text.encode("utf-8", "surrogatepass").translate(_DIGIT_MARKS)
 
 
 def _number(convert):
@@ -74,6 +88,12 @@ def _number(convert):
 
 
 _PARSE_INT, _PARSE_FLOAT = _number(int), _number(float)
+# A JSON number of more than MAX_NUMBER_DIGITS characters has a run of more than a third of them
+# digits (its integer, fraction or exponent part): without such a run json's own, faster number
+# parsing gives the same values, and the hooks are not needed. (bytes.translate and `in` find
+# the run ten times faster than a regular expression.)
+_DIGIT_MARKS = bytes(49 if 48 <= b <= 57 else 32 for b in range(256))
+_LONG_RUN = b"1" * ((MAX_NUMBER_DIGITS - 4) // 3 + 1)
 
 
 def parse_json(text: str, error: ErrorFactory) -> Any:
@@ -95,6 +115,8 @@ def parse_json(text: str, error: ErrorFactory) -> Any:
     if line is not None:
         raise error(f"nested deeper than {MAX_JSON_DEPTH} levels of arrays and objects (MAX_JSON_DEPTH)", line)
     try:
+        if not _has_long_number(text):
+            return json.loads(text)
         return json.loads(text, parse_int=_PARSE_INT, parse_float=_PARSE_FLOAT)
     except json.JSONDecodeError as exc:
         raise error(f"not valid JSON ({exc.msg}, column {exc.colno})", exc.lineno) from None
