@@ -282,6 +282,10 @@ def _read_meta(path, arrays):
         raise ModelFileError(f"{path}: metadata is not a JSON string (an array of dtype {raw.dtype} and shape "
                              f"{raw.shape}); not an aam model file")
     meta = parse_json(raw.item(), lambda message, line=None: ModelFileError(f"{path}: metadata is {message}"))
+    big = _integer_beyond_64_bits(meta)
+    if big is not None:
+        raise ModelFileError(f"{path}: metadata holds the integer {short_repr(big)}, beyond 64 bits (no count or "
+                             "size of a model is)")
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         found = meta.get("format") if isinstance(meta, dict) else None
         raise ModelFileError(f"{path}: not an aam model file (format {short_repr(found)})")
@@ -293,3 +297,19 @@ def _read_meta(path, arrays):
     if not isinstance(kind, str) or not 0 < len(kind) <= _MAX_KIND_CHARS:
         raise ModelFileError(f"{path}: not an aam model file (its kind {short_repr(kind)} is not a name)")
     return meta
+
+
+def _integer_beyond_64_bits(value):
+    """The first integer in a JSON value outside the int64 range (a float64 cannot even hold
+    some of them: OverflowError in every float()), or None. Iterative: the value is at most
+    MAX_JSON_DEPTH deep, but needs no recursion."""
+    stack = [value]
+    while stack:
+        v = stack.pop()
+        if isinstance(v, dict):
+            stack.extend(v.values())
+        elif isinstance(v, list):
+            stack.extend(v)
+        elif isinstance(v, int) and not isinstance(v, bool) and not -2 ** 63 <= v < 2 ** 63:
+            return v
+    return None
