@@ -98,9 +98,10 @@ def write_model_file(path: str | os.PathLike, kind: str, meta: Mapping[str, Any]
         For an object or structured array, or metadata JSON cannot hold.
     ParameterError
         For an array name `read_model_file` would refuse, or an array of more than
-        ``MAX_ARRAY_VALUES`` values.
+        ``MAX_ARRAY_VALUES`` values (also a `ParameterTypeError` for a `path` that is not a
+        file name).
     """
-    path = os.fspath(path)
+    path = check_path(path)
     if not isinstance(meta, Mapping):
         raise ParameterTypeError(f"meta: expected a mapping, got {type(meta).__name__}")
     header = {"format": FORMAT, "version": FORMAT_VERSION, "kind": kind, **meta}

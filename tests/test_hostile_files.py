@@ -32,6 +32,8 @@ from hostile_cases.readers import (bmp_bytes, bomb_zip, gif_bytes, jpeg_bytes, m
 GOOD_PTS = "version: 1\nn_points: 2\n{\n10 20\n30 40\n}\n"
 DEEP = "[" * 100_000 + "]" * 100_000
 ROOT_USER = hasattr(os, "geteuid") and os.geteuid() == 0
+POSIX = pytest.mark.skipif(not hasattr(os, "mkfifo") or not os.path.exists("/dev/zero"),
+                           reason="needs POSIX special files (FIFOs, /dev/zero)")
 
 
 def write(path, data):
@@ -256,6 +258,7 @@ def test_real_images_of_every_format_still_read(tmp_path):
         np.testing.assert_array_equal(out, cv2.imdecode(buf, cv2.IMREAD_COLOR))
 
 
+@POSIX
 def test_dataset_and_cli_go_on_past_an_image_bomb(tmp_path, capsys):
     folder = tmp_path / "data"
     folder.mkdir()
@@ -344,6 +347,7 @@ def test_files_past_the_byte_limits_are_refused_before_reading(tmp_path):
             reader(path)
 
 
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs /proc")
 def test_a_file_growing_past_its_limit_is_read_only_to_the_limit(tmp_path):
     # /proc files tell no size: read on, up to the limit, and no further
     error = lambda message, line=None: AAMError(message)    # noqa: E731
@@ -361,6 +365,7 @@ def _readers():
 
 
 @pytest.mark.parametrize("ext,reader,error", _readers(), ids=[r[0] for r in _readers()])
+@POSIX
 def test_things_that_are_not_regular_files(tmp_path, ext, reader, error):
     fifo = tmp_path / f"fifo.{ext}"
     os.mkfifo(fifo)                                          # opening it for reading blocked for ever
@@ -395,6 +400,7 @@ def test_permission_denied(tmp_path):
         aam.read_pts(path)
 
 
+@POSIX
 def test_fifos_and_loops_in_a_dataset_are_reported(tmp_path):
     good_png = (SYNTHETIC / "train" / "face_0000.jpg").read_bytes()
     folder = tmp_path / "d"
