@@ -326,8 +326,8 @@ def test_hostile_body_messages_name_the_limit(folder):
             assert status == 400
             return r["error"]
 
-        assert f"at most {MAX_JSON_DEPTH}" in error(b"[" * 100_000)
-        assert f"at most {MAX_NUMBER_DIGITS}" in error(b"[" + b"1" * 5000 + b"]")
+        assert f"deeper than {MAX_JSON_DEPTH} levels" in error(b"[" * 100_000)
+        assert f"more than {MAX_NUMBER_DIGITS} digits" in error(b"[" + b"1" * 5000 + b"]")
         assert "float64 range" in error(b'{"points": [[' + b"1" * 400 + b", 2]]}")
         assert "NaN" in error(b'{"points": [[NaN, 2]]}')
         assert "not UTF-8" in error(b'{"points": "\xff"}')
@@ -340,7 +340,7 @@ def test_hostile_body_messages_name_the_limit(folder):
 def test_parse_json_bounds_depth_and_numbers():
     deep = b"[" * (MAX_JSON_DEPTH - 4) + b'{"a": "[[[[", "b": ["\\"[", [{}]]}' + b"]" * (MAX_JSON_DEPTH - 4)
     assert server.parse_json(deep) is not None                   # 64 deep: brackets in strings do not count
-    with pytest.raises(server.Refused, match=f"65 deep .at most {MAX_JSON_DEPTH}"):
+    with pytest.raises(server.Refused, match=f"deeper than {MAX_JSON_DEPTH} levels"):
         server.parse_json(b"[" + deep + b"]")
     with pytest.raises(server.Refused, match="deep"):             # an escaped backslash ends no string
         server.parse_json(b'["\\\\", ' + b"[" * 64 + b"]" * 64 + b"]")
@@ -472,7 +472,7 @@ def test_hostile_sidecars_and_special_files_are_reported_not_served(folder):
         os.mkfifo(folder / "face_0000.annotate.json")
         os.mkfifo(folder / "face_0000.pts")
         status, rec = s.json("GET", "/api/landmarks/face_0000.jpg")
-        assert status == 200 and "not a regular file" in rec["error"] and "not a regular file" in rec["warning"]
+        assert status == 200 and "FIFO" in rec["error"] and "FIFO" in rec["warning"]
         assert s.json("GET", "/api/state")[1]["images"][0]["status"] == "malformed"
     os.mkfifo(folder / "zz.pts")
     with Running(folder) as s:                        # the start reads the folder's .pts files: not the pipes
@@ -528,7 +528,7 @@ def test_cli_serves_and_prints_the_address(folder):
         proc.wait(10)
     bad = subprocess.run([sys.executable, "-m", "aam.annotate_cli", str(folder / "nope"), "--port", "0"],
                          capture_output=True, text=True, timeout=60)
-    assert bad.returncode == 2 and "not a folder" in bad.stderr
+    assert bad.returncode == 2 and "no such folder" in bad.stderr
 
 
 # ---------------------------------------------------------------------------

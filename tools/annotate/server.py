@@ -56,7 +56,9 @@ from aam.detection import detect_faces
 from aam.errors import AAMError, LandmarkFileError
 from aam.landmarks import IMAGE_EXTENSIONS, IBUG68_CONTOURS, default_contours, read_pts, write_pts
 from aam.landmarks.text import write_text_atomic
-from aam.limits import MAX_JSON_DEPTH, MAX_NUMBER_DIGITS, MAX_TEXT_BYTES
+from aam.files import read_file
+from aam.jsonfile import parse_json as json_value
+from aam.limits import MAX_TEXT_BYTES
 from aam.loading import load_model
 from aam.synthetic import face_shape
 from aam.validation import read_image
@@ -92,34 +94,13 @@ class Refused(AAMError):
 # ---------------------------------------------------------------------------
 # JSON, bounded
 
-_ESCAPE = re.compile(r"\\.", re.S)
-_STRING = re.compile(r'"[^"]*"')
-_NOT_BRACKET = re.compile(r"[^\[\]{}]+")
-
-
-def _json_depth(text):
-    """How deep arrays and objects nest in JSON `text` (brackets inside strings do not count).
-
-    Linear in the text and without recursion, so it can be asked before
-    `json.loads` (which recurses once a level): escapes are dropped, then
-    strings, then all but the brackets, whose running count is the depth.
-    Never less than the depth `json.loads` would reach.
-    """
-    brackets = _NOT_BRACKET.sub("", _STRING.sub("", _ESCAPE.sub("", text)))
-    if not brackets:
-        return 0
-    codes = np.frombuffer(brackets.encode("ascii"), np.uint8)
-    return int(np.cumsum(np.where((codes == ord("[")) | (codes == ord("{")), 1, -1)).max())
-
-
 def parse_json(data: bytes, what: str = "body") -> object:
     """The JSON value of UTF-8 `data`, or `Refused` (400) saying what is wrong with it.
 
-    Refused: bytes that are not UTF-8, nesting deeper than `MAX_JSON_DEPTH`,
-    numbers of more than `MAX_NUMBER_DIGITS` digits or beyond the float64
-    range, and ``NaN`` / ``Infinity`` (which Python's `json` accepts).
-    Every number of the result is an ``int`` or ``float`` with a finite
-    float64 value.
+    Parsed by :func:`aam.jsonfile.parse_json` (bounded nesting, `MAX_JSON_DEPTH`, and number
+    length, `MAX_NUMBER_DIGITS`); the server also refuses bytes that are not UTF-8, ``NaN`` /
+    ``Infinity`` (which Python's `json` accepts) and numbers beyond the float64 range, so every
+    number of the result is an ``int`` or ``float`` with a finite float64 value.
 
     Parameters
     ----------
@@ -142,32 +123,23 @@ def parse_json(data: bytes, what: str = "body") -> object:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise Refused(400, f"{what} is not UTF-8 text (byte {exc.start})") from None
-    depth = _json_depth(text)
-    if depth > MAX_JSON_DEPTH:
-        raise Refused(400, f"{what} nests arrays or objects {depth} deep (at most {MAX_JSON_DEPTH})")
+    value = json_value(text, lambda message, line=None: Refused(400, f"{what}: {message}"))
+    stack = [value]
+    while stack:                                    # every number finite (nesting is bounded, no recursion)
+        item = stack.pop()
+        if isinstance(item, dict):
+            stack.extend(item.values())
+        elif isinstance(item, list):
+            stack.extend(item)
+        elif isinstance(item, float) and not math.isfinite(item):
+            word = "NaN" if math.isnan(item) else "Infinity"
+            raise Refused(400, f"{what}: {word} is not a number (JSON has no NaN or Infinity)")
+        elif isinstance(item, int) and not isinstance(item, bool) and abs(item) > _LARGEST:
+            raise Refused(400, f"{what}: the number {str(item)[:24]}... is beyond the float64 range")
+    return value
 
-    def number(token, convert):
-        digits = len(token) - sum(token.count(c) for c in "+-.eE")
-        if digits > MAX_NUMBER_DIGITS:
-            raise Refused(400, f"{what}: a number of {digits} digits (at most {MAX_NUMBER_DIGITS})")
-        value = convert(token)
-        try:
-            finite = math.isfinite(value)
-        except OverflowError:              # an int past float64
-            finite = False
-        if not finite:
-            raise Refused(400, f"{what}: the number {token[:24]}{'...' if len(token) > 24 else ''} "
-                               f"is beyond the float64 range")
-        return value
 
-    def constant(token):
-        raise Refused(400, f"{what}: {token} is not a number (JSON has no NaN or Infinity)")
-
-    try:
-        return json.loads(text, parse_int=lambda t: number(t, int), parse_float=lambda t: number(t, float),
-                          parse_constant=constant)
-    except ValueError as exc:
-        raise Refused(400, f"{what} is not valid JSON ({exc})") from None
+_LARGEST = int(np.finfo(np.float64).max)
 
 
 def _is_regular(entry):
@@ -330,17 +302,12 @@ _TEMP_NAME = re.compile(r"\.(.+)\.[0-9a-f]{12}\.tmp", re.S)    # write_text_atom
 
 
 def _read_limited(path):
-    """The bytes of regular file `path`, or `Refused` (413) when it is something else or over `MAX_TEXT_BYTES`.
+    """The bytes of regular file `path` (:func:`aam.files.read_file`, at most `MAX_TEXT_BYTES`), or `Refused` (413).
 
     Opened without blocking, so a named pipe under a landmark file's name cannot hang the server.
     """
-    with open(os.open(path, os.O_RDONLY | os.O_NONBLOCK), "rb") as f:
-        st = os.fstat(f.fileno())
-        if not stat.S_ISREG(st.st_mode):
-            raise Refused(413, f"{os.path.basename(path)} is not a regular file")
-        if st.st_size > MAX_TEXT_BYTES:
-            raise Refused(413, f"{os.path.basename(path)} is {st.st_size} bytes (at most {MAX_TEXT_BYTES})")
-        return f.read(MAX_TEXT_BYTES + 1)
+    return read_file(path, max_bytes=MAX_TEXT_BYTES, limit="MAX_TEXT_BYTES", kind="a landmark file",
+                     error=lambda message, line=None: Refused(413, f"{os.path.basename(path)} {message}"))
 
 
 def _stat_key(path):
