@@ -9,21 +9,38 @@ Traceback (most recent call last):
 aam.errors.ShapeError: initial_shape: expected an (N, 2) array of (x, y), got shape (1, 3)
 >>> per_level_counts(15, 2, cap=10, name="n_shape")
 [10, 10]
+>>> as_count("3", "n_starts")
+Traceback (most recent call last):
+aam.errors.ParameterTypeError: n_starts: expected an integer, got '3'
+>>> as_bool("no", "prior")
+Traceback (most recent call last):
+aam.errors.ParameterTypeError: prior: expected True or False, got 'no'
+>>> as_fraction(1.5, "shape_variance")
+Traceback (most recent call last):
+aam.errors.ParameterError: shape_variance: expected a number in (0, 1], got 1.5
 """
 
 from __future__ import annotations
 
+import math
 import os
 
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import ImageError, ParameterError, ShapeError
+from .errors import FitError, ImageError, ParameterError, ParameterIndexError, ParameterTypeError, ShapeError
 from .features.resize import block_average
+from .jit import kernel
+from .limits import MAX_IMAGE_PIXELS, MAX_POINTS
 
 __all__ = ["as_points", "check_image", "as_gray", "as_gray_region", "read_image", "check_training_set",
-           "per_level_counts", "as_count"]
+           "per_level_counts", "as_count", "as_bool", "as_number", "as_positive", "as_fraction", "as_choice",
+           "as_index", "as_vector", "as_image_size", "as_list", "on_image", "check_on_image", "points_on_image", "MIN_ON_IMAGE"]
+
+#: The share of a fit's landmarks that must lie on the image: a start with fewer on it is refused
+#: (:func:`check_on_image`), a fit that ends with fewer is reported as diverged (:func:`on_image`).
+MIN_ON_IMAGE = 0.25
 
 
 def as_points(points: ArrayLike, n_points: int | None = None, name: str = "points",
@@ -153,19 +170,26 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     return image
 
 
-def check_training_set(images, shapes) -> tuple[list, list]:
+def check_training_set(images, shapes, min_points: int = 2) -> tuple[list, list]:
     """Training images and their landmarks as lists, checked to pair up.
 
     Raises `ShapeError` unless there are at least 2 images, as many shapes
-    as images, and every shape is a finite ``(N, 2)`` array with the same N.
+    as images, and every shape is a finite ``(N, 2)`` array with the same N,
+    of at least `min_points` and at most :data:`~aam.limits.MAX_POINTS` points.
     """
-    images = list(images)
+    try:
+        images, shapes = list(images), list(shapes)
+    except TypeError:
+        raise ParameterTypeError(f"images, shapes: expected sequences, got {type(images).__name__} and "
+                                 f"{type(shapes).__name__}") from None
     shapes = [as_points(s, name=f"shapes[{i}]") for i, s in enumerate(shapes)]
     if len(images) != len(shapes):
         raise ShapeError(f"images and shapes differ in length ({len(images)} vs {len(shapes)})")
     if len(images) < 2:
         raise ShapeError(f"need at least 2 training images, got {len(images)}")
     n = len(shapes[0])
+    if not min_points <= n <= MAX_POINTS:
+        raise ShapeError(f"shapes[0]: expected {min_points} to {MAX_POINTS} points (aam.limits.MAX_POINTS), got {n}")
     for i, s in enumerate(shapes):
         if len(s) != n:
             raise ShapeError(f"shapes[{i}]: expected {n} points (as shapes[0]), got {len(s)}")
@@ -189,29 +213,232 @@ def per_level_counts(value, n_levels: int, cap: int | None = None, name: str = "
 
     Raises
     ------
+    ParameterTypeError
+        For a count that is no integer, or a value that is neither one nor a flat sequence of them.
     ParameterError
-        For a negative or non-integer count, or a sequence of the wrong length.
+        For a negative or fractional count, or a sequence of the wrong length.
     """
     if value is None:
         counts = list(default) if default is not None else [cap] * n_levels
     else:
-        values = [value] * n_levels if np.ndim(value) == 0 else list(np.ravel(value))
+        values = as_list(value, name, scalar=True)
+        if np.ndim(value) == 0:
+            values = values * n_levels
         if len(values) != n_levels:
             raise ParameterError(f"{name}: expected one value per level ({n_levels}), got {len(values)}")
         counts = [as_count(v, name) for v in values]
     return [min(v, cap) if cap is not None else v for v in counts]
 
 
-def as_count(value, name: str, minimum: int = 0) -> int:
-    """`value` as an int of at least `minimum`, or `ParameterError` naming `name`.
+def as_list(value, name: str, scalar: bool = False) -> list:
+    """`value` as a list of its items: a flat sequence (list, tuple, 1-D array), not a string; with
+    `scalar`, a single item too (as a list of one).
 
-    Integers (Python's or numpy's) and floats with an integer value pass;
-    booleans, strings, fractions and non-finite numbers do not.
+    Raises
+    ------
+    ParameterTypeError
+        Naming `name`, for anything else (a nesting, a string, a mapping).
     """
-    ok = isinstance(value, (int, np.integer)) or (isinstance(value, (float, np.floating)) and np.isfinite(value)
-                                                   and float(value).is_integer())
-    if isinstance(value, (bool, np.bool_)) or not ok:
-        raise ParameterError(f"{name}: expected an integer, got {value!r}")
-    if int(value) < minimum:
+    try:
+        ndim = np.ndim(value)
+    except ValueError:                      # a ragged nesting
+        ndim = -1
+    if isinstance(value, (str, bytes, dict)) or ndim not in ((0, 1) if scalar else (1,)):
+        raise ParameterTypeError(f"{name}: expected {'one value or ' if scalar else ''}a flat sequence, "
+                                 f"got {value!r:.80}")
+    return [value] if ndim == 0 else list(value)
+
+
+def _is_number(value) -> bool:
+    """Whether `value` is a real number (Python's or numpy's), booleans excluded."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _limit_text(limit):
+    return f" ({limit})" if limit else ""
+
+
+def as_count(value, name: str, minimum: int = 0, maximum: int | None = None, limit: str | None = None) -> int:
+    """`value` as an int in ``[minimum, maximum]``, or an error naming `name`.
+
+    Integers (Python's or numpy's) and floats with an integer value pass.
+    `limit` names where `maximum` comes from (``"aam.limits.MAX_STARTS"``),
+    for the message.
+
+    Raises
+    ------
+    ParameterTypeError
+        For booleans, strings, None and anything else that is not a number.
+    ParameterError
+        For a fraction, a non-finite number or a value out of range.
+    """
+    if type(value) is not int:
+        if not _is_number(value):
+            raise ParameterTypeError(f"{name}: expected an integer, got {value!r}")
+        if not float(value).is_integer():          # NaN and the infinities are not either
+            raise ParameterError(f"{name}: expected an integer, got {value!r}")
+    if value < minimum:
         raise ParameterError(f"{name}: must be >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ParameterError(f"{name}: must be at most {maximum}{_limit_text(limit)}, got {value!r}")
     return int(value)
+
+
+def as_bool(value, name: str) -> bool:
+    """`value` as a bool: Python's and numpy's booleans only (``"no"`` is not False), else
+    `ParameterTypeError` naming `name`."""
+    if value is True or value is False:
+        return value
+    if isinstance(value, np.bool_):
+        return bool(value)
+    raise ParameterTypeError(f"{name}: expected True or False, got {value!r}")
+
+
+def as_number(value, name: str, minimum: float | None = None, maximum: float | None = None, *,
+              open_minimum: bool = False, open_maximum: bool = False, limit: str | None = None,
+              infinite: bool = False) -> float:
+    """`value` as a finite float within ``[minimum, maximum]`` (open ends when asked; an infinity too
+    with `infinite`), or an error naming `name`.
+
+    Raises
+    ------
+    ParameterTypeError
+        For anything but a real number (booleans and strings included).
+    ParameterError
+        For NaN, an infinity or a value out of range.
+    """
+    if type(value) is not float and not _is_number(value):
+        raise ParameterTypeError(f"{name}: expected a number, got {value!r}")
+    v = float(value)
+    low_bad = minimum is not None and (v <= minimum if open_minimum else v < minimum)
+    high_bad = maximum is not None and (v >= maximum if open_maximum else v > maximum)
+    if not (math.isfinite(v) or (infinite and not math.isnan(v))) or low_bad or high_bad:
+        lo = "" if minimum is None else f"{'(' if open_minimum else '['}{minimum:g}"
+        hi = "" if maximum is None else f"{maximum:g}{')' if open_maximum else ']'}"
+        where = f"a number in {lo or '(-inf'}, {hi or 'inf)'}"
+        raise ParameterError(f"{name}: expected {where}{_limit_text(limit) if high_bad else ''}, got {value!r}")
+    return v
+
+
+def as_positive(value, name: str, maximum: float | None = None, limit: str | None = None) -> float:
+    """`value` as a finite float > 0 (and <= `maximum`): :func:`as_number`."""
+    return as_number(value, name, 0.0, maximum, open_minimum=True, limit=limit)
+
+
+def as_fraction(value, name: str) -> float:
+    """`value` as a fraction in (0, 1] (a share of the variance, a scale): :func:`as_number`."""
+    return as_number(value, name, 0.0, 1.0, open_minimum=True)
+
+
+def as_choice(value, choices, name: str) -> str:
+    """`value` if it is one of the strings `choices`; `ParameterTypeError` for a non-string,
+    `ParameterError` for another string."""
+    if not isinstance(value, str):
+        raise ParameterTypeError(f"{name}: expected one of {', '.join(map(repr, choices))}, got {value!r}")
+    if value not in choices:
+        raise ParameterError(f"{name}: unknown {value!r}; choose one of {', '.join(map(repr, choices))}")
+    return value
+
+
+def as_index(value, n: int, name: str) -> int:
+    """`value` as an index into `n` items, from the end when negative (``-n .. n-1``), in ``[0, n)``.
+
+    Raises
+    ------
+    ParameterTypeError
+        For anything but an integer (as :func:`as_count`).
+    ParameterIndexError
+        For an index out of range.
+    """
+    i = as_count(value, name, minimum=-(2 ** 62))
+    if not -n <= i < n:
+        raise ParameterIndexError(f"{name}: index {i} out of range for {n} item(s)")
+    return i % n
+
+
+def as_vector(value, name: str, max_length: int | None = None, length: int | None = None,
+              flat: bool = False) -> np.ndarray:
+    """`value` as a finite 1-D float64 array (of `length`, or at most `max_length`), or an error naming `name`;
+    with `flat`, any array is flattened first.
+
+    Raises
+    ------
+    ParameterTypeError
+        When `value` is not numeric.
+    ParameterError
+        For another number of dimensions or values, or a NaN or an infinity.
+    """
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterTypeError(f"{name}: expected a sequence of numbers, got {value!r}") from None
+    if flat:
+        v = v.ravel()
+    if v.ndim != 1:
+        raise ParameterError(f"{name}: expected a 1-D sequence of numbers, got shape {v.shape}")
+    if length is not None and len(v) != length:
+        raise ParameterError(f"{name}: expected {length} values, got {len(v)}")
+    if max_length is not None and len(v) > max_length:
+        raise ParameterError(f"{name}: at most {max_length} values, got {len(v)}")
+    if not np.all(np.isfinite(v)):
+        raise ParameterError(f"{name}: contains NaN or inf ({v.tolist()})")
+    return v
+
+
+def as_image_size(value, name: str = "image_size") -> tuple[int, int]:
+    """`value` as an image size ``(width, height)`` of positive integers, at most
+    :data:`~aam.limits.MAX_IMAGE_PIXELS` pixels in all.
+
+    Raises
+    ------
+    ParameterTypeError
+        For anything but a pair of integers.
+    ParameterError
+        For a size below 1 x 1 or past the limit.
+    """
+    values = as_list(value, name)
+    if len(values) != 2:
+        raise ParameterTypeError(f"{name}: expected (width, height), got {value!r}")
+    width, height = (as_count(v, name, minimum=1) for v in values)
+    if width * height > MAX_IMAGE_PIXELS:
+        raise ParameterError(f"{name}: {width} x {height} is more than {MAX_IMAGE_PIXELS} pixels "
+                             f"(aam.limits.MAX_IMAGE_PIXELS)")
+    return width, height
+
+
+@kernel
+def points_on_image(points, width, height):
+    """How many of `points` (N, 2) lie on a `width` x `height` image (pixel centres 0 .. size - 1)."""
+    count = 0
+    for i in range(points.shape[0]):
+        x, y = points[i, 0], points[i, 1]
+        if 0.0 <= x <= width - 1.0 and 0.0 <= y <= height - 1.0:
+            count += 1
+    return count
+
+
+def on_image(points: np.ndarray, image_shape: tuple) -> bool:
+    """Whether at least :data:`MIN_ON_IMAGE` of `points` (finite float64 ``(N, 2)``) lie on an image
+    of `image_shape` ``(H, W, ...)``."""
+    return points_on_image(points, image_shape[1], image_shape[0]) >= MIN_ON_IMAGE * len(points)
+
+
+def check_on_image(points: np.ndarray, image_shape: tuple, box=None) -> None:
+    """Refuse a fit's start `points` of which less than :data:`MIN_ON_IMAGE` lies on the image
+    (:func:`on_image`); `box` is the box it was placed in, if any (for the message).
+
+    Raises
+    ------
+    ImageError
+        For an image smaller than 2 x 2 pixels (the fits read 2 x 2 neighbourhoods).
+    FitError
+        Naming the box (or ``initial_shape``) and the image size: too little of the face to fit is on it.
+    """
+    if image_shape[0] < 2 or image_shape[1] < 2:
+        raise ImageError(f"image: {image_shape[1]} x {image_shape[0]} pixels is too small to fit a model to")
+    if not on_image(points, image_shape):
+        height, width = image_shape[:2]
+        inside = points_on_image(points, width, height)
+        name = "initial_shape" if box is None else f"box {np.asarray(box, dtype=np.float64).tolist()}"
+        raise FitError(f"{name}: the start lies outside the {width} x {height} image ({inside} of {len(points)} "
+                       f"landmarks on it, at least {MIN_ON_IMAGE:.0%} needed)")
