@@ -24,11 +24,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .detection import best_match, detect_faces
-from .errors import ShapeError
+from .errors import ParameterError, ShapeError
 from .evaluation import bounding_box
 from .geometry import fit_similarity
+from .validation import as_count
 
-__all__ = ["check_box", "box_relation", "shape_in_box", "detector_relation", "BOX_KINDS"]
+__all__ = ["check_box", "check_relation", "box_relation", "shape_in_box", "detector_relation", "BOX_KINDS"]
 
 #: What a box given to a fit can be: a landmark bounding box, or a face detector's box.
 BOX_KINDS = ("landmarks", "detector")
@@ -53,6 +54,23 @@ def check_box(box: ArrayLike, name: str = "box") -> np.ndarray:
     return b
 
 
+def check_relation(relation, name: str = "box relation") -> list[float]:
+    """`relation` as a box relation ``[k, ox, oy]`` (the module docstring): three finite numbers, ``k > 0``.
+
+    Raises
+    ------
+    ParameterError
+        Naming `name`, for anything else.
+    """
+    try:
+        values = np.asarray(relation, dtype=np.float64)
+    except (TypeError, ValueError):
+        values = np.zeros(0)
+    if values.shape != (3,) or not (np.all(np.isfinite(values)) and values[0] > 0):
+        raise ParameterError(f"{name}: expected [k, ox, oy], three finite numbers with k > 0, got {relation!r:.80}")
+    return [float(v) for v in values]
+
+
 def box_relation(mean: np.ndarray, shapes, boxes) -> list[float]:
     """Learn how the mean sits in a box: ``[k, ox, oy]`` (see the module docstring), medians over the set.
 
@@ -62,19 +80,24 @@ def box_relation(mean: np.ndarray, shapes, boxes) -> list[float]:
         The shape model's mean (centred).
     shapes : sequence of (N, 2) ndarray
     boxes : sequence of (x, y, w, h)
-        The box of each shape.
+        The box of each shape (of zero width or height for points on a line: no offset along it).
     """
     rel = []
     for s, (x, y, w, h) in zip(shapes, boxes):
         a, b, tx, ty = fit_similarity(mean, s)
-        rel.append([np.hypot(a, b) / (0.5 * (w + h)), (tx - x - w / 2) / w, (ty - y - h / 2) / h])
+        # a box of no width (height), of points on a line, centres them on the line: no offset
+        rel.append([np.hypot(a, b) / (0.5 * (w + h)), (tx - x - w / 2) / w if w > 0 else 0.0,
+                    (ty - y - h / 2) / h if h > 0 else 0.0])
     return [float(v) for v in np.median(np.array(rel), axis=0)]
 
 
 def shape_in_box(mean: np.ndarray, box: ArrayLike, relation) -> np.ndarray:
     """The mean shape (centred, as the shape model holds it) placed in `box` by `relation`."""
     x, y, w, h = check_box(box)
-    k, ox, oy = relation
+    try:
+        k, ox, oy = relation
+    except (TypeError, ValueError):
+        raise ParameterError(f"relation: expected [k, ox, oy], got {relation!r}") from None
     scale = k * 0.5 * (w + h)
     centre = np.array([x + w / 2 + ox * w, y + h / 2 + oy * h])
     return mean * scale + centre
@@ -83,6 +106,7 @@ def shape_in_box(mean: np.ndarray, box: ArrayLike, relation) -> np.ndarray:
 def detector_relation(mean: np.ndarray, grays, shapes, min_matches: int = 5) -> list[float] | None:
     """The box relation of the Haar detector's boxes (:func:`aam.detect_faces`), or None when it
     finds fewer than `min_matches` of the training faces (each matched to its landmark box)."""
+    min_matches = as_count(min_matches, "min_matches", minimum=1)
     matched_shapes, matched_boxes = [], []
     for g, s in zip(grays, shapes):
         box = best_match(detect_faces(g), bounding_box(s))

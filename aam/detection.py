@@ -18,8 +18,8 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import AAMError, ShapeError
-from .validation import as_gray
+from .errors import AAMError, ParameterError, ParameterTypeError, ShapeError
+from .validation import as_count, as_gray, as_list, as_number
 
 __all__ = ["detect_faces", "best_match"]
 
@@ -60,13 +60,25 @@ def detect_faces(image: np.ndarray, *, scale_factor: float = 1.1, min_neighbors:
     ------
     ImageError
         When `image` is not an image.
+    ParameterError
+        For a `scale_factor` not above 1, a negative count or size, a `cascade` that is a path.
     AAMError
         When the cascade file cannot be loaded.
     """
+    scale_factor = as_number(scale_factor, "scale_factor", 1.0, open_minimum=True)
+    min_neighbors = as_count(min_neighbors, "min_neighbors")
+    size = as_list(min_size, "min_size")
+    if len(size) != 2:
+        raise ParameterError(f"min_size: expected (width, height), got {min_size!r}")
+    size = tuple(as_count(v, "min_size") for v in size)
+    if not isinstance(cascade, str):
+        raise ParameterTypeError(f"cascade: expected a file name, got {cascade!r}")
+    if not cascade or os.path.basename(cascade) != cascade:
+        raise ParameterError(f"cascade: expected a file name in cv2.data.haarcascades, not a path, got {cascade!r}")
     gray = as_gray(image)
     gray8 = np.clip(gray, 0, 255).astype(np.uint8)
     faces = _cascade(cascade).detectMultiScale(gray8, scaleFactor=scale_factor, minNeighbors=min_neighbors,
-                                               minSize=tuple(int(v) for v in min_size))
+                                               minSize=size)
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 4)
     return faces[np.argsort(-faces[:, 2] * faces[:, 3], kind="stable")]
 
@@ -91,12 +103,16 @@ def best_match(boxes: ArrayLike, reference: ArrayLike) -> np.ndarray | None:
         boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     except (TypeError, ValueError):
         raise ShapeError(f"boxes: expected (K, 4) boxes (x, y, w, h), got {boxes!r}") from None
-    if len(boxes) == 0:
-        return None
+    if not (np.all(np.isfinite(boxes)) and np.all(boxes[:, 2:] > 0)):
+        raise ShapeError("boxes: widths and heights must be positive and finite")
     try:
         x, y, w, h = np.asarray(reference, dtype=np.float64)
     except (TypeError, ValueError):
         raise ShapeError(f"reference: expected a box (x, y, w, h), got {reference!r}") from None
+    if not (np.isfinite([x, y, w, h]).all() and w > 0 and h > 0):
+        raise ShapeError(f"reference: width and height must be positive and finite, got {[x, y, w, h]}")
+    if len(boxes) == 0:
+        return None
     ix = np.clip(np.minimum(boxes[:, 0] + boxes[:, 2], x + w) - np.maximum(boxes[:, 0], x), 0, None)
     iy = np.clip(np.minimum(boxes[:, 1] + boxes[:, 3], y + h) - np.maximum(boxes[:, 1], y), 0, None)
     inter = ix * iy

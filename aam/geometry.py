@@ -36,11 +36,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import ShapeError
+from .errors import ParameterError, ParameterTypeError, ShapeError
 from .jit import kernel
 
 __all__ = [
     "IDENTITY",
+    "as_similarity",
     "similarity_matrix",
     "apply_similarity",
     "invert_similarity",
@@ -55,15 +56,43 @@ __all__ = [
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
+def as_similarity(params: ArrayLike, name: str = "pose") -> np.ndarray:
+    """`params` as a finite float64 similarity ``(a, b, tx, ty)``, or an error naming `name`.
+
+    Raises
+    ------
+    ParameterTypeError
+        For anything but numbers.
+    ParameterError
+        For another count of values, or a NaN or an infinity.
+    """
+    try:
+        p = np.asarray(params, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterTypeError(f"{name}: expected a similarity (a, b, tx, ty), got {params!r}") from None
+    if p.shape != (4,) or not np.all(np.isfinite(p)):
+        raise ParameterError(f"{name}: expected four finite numbers (a, b, tx, ty), got {params!r}")
+    return p
+
+
 def similarity_matrix(params: ArrayLike) -> np.ndarray:
     """The 2x3 matrix of ``(a, b, tx, ty)``, as ``cv2.warpAffine`` takes it."""
-    a, b, tx, ty = np.asarray(params, dtype=np.float64)
+    a, b, tx, ty = as_similarity(params, "params")
     return np.array([[a, -b, tx], [b, a, ty]])
+
+
+def _unpack(params):
+    """``(a, b, tx, ty)`` of `params`, or `ParameterError` (an inner step: no other check)."""
+    try:
+        a, b, tx, ty = params
+    except (TypeError, ValueError):
+        raise ParameterError(f"params: expected a similarity (a, b, tx, ty), got {params!r}") from None
+    return a, b, tx, ty
 
 
 def apply_similarity(points: np.ndarray, params: ArrayLike) -> np.ndarray:
     """Map ``(..., 2)`` points through the similarity ``(a, b, tx, ty)``."""
-    a, b, tx, ty = params
+    a, b, tx, ty = _unpack(params)
     x, y = points[..., 0], points[..., 1]
     return np.stack([a * x - b * y + tx, b * x + a * y + ty], axis=-1)
 
@@ -76,18 +105,18 @@ def invert_similarity(params: ArrayLike) -> np.ndarray:
     ShapeError
         For a similarity of zero scale.
     """
-    a, b, tx, ty = params
+    a, b, tx, ty = _unpack(params)
     d = a * a + b * b
-    if d <= 0:
-        raise ShapeError("similarity with zero scale cannot be inverted")
+    if not 0 < d < np.inf:
+        raise ShapeError(f"similarity {list(params)!r}: of zero or non-finite scale, it cannot be inverted")
     ia, ib = a / d, -b / d
     return np.array([ia, ib, -(ia * tx - ib * ty), -(ib * tx + ia * ty)])
 
 
 def compose_similarity(first: ArrayLike, then: ArrayLike) -> np.ndarray:
     """The similarity that applies `first`, then `then`."""
-    a1, b1, tx1, ty1 = first
-    a2, b2, tx2, ty2 = then
+    a1, b1, tx1, ty1 = _unpack(first)
+    a2, b2, tx2, ty2 = _unpack(then)
     return np.array([
         a2 * a1 - b2 * b1,
         b2 * a1 + a2 * b1,

@@ -15,7 +15,8 @@ from numpy.typing import ArrayLike
 from .errors import ShapeError
 # apply / invert / compose are imported here too, where they were defined before aam.geometry
 from .geometry import apply_similarity, compose_similarity, fit_similarity, invert_similarity  # noqa: F401
-from .validation import as_points
+from .limits import MAX_ITERATIONS
+from .validation import as_count, as_number, as_points, as_vector
 
 __all__ = ["align", "generalized_procrustes", "GPAResult"]
 
@@ -48,8 +49,8 @@ def align(source: ArrayLike, target: ArrayLike, weights: ArrayLike | None = None
     source = as_points(source, name="source")
     target = as_points(target, n_points=len(source), name="target")
     if weights is not None:
-        weights = np.asarray(weights, dtype=np.float64)
-        if weights.shape != (len(source),) or np.any(weights < 0) or not np.all(np.isfinite(weights)):
+        weights = as_vector(weights, "weights", length=len(source))
+        if np.any(weights < 0):
             raise ShapeError(f"weights: expected {len(source)} finite non-negative values")
         if weights.sum() <= 0:
             raise ShapeError("weights: all zero")
@@ -105,6 +106,8 @@ def generalized_procrustes(shapes, *, max_iter: int = 100, tol: float = 1e-10) -
     -------
     GPAResult
     """
+    max_iter = as_count(max_iter, "max_iter", 1, MAX_ITERATIONS, "aam.limits.MAX_ITERATIONS")
+    tol = as_number(tol, "tol", 0.0)
     shapes = [as_points(s, name=f"shapes[{i}]") for i, s in enumerate(shapes)]
     if len(shapes) < 2:
         raise ShapeError(f"shapes: need at least 2 shapes for Procrustes analysis, got {len(shapes)}")

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import ParameterError
+from ..errors import ImageError, ParameterError, ParameterTypeError
 from .igo import gradient_orientations
 from .resize import area_resize, block_average, downscale_rows
 
@@ -50,7 +50,10 @@ def compute_features(gray: ArrayLike, kind: str = "intensity") -> np.ndarray:
     Returns ``(H, W)`` for one channel, ``(H, W, C)`` float32 otherwise.
     """
     _check(kind)
-    gray = np.asarray(gray, dtype=np.float32)
+    try:
+        gray = np.asarray(gray, dtype=np.float32)
+    except (TypeError, ValueError):
+        raise ImageError(f"gray: expected a float32 gray image, got {gray!r:.80}") from None
     if kind == "intensity":
         return gray
     if gray.ndim != 2 or min(gray.shape) < 2:
@@ -61,7 +64,9 @@ def compute_features(gray: ArrayLike, kind: str = "intensity") -> np.ndarray:
 
 
 def _check(kind):
-    if not isinstance(kind, str) or kind not in FEATURES:
+    if not isinstance(kind, str):
+        raise ParameterTypeError(f"features: expected one of {', '.join(FEATURES)}, got {kind!r}")
+    if kind not in FEATURES:
         raise ParameterError(f"features: unknown kind {kind!r}; choose one of {', '.join(FEATURES)}")
 
 
@@ -83,6 +88,10 @@ def downscale(image: ArrayLike, factor: float) -> tuple[np.ndarray, np.ndarray]:
     """
     if np.ndim(image) != 2:
         raise ParameterError(f"downscale: expected a 2-D image, got shape {np.shape(image)}")
+    if isinstance(factor, (bool, np.bool_)) or not isinstance(factor, (int, float, np.integer, np.floating)):
+        raise ParameterTypeError(f"factor: expected a number, got {factor!r}")
+    if not 0.0 < factor < np.inf:
+        raise ParameterError(f"factor: expected a finite number > 0, got {factor!r}")
     if factor >= 0.999:
         return image, np.array([1.0, 1.0])
     image = np.ascontiguousarray(image, dtype=np.float32)
