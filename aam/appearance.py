@@ -29,7 +29,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import AAMError, ShapeError
+from .errors import ParameterError, ParameterTypeError, ShapeError
 from .pca import PCA
 
 __all__ = ["AppearanceModel"]
@@ -49,10 +49,23 @@ class AppearanceModel:
     """
 
     def __init__(self, pca: PCA, shape_sigmas: ArrayLike, texture_sigmas: ArrayLike, shape_weight: float):
+        if not isinstance(pca, PCA):
+            raise ParameterTypeError(f"pca: expected an aam.pca.PCA, got {type(pca).__name__}")
+        try:
+            self.shape_sigmas = np.asarray(shape_sigmas, dtype=np.float64)
+            self.texture_sigmas = np.asarray(texture_sigmas, dtype=np.float64)
+            self.shape_weight = float(shape_weight)
+        except (TypeError, ValueError) as exc:
+            raise ParameterTypeError(f"appearance model: sigmas or weight not numeric ({exc})") from None
+        for name, sig in (("shape_sigmas", self.shape_sigmas), ("texture_sigmas", self.texture_sigmas)):
+            if sig.ndim != 1 or not (np.all(np.isfinite(sig)) and np.all(sig > 0)):
+                raise ParameterError(f"{name}: expected positive finite sigmas, got shape {sig.shape}")
+        if pca.mean.size != len(self.shape_sigmas) + len(self.texture_sigmas):
+            raise ParameterError(f"appearance model: its PCA has {pca.mean.size} dimensions, not the "
+                                 f"{len(self.shape_sigmas)} shape + {len(self.texture_sigmas)} texture coordinates")
+        if not (np.isfinite(self.shape_weight) and self.shape_weight > 0):
+            raise ParameterError(f"shape_weight: expected a positive finite number, got {shape_weight!r}")
         self.pca = pca
-        self.shape_sigmas = np.asarray(shape_sigmas, dtype=np.float64)
-        self.texture_sigmas = np.asarray(texture_sigmas, dtype=np.float64)
-        self.shape_weight = float(shape_weight)
 
     @classmethod
     def train(cls, shape_params: ArrayLike, texture_params: ArrayLike, shape_sigmas: ArrayLike,
@@ -79,18 +92,20 @@ class AppearanceModel:
         ShapeError
             When the parameter and sigma arrays do not agree in size.
         """
-        cs = np.asarray(shape_params, dtype=np.float64)
-        bt = np.asarray(texture_params, dtype=np.float64)
-        shape_sigmas = np.asarray(shape_sigmas, dtype=np.float64)
-        texture_sigmas = np.asarray(texture_sigmas, dtype=np.float64)
+        try:
+            cs, bt = np.asarray(shape_params, dtype=np.float64), np.asarray(texture_params, dtype=np.float64)
+            shape_sigmas = np.asarray(shape_sigmas, dtype=np.float64)
+            texture_sigmas = np.asarray(texture_sigmas, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ShapeError("shape_params, texture_params, shape_sigmas, texture_sigmas: not numeric") from None
         if cs.ndim != 2 or bt.ndim != 2 or len(cs) != len(bt):
             raise ShapeError(f"shape_params {cs.shape} and texture_params {bt.shape} must be (M, K) with equal M")
         if cs.shape[1] != len(shape_sigmas) or bt.shape[1] != len(texture_sigmas):
             raise ShapeError("parameter and sigma counts disagree")
-        shape_var = np.sum(shape_sigmas ** 2)
-        weight = np.sqrt(np.sum(texture_sigmas ** 2) / shape_var) if shape_var > 0 else 1.0
+        shape_var, texture_var = np.sum(shape_sigmas ** 2), np.sum(texture_sigmas ** 2)
+        weight = np.sqrt(texture_var / shape_var) if shape_var > 0 and texture_var > 0 else 1.0
         joint = np.hstack([weight * cs * shape_sigmas, bt * texture_sigmas])
-        pca = PCA.fit(joint, n_modes=n_modes, variance=variance)
+        pca = PCA.fit(joint, n_modes=n_modes, variance=variance, name="appearance parameters")
         return cls(pca, shape_sigmas, texture_sigmas, weight)
 
     @property
@@ -105,7 +120,7 @@ class AppearanceModel:
 
     def instance(self, a: ArrayLike = ()) -> tuple[np.ndarray, np.ndarray]:
         """Shape and texture coordinates ``(c, b)`` (sigma units) of combined coordinates `a`."""
-        joint = self.pca.instance(np.asarray(a, dtype=np.float64))
+        joint = self.pca.instance(a)
         ks = len(self.shape_sigmas)
         c = joint[:ks] / (self.shape_weight * self.shape_sigmas)
         b = joint[ks:] / self.texture_sigmas
@@ -113,8 +128,10 @@ class AppearanceModel:
 
     def project(self, c: ArrayLike, b: ArrayLike) -> np.ndarray:
         """Combined coordinates `a` (sigma units) of shape and texture coordinates."""
-        c = np.asarray(c, dtype=np.float64)
-        b = np.asarray(b, dtype=np.float64)
+        try:
+            c, b = np.asarray(c, dtype=np.float64), np.asarray(b, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ShapeError("c, b: expected numeric coordinates") from None
         if c.shape != self.shape_sigmas.shape or b.shape != self.texture_sigmas.shape:
             raise ShapeError(f"expected {len(self.shape_sigmas)} shape and {len(self.texture_sigmas)} "
                              f"texture coordinates, got {c.shape} and {b.shape}")
@@ -136,4 +153,4 @@ class AppearanceModel:
             return cls(PCA.from_arrays(arrays, prefix), arrays[f"{prefix}shape_sigmas"],
                        arrays[f"{prefix}texture_sigmas"], arrays[f"{prefix}shape_weight"])
         except KeyError as exc:
-            raise AAMError(f"missing array {exc}") from None
+            raise ParameterError(f"{prefix.rstrip('_')}: missing array {exc}") from None

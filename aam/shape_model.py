@@ -12,11 +12,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import gammaincinv
 
-from .geometry import apply_similarity, fit_similarity, invert_similarity
+from .errors import ParameterTypeError, ShapeError
+from .geometry import apply_similarity, as_similarity, fit_similarity, invert_similarity
 from .jit import kernel
+from .landmarks.contours import validate_contours
+from .limits import MAX_ITERATIONS, MAX_POINTS
 from .pca import PCA
 from .procrustes import generalized_procrustes
-from .validation import as_points
+from .validation import as_count, as_points, as_vector
 
 __all__ = ["ShapeModel", "similarity_basis", "chi_bound", "project_shapes", "shapes_of"]
 
@@ -72,8 +75,15 @@ class ShapeModel:
     """
 
     def __init__(self, pca: PCA, contours=None):
+        if not isinstance(pca, PCA):
+            raise ParameterTypeError(f"pca: expected an aam.pca.PCA, got {type(pca).__name__}")
+        size = pca.mean.size
+        if size % 2 or not 2 <= size // 2 <= MAX_POINTS:
+            raise ShapeError(f"shape model: a mean of {size} values is not 2 to {MAX_POINTS} (x, y) points "
+                             f"(aam.limits.MAX_POINTS)")
+        as_points(pca.mean.reshape(-1, 2), name="shape model: mean", spread=True)
         self.pca = pca
-        self.contours = [(tuple(int(i) for i in idx), bool(closed)) for idx, closed in (contours or [])]
+        self.contours = validate_contours(contours or [], size // 2)
         self._projection = self._make_projection_arrays()
 
     @classmethod
@@ -90,6 +100,13 @@ class ShapeModel:
             Fraction of the shape variance to keep.
         contours : list of (indices, closed), optional
 
+        Raises
+        ------
+        ShapeError
+            For shapes that are not ``(N, 2)`` point sets of one N, or that differ by no more than
+            translation, rotation and scale (:data:`aam.pca.NO_VARIATION`): there is no shape
+            variation to model.
+
         Examples
         --------
         >>> rng = np.random.default_rng(0)
@@ -101,14 +118,17 @@ class ShapeModel:
         >>> np.allclose(c_back, c)
         True
         """
+        n_modes = None if n_modes is None else as_count(n_modes, "n_modes")
         gpa = generalized_procrustes(shapes)
         mean = gpa.mean
         n = len(mean)
+        contours = validate_contours(contours or [], n)
         # Remove what is left of similarity at the mean, so modes are pure shape.
         sim = similarity_basis(mean)
         dev = gpa.aligned.reshape(len(gpa.aligned), 2 * n) - mean.ravel()
         dev -= (dev @ sim.T) @ sim
-        pca = PCA.fit(dev + mean.ravel(), n_modes=n_modes, variance=variance)
+        pca = PCA.fit(dev + mean.ravel(), n_modes=n_modes, variance=variance,
+                      name="shapes (aligned for translation, rotation and scale)")
         pca.mean = mean.ravel().copy()
         return cls(pca, contours)
 
@@ -158,9 +178,9 @@ class ShapeModel:
         pose : (4,) array_like, optional
             Similarity ``(a, b, tx, ty)`` to image coordinates.
         """
-        shape = self.pca.instance(np.asarray(c, dtype=np.float64)).reshape(-1, 2)
+        shape = self.pca.instance(c).reshape(-1, 2)
         if pose is not None:
-            shape = apply_similarity(shape, np.asarray(pose, dtype=np.float64))
+            shape = apply_similarity(shape, as_similarity(pose, "pose"))
         return shape
 
     def project(self, points: ArrayLike, *, n_iter: int = 10, weights: ArrayLike | None = None,
@@ -186,18 +206,21 @@ class ShapeModel:
             Similarity ``(a, b, tx, ty)`` from the model frame to `points`.
         """
         points = as_points(points, n_points=self.n_points, name="points", spread=True)
+        n_iter = as_count(n_iter, "n_iter", 1, MAX_ITERATIONS, "aam.limits.MAX_ITERATIONS")
         arrays = self.projection_arrays() if weights is None else None
         c = np.zeros(self.n_modes)
         if start is not None:
-            start = np.asarray(start, dtype=np.float64).ravel()[: self.n_modes]
+            start = as_vector(start, "start", flat=True)[: self.n_modes]
             c[: len(start)] = start
         if arrays is not None:                  # the compiled alternation (same steps, no early stop)
             c_out, pose = np.zeros((1, self.n_modes)), np.empty((1, 4))
-            project_shapes(points[None], c[None], *arrays, max(1, n_iter), c_out, pose)
+            project_shapes(points[None], c[None], *arrays, n_iter, c_out, pose)
             return c_out[0], pose[0]
         if weights is not None:
-            weights = np.asarray(weights, dtype=np.float64)
-        for _ in range(max(1, n_iter)):
+            weights = as_vector(weights, "weights", length=self.n_points)
+            if np.any(weights < 0) or not weights.sum() > 0:
+                raise ShapeError("weights: expected non-negative values, not all zero")
+        for _ in range(n_iter):
             pose = fit_similarity(self.instance(c), points, weights)
             local = apply_similarity(points, invert_similarity(pose))
             c_new = self.pca.project(local.ravel())
@@ -250,7 +273,7 @@ class ShapeModel:
 
     @classmethod
     def from_arrays(cls, arrays: dict, prefix: str = "shape_", contours=None) -> ShapeModel:
-        """The model written by :meth:`to_arrays`."""
+        """The model written by :meth:`to_arrays`, checked (:meth:`aam.pca.PCA.check`)."""
         return cls(PCA.from_arrays(arrays, prefix), contours)
 
 

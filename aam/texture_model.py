@@ -10,9 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import ShapeError
+from .errors import ParameterError, ParameterTypeError, ShapeError
 from .jit import kernel
 from .pca import PCA
+from .validation import as_count, as_list
 
 __all__ = ["TextureModel", "normalise_texture", "normalise_textures", "normalise_rows"]
 
@@ -81,9 +82,22 @@ class TextureModel:
     """
 
     def __init__(self, pca: PCA, texture_shape: tuple[int, ...], intensity: ArrayLike = (0.0, 1.0)):
+        if not isinstance(pca, PCA):
+            raise ParameterTypeError(f"pca: expected an aam.pca.PCA, got {type(pca).__name__}")
+        dims = as_list(texture_shape, "texture_shape")
+        if len(dims) not in (1, 2):
+            raise ParameterError(f"texture_shape: expected (P,) or (P, C), got {texture_shape!r}")
+        self.texture_shape = tuple(as_count(v, "texture_shape", minimum=1) for v in dims)
+        if int(np.prod(self.texture_shape)) != pca.mean.size:
+            raise ParameterError(f"texture_shape: {self.texture_shape} does not hold the model's {pca.mean.size} "
+                                 f"values")
+        try:
+            self.intensity = np.asarray(intensity, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ParameterTypeError(f"intensity: expected (mean, std), got {intensity!r}") from None
+        if self.intensity.shape != (2,) or not (np.all(np.isfinite(self.intensity)) and self.intensity[1] > 0):
+            raise ParameterError(f"intensity: expected a finite (mean, std) with std > 0, got {intensity!r}")
         self.pca = pca
-        self.texture_shape = tuple(int(v) for v in texture_shape)
-        self.intensity = np.asarray(intensity, dtype=np.float64)
         self._pinv = None           # the photometric projection's pseudo-inverse, made when first needed
 
     @classmethod
@@ -102,8 +116,11 @@ class TextureModel:
             variance over hundreds of modes; fitters use far fewer). The
             modes are stored as float32.
         """
-        textures = np.asarray(textures, dtype=np.float64)
-        if textures.ndim < 2 or len(textures) < 2:
+        try:
+            textures = np.asarray(textures, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ShapeError("textures: not a numeric array") from None
+        if textures.ndim not in (2, 3) or len(textures) < 2:
             raise ShapeError(f"textures: need at least 2 textures, got shape {textures.shape}")
         stats = []
         rows = []
@@ -111,7 +128,8 @@ class TextureModel:
             n, ms = normalise_texture(t)
             rows.append(n.ravel())
             stats.append(ms)
-        pca = PCA.fit(np.array(rows), n_modes=n_modes, variance=variance, max_modes=max_modes)
+        pca = PCA.fit(np.array(rows), n_modes=n_modes, variance=variance, max_modes=max_modes,
+                      name="textures (normalised)")
         pca.components = pca.components.astype(np.float32)
         return cls(pca, textures.shape[1:], np.mean(stats, axis=0))
 
@@ -142,7 +160,7 @@ class TextureModel:
 
     def instance(self, b: ArrayLike = ()) -> np.ndarray:
         """Normalised texture with coordinates `b` (sigma units)."""
-        return self.pca.instance(np.asarray(b, dtype=np.float64)).reshape(self.texture_shape)
+        return self.pca.instance(b).reshape(self.texture_shape)
 
     def to_intensity(self, texture: ArrayLike) -> np.ndarray:
         """Map a normalised texture to gray levels with the training average gain and bias."""
@@ -161,7 +179,10 @@ class TextureModel:
         return_photometric : bool
             Also return ``(gain, bias)``.
         """
-        texture = np.asarray(texture, dtype=np.float64)
+        try:
+            texture = np.asarray(texture, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ShapeError("texture: not a numeric array") from None
         if texture.shape != self.texture_shape:
             raise ShapeError(f"texture: expected shape {self.texture_shape}, got {texture.shape}")
         coef = self._photometric_pinv() @ texture.ravel()
@@ -187,5 +208,7 @@ class TextureModel:
 
     @classmethod
     def from_arrays(cls, arrays: dict, prefix: str, texture_shape: tuple[int, ...]) -> TextureModel:
-        """The model written by :meth:`to_arrays`."""
+        """The model written by :meth:`to_arrays`, checked."""
+        if f"{prefix}intensity" not in arrays:
+            raise ParameterError(f"{prefix.rstrip('_')}: missing array '{prefix}intensity'")
         return cls(PCA.from_arrays(arrays, prefix), texture_shape, arrays[f"{prefix}intensity"])
