@@ -21,11 +21,15 @@ import scipy.sparse
 import scipy.spatial
 from numpy.typing import ArrayLike
 
-from ..errors import ImageError, ShapeError
-from ..validation import as_points
+from ..errors import ImageError, ParameterError, ParameterTypeError, ShapeError
+from ..limits import MAX_FRAME_PIXELS
+from ..validation import as_count, as_image_size, as_list, as_number, as_points, as_positive, check_image
 from .sampling import warp_maps
 
-__all__ = ["PiecewiseAffineWarp", "triangulate"]
+__all__ = ["PiecewiseAffineWarp", "triangulate", "check_triangles", "check_frame_size", "INTERPOLATIONS"]
+
+#: The ``cv2.remap`` interpolations :meth:`PiecewiseAffineWarp.sample` and ``render`` take.
+INTERPOLATIONS = (cv2.INTER_NEAREST, cv2.INTER_LINEAR, cv2.INTER_CUBIC, cv2.INTER_LANCZOS4)
 
 _REMAP_WIDTH = 1024  # samples are laid out as rows of this width for cv2.remap
 
@@ -40,6 +44,56 @@ def triangulate(points: ArrayLike) -> np.ndarray:
     except scipy.spatial.QhullError as exc:
         raise ShapeError(f"points: cannot triangulate (collinear or coincident points): {exc}") from None
     return tri.simplices.astype(np.int32)
+
+
+def check_triangles(triangles: ArrayLike, n_points: int, name: str = "triangles") -> np.ndarray:
+    """`triangles` as an int32 ``(T, 3)`` array of vertex indices in ``[0, n_points)``, or an error naming `name`.
+
+    Raises
+    ------
+    ParameterTypeError
+        For anything but integers (floats of integer value pass).
+    ShapeError
+        For another shape, no triangle, more than 65534 of them, or an index out of range.
+    """
+    try:
+        tris = np.asarray(triangles)
+    except (TypeError, ValueError):
+        tris = np.asarray(None)
+    integral = np.issubdtype(tris.dtype, np.integer) or (
+        np.issubdtype(tris.dtype, np.floating) and np.all(np.isfinite(tris)) and np.all(tris == np.round(tris)))
+    if tris.dtype == np.bool_ or not integral:
+        raise ParameterTypeError(f"{name}: expected a (T, 3) array of vertex indices, got {triangles!r:.80}")
+    if tris.ndim != 2 or tris.shape[1] != 3 or tris.size == 0:
+        raise ShapeError(f"{name}: expected a (T, 3) integer array, got shape {tris.shape}")
+    if len(tris) >= 65535:
+        raise ShapeError(f"{name}: at most 65534 supported, got {len(tris)}")
+    if tris.min() < 0 or tris.max() >= n_points:
+        bad = tris[(tris < 0) | (tris >= n_points)][0]
+        raise ShapeError(f"{name}: vertex indices must lie in [0, {n_points}), got {int(bad)}")
+    return tris.astype(np.int32)
+
+
+def check_frame_size(width: int, height: int, name: str = "frame_size") -> tuple[int, int]:
+    """``(width, height)`` of a reference frame: positive integers, at most
+    :data:`~aam.limits.MAX_FRAME_PIXELS` pixels in all (checked before a frame is rasterised).
+
+    Raises
+    ------
+    ParameterTypeError, ParameterError
+        Naming `name` (and the limit).
+    """
+    width, height = as_count(width, name, minimum=1), as_count(height, name, minimum=1)
+    if width * height > MAX_FRAME_PIXELS:
+        raise ParameterError(f"{name}: a {width} x {height} frame is more than {MAX_FRAME_PIXELS} pixels "
+                             f"(aam.limits.MAX_FRAME_PIXELS)")
+    return width, height
+
+
+def _check_interpolation(interpolation):
+    if isinstance(interpolation, (bool, np.bool_)) or interpolation not in INTERPOLATIONS:
+        raise ParameterError(f"interpolation: expected one of cv2.INTER_NEAREST, INTER_LINEAR, INTER_CUBIC, "
+                             f"INTER_LANCZOS4, got {interpolation!r}")
 
 
 def _triangle_area(p):
@@ -94,18 +148,12 @@ class PiecewiseAffineWarp:
     def __init__(self, reference_shape: ArrayLike, triangles: ArrayLike | None = None,
                  frame_size: tuple[int, int] | None = None):
         ref = as_points(reference_shape, name="reference_shape")
-        tris = triangulate(ref) if triangles is None else np.asarray(triangles, dtype=np.int32)
-        if tris.ndim != 2 or tris.shape[1] != 3 or tris.size == 0:
-            raise ShapeError(f"triangles: expected a (T, 3) integer array, got shape {tris.shape}")
-        if len(tris) >= 65535:
-            raise ShapeError(f"triangles: at most 65534 supported, got {len(tris)}")
-        if tris.min() < 0 or tris.max() >= len(ref):
-            raise ShapeError(f"triangles: vertex indices must lie in [0, {len(ref)})")
+        tris = triangulate(ref) if triangles is None else check_triangles(triangles, len(ref))
         if frame_size is None:
-            frame_size = (int(np.ceil(ref[:, 0].max())) + 3, int(np.ceil(ref[:, 1].max())) + 3)
-        width, height = int(frame_size[0]), int(frame_size[1])
-        if width <= 0 or height <= 0:
-            raise ShapeError(f"frame_size: must be positive, got {frame_size}")
+            frame_size = (np.ceil(ref[:, 0].max()) + 3, np.ceil(ref[:, 1].max()) + 3)
+        elif len(as_list(frame_size, "frame_size")) != 2:
+            raise ParameterTypeError(f"frame_size: expected (width, height), got {frame_size!r}")
+        width, height = check_frame_size(*frame_size)
         self.reference_shape = ref
         self.triangles = tris
         self.frame_size = (width, height)
@@ -129,15 +177,22 @@ class PiecewiseAffineWarp:
             Empty pixels kept around the shape.
         """
         shape = as_points(shape, name="shape")
-        tris = triangulate(shape) if triangles is None else np.asarray(triangles, dtype=np.int32)
+        tris = triangulate(shape) if triangles is None else check_triangles(triangles, len(shape))
+        margin = as_count(margin, "margin")
         if n_pixels is not None:
+            n_pixels = as_positive(n_pixels, "n_pixels", MAX_FRAME_PIXELS, "aam.limits.MAX_FRAME_PIXELS")
             area = np.abs(_triangle_area(shape[tris])).sum()
-            if area <= 0:
+            if not area > 0:
                 raise ShapeError("shape: triangulation has zero area")
-            scale = np.sqrt(float(n_pixels) / area)
+            scale = np.sqrt(n_pixels / area)
+        else:
+            scale = as_positive(scale, "scale")
         ref = (shape - shape.min(axis=0)) * scale + margin
-        size = (int(np.ceil(ref[:, 0].max())) + margin + 1, int(np.ceil(ref[:, 1].max())) + margin + 1)
-        return cls(ref, tris, size)
+        extent = np.ceil(ref.max(axis=0)) + margin + 1
+        if not np.prod(extent) <= MAX_FRAME_PIXELS:        # before a frame of it is made
+            raise ParameterError(f"n_pixels, scale: a frame of {extent[0]:.0f} x {extent[1]:.0f} pixels is more "
+                                 f"than {MAX_FRAME_PIXELS} (aam.limits.MAX_FRAME_PIXELS)")
+        return cls(ref, tris, (int(extent[0]), int(extent[1])))
 
     # -- precomputation ---------------------------------------------------
     def _rasterise(self):
@@ -213,8 +268,21 @@ class PiecewiseAffineWarp:
         return len(self.reference_shape)
 
     # -- warping ----------------------------------------------------------
+    def _check_texture(self, texture, dtype):
+        try:
+            texture = np.asarray(texture) if dtype is np.asarray else np.asarray(texture, dtype=dtype)
+        except (TypeError, ValueError):
+            raise ShapeError("texture: not a numeric array") from None
+        if texture.ndim not in (1, 2) or texture.shape[0] != self.n_pixels:
+            raise ShapeError(f"texture: expected ({self.n_pixels},) or ({self.n_pixels}, C) values, got shape "
+                             f"{texture.shape}")
+        return texture
+
     def _check_shape(self, shape):
-        shape = np.asarray(shape, dtype=np.float64)
+        try:
+            shape = np.asarray(shape, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ShapeError(f"shape: expected ({self.n_points}, 2) points") from None
         if shape.shape != (self.n_points, 2):
             raise ShapeError(f"shape: expected ({self.n_points}, 2) points, got {shape.shape}")
         if not np.isfinite(shape).all():
@@ -241,9 +309,14 @@ class PiecewiseAffineWarp:
         texture : (P,) / (P, C), or (K, P) / (K, P, C) float32 ndarray
             Samples at the mask pixels; 0 where they fall outside the image.
         """
-        if not isinstance(image, np.ndarray) or image.ndim not in (2, 3) or image.size == 0:
-            raise ImageError(f"image: expected an (H, W) or (H, W, C) array, got {getattr(image, 'shape', type(image))}")
-        shape = np.asarray(shape, dtype=np.float64)
+        check_image(image)
+        if image.ndim == 3 and image.shape[2] > 4:
+            raise ImageError(f"image: at most 4 channels, got {image.shape[2]}")
+        _check_interpolation(interpolation)
+        try:
+            shape = np.asarray(shape, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ShapeError(f"shape: expected ({self.n_points}, 2) points") from None
         single = shape.ndim == 2
         shapes = shape[None] if single else shape
         if shapes.ndim != 3 or shapes.shape[1:] != (self.n_points, 2):
@@ -255,17 +328,20 @@ class PiecewiseAffineWarp:
         rows = -(-total // _REMAP_WIDTH)
         maps = np.empty((rows * _REMAP_WIDTH, 2), dtype=np.float32)
         warp_maps(self.pixel_vertices, self.barycentric, np.ascontiguousarray(shapes), maps)
-        out = cv2.remap(image, maps.reshape(rows, _REMAP_WIDTH, 2), None, interpolation,
-                        borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        try:
+            out = cv2.remap(image, maps.reshape(rows, _REMAP_WIDTH, 2), None, interpolation,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        except cv2.error as exc:
+            raise ImageError(f"image: cannot be sampled (dtype {image.dtype}, shape {image.shape}): "
+                             f"{str(exc).strip().splitlines()[-1]}") from None
         out = out.reshape((rows * _REMAP_WIDTH,) + image.shape[2:])[:total]
         out = out.reshape((k, n) + image.shape[2:]).astype(np.float32, copy=False)
         return out[0] if single else out
 
     def to_frame(self, texture: ArrayLike, fill: float = 0.0) -> np.ndarray:
         """Lay a texture ``(P,)`` / ``(P, C)`` out as an image of the frame."""
-        texture = np.asarray(texture)
-        if texture.shape[0] != self.n_pixels:
-            raise ShapeError(f"texture: expected {self.n_pixels} pixels, got {texture.shape[0]}")
+        texture = self._check_texture(texture, np.asarray)
+        fill = as_number(fill, "fill")
         width, height = self.frame_size
         frame = np.full((height, width) + texture.shape[1:], fill, dtype=texture.dtype)
         frame[self.mask] = texture
@@ -289,7 +365,7 @@ class PiecewiseAffineWarp:
         (P, 2) or (P, C, 2) ndarray
             ``d/dx`` and ``d/dy`` at each mask pixel.
         """
-        texture = np.asarray(texture, dtype=np.float64)
+        texture = self._check_texture(texture, np.float64)
         s, inv = self._stencil, self._inv_steps
         extra = (slice(None),) + (None,) * (texture.ndim - 1)
         gx = (texture[s[:, 0]] - texture[s[:, 1]]) * inv[:, 0][extra]
@@ -310,7 +386,13 @@ class PiecewiseAffineWarp:
             ``d x_image / d p_k`` at each mask pixel (the barycentric weights
             of the moved vertices).
         """
-        basis = np.asarray(basis, dtype=np.float64).reshape(-1, self.n_points, 2)
+        try:
+            basis = np.asarray(basis, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ShapeError("basis: not a numeric array") from None
+        if basis.ndim not in (2, 3) or basis[0].size != 2 * self.n_points:
+            raise ShapeError(f"basis: expected (K, {self.n_points}, 2) or (K, {2 * self.n_points}), got {basis.shape}")
+        basis = basis.reshape(-1, self.n_points, 2)
         jx = self._bary_matrix @ basis[:, :, 0].T
         jy = self._bary_matrix @ basis[:, :, 1].T
         return np.stack([jx, jy], axis=1)
@@ -337,14 +419,15 @@ class PiecewiseAffineWarp:
             Pixels that were painted.
         """
         shape = self._check_shape(shape)
-        texture = np.asarray(texture, dtype=np.float32)
-        if texture.shape[0] != self.n_pixels:
-            raise ShapeError(f"texture: expected {self.n_pixels} pixels, got {texture.shape[0]}")
+        texture = self._check_texture(texture, np.float32)
+        _check_interpolation(interpolation)
         if image is None:
             if image_size is None:
-                image_size = (int(np.ceil(shape[:, 0].max())) + 2, int(np.ceil(shape[:, 1].max())) + 2)
-            image = np.zeros((int(image_size[1]), int(image_size[0])) + texture.shape[1:], np.float32)
+                image_size = (np.ceil(max(shape[:, 0].max(), 0.0)) + 2, np.ceil(max(shape[:, 1].max(), 0.0)) + 2)
+            width, height = as_image_size(image_size)
+            image = np.zeros((height, width) + texture.shape[1:], np.float32)
         else:
+            check_image(image)
             image = np.array(image, copy=True)
         height, width = image.shape[:2]
         painted = np.zeros((height, width), dtype=bool)
