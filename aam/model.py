@@ -31,23 +31,32 @@ from numpy.typing import ArrayLike
 
 from .appearance import AppearanceModel
 from .boxes import BOX_KINDS, box_relation, detector_relation, shape_in_box
-from .errors import AAMError, ModelFileError, ParameterError, ShapeError
+from .errors import AAMError, ModelFileError, ParameterError, ParameterTypeError, ShapeError
 from .evaluation import bounding_box, perturbed_box
-from .features import compute_features, downscale, n_channels
+from .features import FEATURES, compute_features, downscale, n_channels
 from .fitting.algorithms import LevelData
 from .fitting.fitter import Fitter, fitter_settings
+from .fitting.protocol import check_model_meta
 from .fitting.result import FitResult
 from .fitting.views import fit_region, level_view
-from .geometry import fit_similarity, similarity_scale
+from .geometry import as_similarity, fit_similarity, fitted_scale, similarity_scale
+from .landmarks.contours import validate_contours
+from .limits import MAX_ARRAY_VALUES, MAX_FRAME_PIXELS, MAX_LEVELS
 from .model_file import write_model_file
 from .progress import progress as progress_bar
 from .shape_model import ShapeModel
-from .start_regression import StartRegressor
+from .start_regression import MAX_STAGES, StartRegressor
 from .texture_model import TextureModel
-from .validation import as_count, as_gray, as_points, check_training_set
+from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
+                         as_number, as_points, as_positive, check_image, check_training_set)
 from .warp import PiecewiseAffineWarp, triangulate
+from .warp.piecewise_affine import check_triangles
 
-__all__ = ["AAM", "AAMLevel", "START_REGRESSION"]
+__all__ = ["AAM", "AAMLevel", "START_REGRESSION", "MIN_LEVEL_PIXELS"]
+
+#: Pixels a level's reference frame needs at the least (``frame_pixels`` times its scale squared):
+#: fewer cannot hold a face's texture, and the fits' 3 x 3 gradients and 2 x 2 samples need room.
+MIN_LEVEL_PIXELS = 50
 
 
 @dataclass
@@ -71,6 +80,22 @@ class AAMLevel:
     texture: TextureModel
     appearance: AppearanceModel
     reference_pose: np.ndarray
+
+    def __post_init__(self):
+        self.scale = as_fraction(self.scale, "scale")
+        for name, value, kind in (("warp", self.warp, PiecewiseAffineWarp), ("texture", self.texture, TextureModel),
+                                  ("appearance", self.appearance, AppearanceModel)):
+            if not isinstance(value, kind):
+                raise ParameterTypeError(f"{name}: expected an aam {kind.__name__}, got {type(value).__name__}")
+        self.reference_pose = as_similarity(self.reference_pose, "reference_pose")
+        if not similarity_scale(self.reference_pose) > 0:
+            raise ParameterError(f"reference_pose: of zero scale ({self.reference_pose.tolist()})")
+        if self.texture.texture_shape[0] != self.warp.n_pixels:
+            raise ParameterError(f"texture: {self.texture.texture_shape[0]} pixels; the reference frame has "
+                                 f"{self.warp.n_pixels}")
+        if len(self.appearance.texture_sigmas) != self.texture.n_modes:
+            raise ParameterError(f"appearance: {len(self.appearance.texture_sigmas)} texture coordinates; the "
+                                 f"texture model has {self.texture.n_modes} modes")
 
     @property
     def reference_scale(self) -> float:
@@ -105,14 +130,49 @@ class AAM:
 
     def __init__(self, shape_model: ShapeModel, levels, features: str = "igo", meta: dict | None = None,
                  start_regressor: StartRegressor | None = None):
+        if not isinstance(shape_model, ShapeModel):
+            raise ParameterTypeError(f"shape_model: expected an aam.ShapeModel, got {type(shape_model).__name__}")
         self.shape_model = shape_model
+        if not isinstance(levels, (list, tuple)):
+            raise ParameterTypeError(f"levels: expected a list of AAMLevel, got {type(levels).__name__}")
         self.levels = list(levels)
-        n_channels(features)
-        self.features = features
-        self.meta = dict(meta or {})
+        self.features = as_choice(features, FEATURES, "features")
+        self.meta = check_model_meta(meta)
+        if start_regressor is not None and not isinstance(start_regressor, StartRegressor):
+            raise ParameterTypeError(f"start_regressor: expected a StartRegressor, got {type(start_regressor).__name__}")
         self.start_regressor = start_regressor
+        self._check_levels()
         self._fitters = {}        # the fitters built by fitter(), by their checked settings
         self._asked = {}          # and by the arguments that asked for them
+
+    def _check_levels(self):
+        """The levels agree with each other, the shape model, the features and the start regression."""
+        sm, levels = self.shape_model, self.levels
+        if not 1 <= len(levels) <= MAX_LEVELS:
+            raise ParameterError(f"levels: expected 1 to {MAX_LEVELS} (aam.limits.MAX_LEVELS), got {len(levels)}")
+        channels = n_channels(self.features)
+        for i, lv in enumerate(levels):
+            name = f"level {i}"
+            if not isinstance(lv, AAMLevel):
+                raise ParameterTypeError(f"{name}: expected an AAMLevel, got {type(lv).__name__}")
+            if i and not lv.scale > levels[i - 1].scale:
+                raise ParameterError(f"{name}: scale {lv.scale} after {levels[i - 1].scale}; expected increasing scales")
+            if lv.warp.n_points != sm.n_points or not np.array_equal(lv.warp.triangles, levels[0].warp.triangles):
+                raise ParameterError(f"{name}: its frame is not of the shape model's {sm.n_points} points and the "
+                                     f"triangles of level 0")
+            expected = (lv.warp.n_pixels,) if channels == 1 else (lv.warp.n_pixels, channels)
+            if lv.texture.texture_shape != expected:
+                raise ParameterError(f"{name}: textures of shape {lv.texture.texture_shape}; {self.features!r} on "
+                                     f"its frame gives {expected}")
+            if len(lv.appearance.shape_sigmas) != sm.n_modes:
+                raise ParameterError(f"{name}: appearance model of {len(lv.appearance.shape_sigmas)} shape "
+                                     f"coordinates; the shape model has {sm.n_modes} modes")
+            frame_scale = fitted_scale(sm.mean, lv.warp.reference_shape)
+            if not abs(lv.reference_scale - frame_scale) <= 1e-6 * frame_scale:
+                raise ParameterError(f"{name}: reference pose of scale {lv.reference_scale}; its frame holds the "
+                                     f"mean at {frame_scale}")
+        if self.start_regressor is not None:
+            self.start_regressor.check(levels[0].texture.pca.mean.size, sm.n_points, sm.n_modes)
 
     # -- training ---------------------------------------------------------
     @classmethod
@@ -170,16 +230,32 @@ class AAM:
         AAM
         """
         start = time.perf_counter()
-        images, shapes = check_training_set(images, shapes)
-        scales = sorted(float(s) for s in scales)
-        if not scales or not scales[0] > 0 or not scales[-1] <= 1:
-            raise ParameterError(f"scales: each must be in (0, 1], got {scales}")
-        n_channels(features)
+        images, shapes = check_training_set(images, shapes, min_points=3)
+        n = len(shapes[0])
+        scales = sorted(as_fraction(s, "scales") for s in as_list(scales, "scales"))
+        if not 1 <= len(scales) <= MAX_LEVELS or len(set(scales)) != len(scales):
+            raise ParameterError(f"scales: expected 1 to {MAX_LEVELS} distinct scales (aam.limits.MAX_LEVELS), "
+                                 f"got {scales}")
+        frame_pixels = as_positive(frame_pixels, "frame_pixels", MAX_FRAME_PIXELS, "aam.limits.MAX_FRAME_PIXELS")
+        if frame_pixels * scales[0] ** 2 < MIN_LEVEL_PIXELS:
+            raise ParameterError(f"frame_pixels: {frame_pixels:g} at scale {scales[0]} gives the coarsest level "
+                                 f"{frame_pixels * scales[0] ** 2:.0f} pixels; it needs {MIN_LEVEL_PIXELS}")
+        counts = {}
+        for name, value in (("n_shape_modes", n_shape_modes), ("n_texture_modes", n_texture_modes),
+                            ("max_texture_modes", max_texture_modes)):
+            counts[name] = None if value is None else as_count(value, name)
+        shape_variance = as_fraction(shape_variance, "shape_variance")
+        texture_variance = as_fraction(texture_variance, "texture_variance")
+        appearance_variance = as_fraction(appearance_variance, "appearance_variance")
+        tris = None if triangles is None else check_triangles(triangles, n)
+        contours = None if contours is None else validate_contours(contours, n)
+        features = as_choice(features, FEATURES, "features")
+        detector, progress = as_bool(detector, "detector"), as_bool(progress, "progress")
         options = _start_options(start_regression)
-        shape_model = ShapeModel.train(shapes, n_modes=n_shape_modes, variance=shape_variance,
+        shape_model = ShapeModel.train(shapes, n_modes=counts["n_shape_modes"], variance=shape_variance,
                                        contours=contours)
         mean = shape_model.mean
-        tris = triangulate(mean) if triangles is None else np.asarray(triangles, dtype=np.int32)
+        tris = triangulate(mean) if tris is None else tris
         c_train = np.array([shape_model.project(s)[0] for s in shapes])
 
         grays = [as_gray(im, name=f"images[{i}]") for i, im in enumerate(images)]
@@ -189,20 +265,27 @@ class AAM:
                 raise ShapeError(f"shapes[{i}]: all points lie outside images[{i}] ({w}x{h})")
         sizes = [_shape_scale(mean, s) for s in shapes]
 
+        warps = [PiecewiseAffineWarp.from_shape(mean, n_pixels=frame_pixels * scale ** 2, triangles=tris)
+                 for scale in scales]
+        if options:          # the regression's samples, each a coarsest-level texture, are held together
+            n_values = options["n_samples"] * len(images) * (warps[0].n_pixels * n_channels(features) + 1)
+            if n_values > MAX_ARRAY_VALUES:
+                raise ParameterError(f"start_regression: n_samples {options['n_samples']} x {len(images)} images of "
+                                     f"{warps[0].n_pixels} pixels is {n_values} values, more than {MAX_ARRAY_VALUES} "
+                                     f"(aam.limits.MAX_ARRAY_VALUES)")
         levels = []
         n_work = len(scales) * len(images) + (options["n_samples"] * (options["n_stages"] + 1) * len(images)
                                               if options else 0)
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
-        for scale in scales:
-            warp = PiecewiseAffineWarp.from_shape(mean, n_pixels=frame_pixels * scale ** 2, triangles=tris)
+        for scale, warp in zip(scales, warps):
             ref_pose = fit_similarity(mean, warp.reference_shape)
             ref_scale = float(np.hypot(ref_pose[0], ref_pose[1]))
             textures = []
             for g, s, size in zip(grays, shapes, sizes):
                 textures.append(_sample_texture(warp, g, s, ref_scale / size, features))
                 bar.update(1)
-            texture = TextureModel.train(np.array(textures), n_modes=n_texture_modes,
-                                         variance=texture_variance, max_modes=max_texture_modes)
+            texture = TextureModel.train(np.array(textures), n_modes=counts["n_texture_modes"],
+                                         variance=texture_variance, max_modes=counts["max_texture_modes"])
             b_train = np.array([texture.project(t) for t in textures])
             appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
                                                variance=appearance_variance)
@@ -251,12 +334,12 @@ class AAM:
         kind : {"landmarks", "detector"}
             Whether `box` is a landmark bounding box or a face detector's box.
         """
-        if kind not in BOX_KINDS:
-            raise ParameterError(f"kind: expected one of {', '.join(BOX_KINDS)}, got {kind!r}")
+        if kind != "landmarks":
+            as_choice(kind, BOX_KINDS, "kind")
         relations = self.meta.get("box_init", {})
         if relations.get(kind) is None:
-            raise AAMError(f"box: the model has no {kind!r} box relation"
-                           + (" (no detections were found at training)" if kind == "detector" else ""))
+            raise ParameterError(f"box: the model has no {kind!r} box relation"
+                                 + (" (no detections were found at training)" if kind == "detector" else ""))
         return shape_in_box(self.shape_model.mean, box, relations[kind])
 
     def fitter(self, *, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
@@ -265,19 +348,21 @@ class AAM:
 
         See :class:`aam.fitting.Fitter` for the parameters.
         """
+        # arguments of plain types (where equal means equally valid: True == 1, but a bool is no count)
+        # that asked for a fitter before are answered without the checks
+        simple = (type(method) is str and type(prior) is bool and (n_shape is None or type(n_shape) is int)
+                  and (n_appearance is None or type(n_appearance) is int) and (levels is None or type(levels) is int))
         asked = (method, prior, n_shape, n_appearance, levels)
-        try:
-            return self._asked[asked]               # asked for so before: no checks to redo
-        except (KeyError, TypeError):               # new, or unhashable (counts given as a list)
-            pass
+        if simple:
+            fitter = self._asked.get(asked)
+            if fitter is not None:
+                return fitter
         settings = fitter_settings(self, method, prior, n_shape, n_appearance, levels)
         if settings not in self._fitters:
             self._fitters[settings] = Fitter(self, **settings._asdict())
         fitter = self._fitters[settings]
-        try:
+        if simple:
             self._asked[asked] = fitter
-        except TypeError:
-            pass
         return fitter
 
     def fit(self, image: np.ndarray, *, box=None, initial_shape=None, method: str = "aic", criteria=None,
@@ -332,12 +417,13 @@ class AAM:
 
     # -- analysis / synthesis ---------------------------------------------
     def default_pose(self, image_size: tuple[int, int] | None = None) -> tuple[np.ndarray, tuple[int, int]]:
-        """A pose putting the mean at the median training size, centred in `image_size`."""
+        """A pose putting the mean at the median training size, centred in `image_size` ``(width, height)``."""
         scale = self.meta.get("mean_training_scale", 100.0)
         mean = self.shape_model.mean
         if image_size is None:
             extent = (mean.max(axis=0) - mean.min(axis=0)) * scale
             image_size = tuple(int(np.ceil(v * 1.2)) + 4 for v in extent)
+        image_size = as_image_size(image_size)
         centre = (np.asarray(image_size, dtype=np.float64) - 1) / 2
         return np.array([scale, 0.0, centre[0], centre[1]]), tuple(int(v) for v in image_size)
 
@@ -368,20 +454,24 @@ class AAM:
         points : (N, 2) ndarray
             The instance's landmarks in the image.
         """
-        lv = self.levels[level]
+        lv = self.levels[as_index(level, len(self.levels), "level")]
+        if image is not None:
+            check_image(image)
+        if image_size is not None:
+            image_size = as_image_size(image_size)
         if pose is None:
             pose, default_size = self.default_pose(image_size)
             image_size = image_size or default_size
         points = self.shape_model.instance(c, pose)
         texture = lv.texture.to_intensity(lv.texture.instance(b)).astype(np.float32)
         if image_size is None and image is None:
-            image_size = (int(np.ceil(points[:, 0].max())) + 3, int(np.ceil(points[:, 1].max())) + 3)
+            image_size = (np.ceil(max(points[:, 0].max(), 0.0)) + 3, np.ceil(max(points[:, 1].max(), 0.0)) + 3)
         out, _ = lv.warp.render(texture, points, image=image, image_size=image_size)
         return out, points
 
     def sample(self, image: np.ndarray, points: ArrayLike, *, level: int = -1) -> np.ndarray:
         """The raw shape-free texture of `image` at `points` on `level`'s frame."""
-        lv = self.levels[level]
+        lv = self.levels[as_index(level, len(self.levels), "level")]
         points = as_points(points, n_points=self.n_points)
         gray = as_gray(image)
         size = _shape_scale(self.shape_model.mean, points)
@@ -399,6 +489,8 @@ class AAM:
             Texture coordinates (sigma units) on `level`.
         pose : (4,) ndarray
         """
+        level = as_index(level, len(self.levels), "level")
+        check_image(image)
         c, pose = self.shape_model.project(points)
         b = self.levels[level].texture.project(self.sample(image, points, level=level))
         return c, b, pose
@@ -433,42 +525,57 @@ class AAM:
     @classmethod
     def from_model_file(cls, path: str, meta: dict, arrays: dict) -> AAM:
         """The model held by a model file's `meta` and `arrays` (:func:`aam.model_file.read_model_file`),
-        checked for consistency; `path` names the file in errors."""
+        checked completely (every array finite and of its size, the levels consistent, the box relations
+        and thresholds well formed) before anything is built on it; `path` names the file in errors.
+
+        Raises
+        ------
+        ModelFileError
+            Naming `path` and what is wrong.
+        """
         try:
-            n_points = int(meta["n_points"])
-            contours = [(tuple(idx), bool(closed)) for idx, closed in meta.get("contours", [])]
+            n_points = as_count(meta["n_points"], "n_points")
+            contours = meta.get("contours", [])
             shape_model = ShapeModel.from_arrays(arrays, "shape_", contours)
-            if shape_model.mean.shape != (n_points, 2) or shape_model.modes.shape[1:] != (n_points, 2):
+            if shape_model.n_points != n_points:
                 raise ModelFileError(f"{path}: shape model does not have {n_points} points")
             triangles = arrays["triangles"]
-            n_channels(meta["features"])
+            features = as_choice(meta["features"], FEATURES, "features")
+            levels_meta = meta["levels"]
+            if not isinstance(levels_meta, list):
+                raise ModelFileError(f"{path}: levels: expected a list, got {type(levels_meta).__name__}")
+            if not 1 <= len(levels_meta) <= MAX_LEVELS:      # before any frame is made
+                raise ModelFileError(f"{path}: {len(levels_meta)} levels; expected 1 to {MAX_LEVELS} "
+                                     f"(aam.limits.MAX_LEVELS)")
             levels = []
-            for i, lm in enumerate(meta["levels"]):
+            for i, lm in enumerate(levels_meta):
                 p = f"level{i}_"
-                warp = PiecewiseAffineWarp(arrays[f"{p}reference_shape"], triangles, tuple(lm["frame_size"]))
-                texture = TextureModel.from_arrays(arrays, f"{p}texture_", tuple(lm["texture_shape"]))
-                if texture.texture_shape[0] != warp.n_pixels \
-                        or texture.pca.mean.size != int(np.prod(texture.texture_shape)):
-                    raise ModelFileError(f"{path}: level {i} texture model does not match its reference frame")
-                appearance = AppearanceModel.from_arrays(arrays, f"{p}appearance_")
-                levels.append(AAMLevel(float(lm["scale"]), warp, texture, appearance,
-                                       np.asarray(arrays[f"{p}reference_pose"], dtype=np.float64)))
+                try:
+                    reference = as_points(arrays[f"{p}reference_shape"], n_points, "reference_shape")
+                    warp = PiecewiseAffineWarp(reference, triangles, lm["frame_size"])
+                    texture = TextureModel.from_arrays(arrays, f"{p}texture_", lm["texture_shape"])
+                    appearance = AppearanceModel.from_arrays(arrays, f"{p}appearance_")
+                    levels.append(AAMLevel(lm["scale"], warp, texture, appearance, arrays[f"{p}reference_pose"]))
+                except AAMError as exc:
+                    raise ModelFileError(f"{path}: level {i}: {exc}") from None
             regressor = None
             start = meta.get("start_regression")            # absent in files written before it existed
-            if start is not None and levels:
-                n_shape = int(start["n_shape"])
-                if not 0 <= n_shape <= shape_model.n_modes:
+            if start is not None:
+                n_shape = as_count(start["n_shape"], "start regression: n_shape")
+                if n_shape > shape_model.n_modes:
                     raise ModelFileError(f"{path}: start regression uses {n_shape} shape modes; "
                                          f"the model has {shape_model.n_modes}")
-                regressor = StartRegressor.from_arrays(arrays, "start_", int(start["n_stages"]), n_shape,
+                regressor = StartRegressor.from_arrays(arrays, "start_", start["n_stages"], n_shape,
                                                        levels[0].texture.pca.mean.size, n_points, path)
+            return cls(shape_model, levels, features, meta.get("training", {}), regressor)
         except ModelFileError:
             raise
-        except (KeyError, TypeError, ValueError, AAMError, IndexError) as exc:
-            raise ModelFileError(f"{path}: inconsistent or incomplete AAM model file ({type(exc).__name__}: {exc})") from None
-        if not levels:
-            raise ModelFileError(f"{path}: the model has no levels")
-        return cls(shape_model, levels, meta["features"], meta.get("training", {}), regressor)
+        except AAMError as exc:
+            raise ModelFileError(f"{path}: {exc}") from None
+        except KeyError as exc:
+            raise ModelFileError(f"{path}: incomplete AAM model file (no {exc})") from None
+        except (TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise ModelFileError(f"{path}: inconsistent AAM model file ({type(exc).__name__}: {exc})") from None
 
 
 #: Defaults of the start regression (``AAM.train(start_regression=...)``).
@@ -489,25 +596,28 @@ START_REGRESSION = {"n_stages": 3, "n_samples": 20, "ridge": 3.0, "perturbation"
 
 
 def _start_options(value):
-    """The start regression's options from ``True`` / ``False`` / a dict of overrides; None if off."""
+    """The start regression's options from ``True`` / ``False`` / a dict of overrides, checked; None if off."""
     if value is False or value is None:
         return None
     options = dict(START_REGRESSION)
     if value is not True:
         if not isinstance(value, dict):
-            raise ParameterError(f"start_regression: expected True, False or a dict, got {value!r}")
+            raise ParameterTypeError(f"start_regression: expected True, False or a dict, got {value!r}")
         unknown = set(value) - set(options)
         if unknown:
-            raise ParameterError(f"start_regression: unknown option(s) {', '.join(sorted(unknown))}; "
+            raise ParameterError(f"start_regression: unknown option(s) {', '.join(sorted(map(str, unknown)))}; "
                                  f"known: {', '.join(options)}")
         options.update(value)
     for key in ("n_stages", "n_samples"):
         options[key] = as_count(options[key], f"start_regression: {key}")
         if options[key] < 1:
             raise ParameterError(f"start_regression: {key} must be >= 1, got {options[key]!r}")
+    as_count(options["n_stages"], "start_regression: n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
+    options["n_shape"] = as_count(options["n_shape"], "start_regression: n_shape")
     for key in ("ridge", "perturbation", "rotation"):
-        if not isinstance(options[key], (int, float, np.integer, np.floating)) or not float(options[key]) >= 0:
-            raise ParameterError(f"start_regression: {key} must be >= 0, got {options[key]!r}")
+        options[key] = as_number(options[key], f"start_regression: {key}", 0.0)
+    if not isinstance(options["seed"], np.random.Generator):
+        options["seed"] = as_count(options["seed"], "start_regression: seed")
     return options
 
 
@@ -515,7 +625,7 @@ def _train_start_regressor(levels, shape_model, features, grays, shapes, relatio
     """Displace starts on every training image and learn the start regression on them,
     each on the coarsest level's view that a fit from that start sees."""
     level = levels[0]
-    data = LevelData(level, shape_model, min(int(options["n_shape"]), shape_model.n_modes), 0)
+    data = LevelData(level, shape_model, min(options["n_shape"], shape_model.n_modes), 0)
     rng = np.random.default_rng(options["seed"])
     k, turn = float(options["perturbation"]), np.deg2rad(float(options["rotation"]))
     owners, image_starts, starts, truths = [], [], [], []

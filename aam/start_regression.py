@@ -22,14 +22,19 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import ModelFileError
+from .errors import ModelFileError, ParameterError
 from .geometry import apply_similarity, invert_similarity
 from .jit import kernel
 from .shape_model import project_shapes, shapes_of, similarity_basis
 from .texture_model import normalise_rows
+from .validation import as_count, as_number
 from .warp.sampling import sample_texture
 
-__all__ = ["StartRegressor", "RegressionForm", "regress_start"]
+__all__ = ["StartRegressor", "RegressionForm", "regress_start", "MAX_STAGES"]
+
+#: Stages of a cascade (training and a model file): each is a pass over every displaced start, and
+#: the defaults use 3; past this many, a typo, not a plan.
+MAX_STAGES = 100
 
 
 class RegressionForm(NamedTuple):
@@ -52,8 +57,36 @@ class StartRegressor:
     """
 
     def __init__(self, stages, n_shape: int):
-        self.stages = [np.ascontiguousarray(R, dtype=np.float32) for R in stages]
-        self.n_shape = int(n_shape)
+        if not isinstance(stages, (list, tuple)):
+            raise ParameterError(f"stages: expected a list of (D + 1, 2N) maps, got {type(stages).__name__}")
+        if len(stages) > MAX_STAGES:
+            raise ParameterError(f"stages: at most {MAX_STAGES} (aam.start_regression.MAX_STAGES), got {len(stages)}")
+        self.n_shape = as_count(n_shape, "n_shape")
+        try:
+            self.stages = [np.ascontiguousarray(R, dtype=np.float32) for R in stages]
+        except (TypeError, ValueError):
+            raise ParameterError("stages: expected numeric (D + 1, 2N) maps") from None
+        for k, R in enumerate(self.stages):
+            if R.ndim != 2 or R.shape != self.stages[0].shape or R.shape[1] % 2 or R.shape[0] < 2:
+                raise ParameterError(f"stages: stage {k} has shape {R.shape}; expected (D + 1, 2N) as every stage")
+            if not np.all(np.isfinite(R)):
+                raise ParameterError(f"stages: stage {k} has non-finite values")
+
+    def check(self, n_features: int, n_points: int, n_shape_modes: int) -> None:
+        """Check the cascade fits a model: stages of ``(n_features + 1, 2 n_points)``, at most
+        `n_shape_modes` shape modes.
+
+        Raises
+        ------
+        ParameterError
+            Naming what does not match.
+        """
+        if self.n_shape > n_shape_modes:
+            raise ParameterError(f"start regression: uses {self.n_shape} shape modes; the model has {n_shape_modes}")
+        for k, R in enumerate(self.stages):
+            if R.shape != (n_features + 1, 2 * n_points):
+                raise ParameterError(f"start regression: stage {k} has shape {R.shape}; expected "
+                                     f"({n_features + 1}, {2 * n_points})")
 
     @property
     def n_stages(self) -> int:
@@ -79,6 +112,8 @@ class StartRegressor:
         progress : callable, optional
             Called with the number of samples done after each sample's features.
         """
+        n_stages = as_count(n_stages, "n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
+        ridge = as_number(ridge, "ridge", 0.0)
         c, pose = data.project_shape(np.asarray(starts, dtype=np.float64), np.zeros((len(starts), data.n_shape)))
         truths = np.asarray(truths, dtype=np.float64)
         stages = []
@@ -145,8 +180,9 @@ class StartRegressor:
     def from_arrays(cls, arrays: dict, prefix: str, n_stages: int, n_shape: int, n_features: int, n_points: int,
                     path: str = "model") -> StartRegressor:
         """Read a cascade written by :meth:`to_arrays`, checking every stage's size."""
+        n_stages = as_count(n_stages, "start regression: n_stages", 0, MAX_STAGES, "aam.start_regression.MAX_STAGES")
         stages = []
-        for k in range(int(n_stages)):
+        for k in range(n_stages):
             key = f"{prefix}stage{k}"
             if key not in arrays:
                 raise ModelFileError(f"{path}: start regression stage {k} is missing")

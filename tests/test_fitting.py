@@ -123,11 +123,13 @@ def test_criteria(model, test_set):
 def test_no_nan_escapes(model, test_set):
     image, truth = test_set[3]
     flat = np.full((256, 256), 128, np.uint8)
-    for img, box in [(flat, bounding_box(truth)), (image, (5000, 5000, 100, 100)), (image, (0, 0, 3, 3))]:
+    for img, box in [(flat, bounding_box(truth)), (image, (0, 0, 3, 3))]:
         for method in ("poic", "aic", "sic"):
             result = model.fit(img, box=box, method=method)
             assert np.isfinite(result.points).all()
             assert np.isfinite(result.costs).all()
+        with pytest.raises(aam.FitError, match=r"box \[5000.0, 5000.0, 100.0, 100.0\]: .* 256 x 256 image"):
+            model.fit(image, box=(5000, 5000, 100, 100), method=method)     # nothing of it on the image
 
 
 def test_bad_fit_input(model, test_set):
@@ -202,11 +204,14 @@ def test_a_face_several_times_the_frame_size_fits_as_well(model, test_set, metho
 def test_collapsed_and_collinear_starts_stop_finite(model, test_set):
     image, truth = test_set[1]
     line = np.stack([np.linspace(10, 200, len(truth)), np.full(len(truth), 100.0)], axis=1)
-    for start in (line, truth * 1e-6 + 100, truth * 1e6):
+    for start in (line, truth * 1e-6 + 100):
         for method in ("aic", "sic", "poic"):
             result = model.fit(image, initial_shape=start, method=method)
             assert np.isfinite(result.points).all() and np.isfinite(result.residual)
             assert result.status in ("diverged", "max_iter", "converged")
+    for method in ("aic", "sic", "poic"):
+        with pytest.raises(aam.FitError, match="initial_shape: the start lies outside"):
+            model.fit(image, initial_shape=truth * 1e6, method=method)        # off the image
 
 
 def test_facemark_adapter(model, test_set):

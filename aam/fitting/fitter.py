@@ -32,12 +32,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import AAMError, ParameterError
+from ..errors import ParameterError, ParameterTypeError
+from ..limits import MAX_STARTS
 from ..shape_model import project_shapes
 from ..start_regression import StartRegressor
-from ..validation import as_count, as_points, check_image, per_level_counts
+from ..validation import (as_bool, as_choice, as_count, as_index, as_list, as_points, check_image, check_on_image,
+                          on_image, per_level_counts)
 from .algorithms import ALGORITHMS, LevelData
-from .criteria import parse_criteria
+from .criteria import check_history_size, parse_criteria
 from .hypotheses import STATUS_NAMES, Hypotheses
 from .project_out import fit_single_start, project_out_levels
 from .result import FitResult
@@ -87,22 +89,20 @@ def fitter_settings(model, method: str = "aic", prior: bool = True, n_shape=None
 
     Raises
     ------
+    ParameterTypeError
+        For a model that is no AAM, or an option of the wrong type (a `prior` that is no bool).
     ParameterError
         For an unknown method, a bad level index or a bad mode count.
     """
-    if not isinstance(method, str) or method not in ALGORITHMS:
-        raise ParameterError(f"method: unknown {method!r}; choose one of {', '.join(ALGORITHMS)}")
+    if getattr(model, "kind", None) != "AAM":
+        raise ParameterTypeError(f"model: expected an aam.AAM, got {type(model).__name__}")
+    as_choice(method, tuple(ALGORITHMS), "method")
+    prior = as_bool(prior, "prior")
     n_model = len(model.levels)
     if levels is None:
         indices = tuple(range(n_model))
     else:
-        values = [levels] if np.ndim(levels) == 0 else list(np.ravel(levels))
-        indices = []
-        for v in values:
-            i = as_count(v, "levels", minimum=-n_model)
-            if i >= n_model:
-                raise ParameterError(f"levels: index {i} out of range for a model of {n_model} levels")
-            indices.append(i % n_model)
+        indices = [as_index(v, n_model, "levels") for v in as_list(levels, "levels", scalar=True)]
         if not indices or sorted(set(indices)) != indices:
             raise ParameterError(f"levels: expected increasing distinct indices, got {levels!r}")
         indices = tuple(indices)
@@ -113,7 +113,7 @@ def fitter_settings(model, method: str = "aic", prior: bool = True, n_shape=None
     # a one-level fit's only level is also its finest: all its appearance modes
     app_default = [coarse] + [finer] * (n - 1) if n > 1 else [finer]
     app_counts = per_level_counts(n_appearance, n, None, "n_appearance", app_default)
-    return FitterSettings(method, bool(prior), indices, tuple(shape_counts), tuple(app_counts))
+    return FitterSettings(method, prior, indices, tuple(shape_counts), tuple(app_counts))
 
 
 class Fitter:
@@ -239,6 +239,16 @@ class Fitter:
         t_start = time.perf_counter()
         model, method = self.model, self.settings.method
         max_iter, eps = parse_criteria(criteria)
+        check_history_size(max_iter, len(self.algorithms), model.n_points)
+        keep_history = as_bool(keep_history, "keep_history")
+        if regress is None:
+            regress = self._regressor is not None
+        elif as_bool(regress, "regress") and self._regressor is None:
+            raise ParameterError("regress: the model has no start regression (trained without it, or by an older "
+                                 "version, or its coarsest level is not fitted); retrain it, or fit with "
+                                 "regress=False")
+        n_starts = (REGRESSED_STARTS[method] if regress else SEARCH_STARTS) if n_starts is None \
+            else as_count(n_starts, "n_starts", 1, MAX_STARTS, "aam.limits.MAX_STARTS")
         check_image(image)
         if initial_shape is not None:
             start = as_points(initial_shape, n_points=model.n_points, name="initial_shape", spread=True)
@@ -246,15 +256,9 @@ class Fitter:
             start = model.shape_from_box(box)
         else:
             raise ParameterError("fit: give a box=(x, y, w, h) or an initial_shape")
+        check_on_image(start, image.shape, None if initial_shape is not None else box)
         mean = model.shape_model.mean
         gray, origin, block = fit_region(image, start, self.reference_scales[-1], mean)
-        if regress is None:
-            regress = self._regressor is not None
-        elif regress and self._regressor is None:
-            raise AAMError("regress: the model has no start regression (trained without it, or by an older "
-                           "version, or its coarsest level is not fitted); retrain it, or fit with regress=False")
-        n_starts = (REGRESSED_STARTS[method] if regress else SEARCH_STARTS) if n_starts is None \
-            else as_count(n_starts, "n_starts", minimum=1)
 
         algos = self.algorithms
         if method == "poic" and n_starts == 1:
@@ -279,6 +283,8 @@ class Fitter:
         residual, b = settled
         # the fit's shape is (to the view's per-axis rounding) an instance of its first modes: a warm start
         c_full, pose_full = _coordinates(model.shape_model, shape, c)
+        if not (status == "diverged" or on_image(shape, image.shape)):
+            status = "diverged"             # it left the image: nothing there can confirm it
         return FitResult(
             points=shape,
             initial_points=start,
@@ -334,9 +340,10 @@ def start_offsets(n_starts: int) -> list[tuple[float, float, float, float]]:
     >>> len(start_offsets(100))
     45
     """
+    n_starts = as_count(n_starts, "n_starts", 1, MAX_STARTS, "aam.limits.MAX_STARTS")
     shifts = [(0.0, 0.0), (-0.08, -0.08), (0.08, -0.08), (-0.08, 0.08), (0.08, 0.08)]
     offsets = [(dx, dy, s, m) for m in (0.0, -1.5, 1.5) for s in (1.0, 0.9, 1.1) for dx, dy in shifts]
-    return offsets[:max(1, n_starts)]
+    return offsets[:n_starts]
 
 
 def run_level(algo, feat: np.ndarray, shapes: np.ndarray, c: np.ndarray, max_iter: int, eps: float,

@@ -21,13 +21,21 @@ Examples
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ..boxes import check_relation
+from ..errors import ParameterError, ParameterTypeError
+from ..validation import as_number
 from .result import FitResult
 
-__all__ = ["LandmarkModel", "LandmarkFitter", "MODEL_KINDS"]
+__all__ = ["LandmarkModel", "LandmarkFitter", "MODEL_KINDS", "check_model_meta", "check_calibration",
+           "CALIBRATION_KEYS"]
+
+#: The thresholds a calibration entry of ``meta["tracking"]["calibrations"]`` holds (besides its ``config``).
+CALIBRATION_KEYS = ("residual", "mahalanobis", "residual_typical")
 
 #: The kinds of landmark model, as ``model.kind`` and the model file name them.
 MODEL_KINDS = ("AAM", "ASM")
@@ -87,3 +95,56 @@ class LandmarkModel(Protocol):
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the model file (:mod:`aam.model_file`)."""
+
+
+def check_calibration(entry, name: str = "calibration") -> dict:
+    """A tracker calibration entry (:func:`aam.tracking.calibrate_tracking`) checked: a dict with a
+    ``config`` dict and finite non-negative :data:`CALIBRATION_KEYS`.
+
+    Raises
+    ------
+    ParameterError
+        Naming `name` and what is missing or wrong.
+    """
+    if not isinstance(entry, Mapping) or not isinstance(entry.get("config"), Mapping):
+        raise ParameterError(f"{name}: expected a dict with a 'config' dict, got {entry!r:.80}")
+    for key in CALIBRATION_KEYS:
+        if key not in entry:
+            raise ParameterError(f"{name}: no {key!r} threshold")
+        as_number(entry[key], f"{name}: {key}", 0.0)
+    return dict(entry)
+
+
+def check_model_meta(meta, name: str = "meta") -> dict:
+    """A model's training metadata checked where fits and tracking read it: the box relations of
+    ``box_init`` (:func:`aam.boxes.check_relation`; the detector's may be None), a positive
+    ``mean_training_scale`` and the tracker calibrations of ``tracking``, when present.
+
+    Raises
+    ------
+    ParameterTypeError
+        For a `meta` that is no dict.
+    ParameterError
+        Naming the entry at fault.
+    """
+    if meta is None:
+        return {}
+    if not isinstance(meta, Mapping):
+        raise ParameterTypeError(f"{name}: expected a dict, got {type(meta).__name__}")
+    relations = meta.get("box_init")
+    if relations is not None:
+        if not isinstance(relations, Mapping):
+            raise ParameterError(f"{name}: box_init: expected a dict of box relations, got {relations!r:.80}")
+        for kind, relation in relations.items():
+            if relation is not None or kind == "landmarks":
+                check_relation(relation, f"{name}: box_init[{kind!r}]")
+    if "mean_training_scale" in meta:
+        as_number(meta["mean_training_scale"], f"{name}: mean_training_scale", 0.0, open_minimum=True)
+    tracking = meta.get("tracking")
+    if tracking is not None:
+        calibrations = tracking.get("calibrations", []) if isinstance(tracking, Mapping) else None
+        if not isinstance(calibrations, list):
+            raise ParameterError(f"{name}: tracking: expected {{'calibrations': [...]}}, got {tracking!r:.80}")
+        for i, entry in enumerate(calibrations):
+            check_calibration(entry, f"{name}: tracking calibration {i}")
+    return dict(meta)
