@@ -29,20 +29,30 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..boxes import BOX_KINDS, box_relation, shape_in_box
-from ..errors import AAMError, ModelFileError, ParameterError
+from ..errors import AAMError, ModelFileError, ParameterError, ParameterTypeError
 from ..evaluation import bounding_box
 from ..evaluation import face_size as face_size_of
+from ..fitting.protocol import check_model_meta
 from ..fitting.result import FitResult
 from ..geometry import fit_similarity, similarity_scale
 from ..landmarks import default_contours, validate_contours
+from ..limits import MAX_LEVELS
 from ..model_file import read_model_file, write_model_file
 from ..shape_model import ShapeModel, chi_bound
-from ..validation import as_count, as_gray, check_training_set
+from ..validation import (as_choice, as_count, as_fraction, as_gray, as_number, as_positive, check_training_set,
+                          per_level_counts)
 from .profiles import TINY, profile_rows, sample_profiles
 from .pyramid import crop_pyramid
 from .search import FIRST_MODE_STARTS, ASMFitter
 
-__all__ = ["ASM", "load_asm"]
+__all__ = ["ASM", "load_asm", "MAX_PROFILE_LENGTH", "MAX_SEARCH_LENGTH"]
+
+#: Derivatives per profile at most (13 by default; Cootes et al. use 7 to 15). A search iteration
+#: compares ``2 k + 1`` profiles of ``L`` against an ``L x L`` inverse covariance per landmark, so
+#: these two bound its time (~3e7 operations for 68 landmarks at both limits).
+MAX_PROFILE_LENGTH = 63
+#: Offsets ``-k..k`` searched per iteration at most (3 by default).
+MAX_SEARCH_LENGTH = 50
 
 
 class ASM:
@@ -86,13 +96,15 @@ class ASM:
 
     def __init__(self, shape_model: ShapeModel, profile_means, profile_icovs, profile_length: int,
                  search_length: int, reference_scale: float, meta: dict | None = None):
+        if not isinstance(shape_model, ShapeModel):
+            raise ParameterTypeError(f"shape_model: expected an aam.ShapeModel, got {type(shape_model).__name__}")
         self.shape_model = shape_model
-        self.profile_means = [np.ascontiguousarray(m, dtype=np.float64) for m in profile_means]
-        self.profile_icovs = [np.ascontiguousarray(s, dtype=np.float64) for s in profile_icovs]
-        self.profile_length = int(profile_length)
-        self.search_length = int(search_length)
-        self.reference_scale = float(reference_scale)
-        self.meta = dict(meta or {})
+        self.profile_length = _profile_length(profile_length)
+        self.search_length = as_count(search_length, "search_length", 1, MAX_SEARCH_LENGTH,
+                                      "aam.asm.model.MAX_SEARCH_LENGTH")
+        self.reference_scale = as_positive(reference_scale, "reference_scale")
+        self.meta = check_model_meta(meta)
+        self.profile_means, self.profile_icovs = self._check_profiles(profile_means, profile_icovs)
         sm = shape_model
         # the box hypotheses' shapes, centred with a landmark box of unit width + height
         self._mode_starts = []
@@ -102,9 +114,37 @@ class ASM:
             shape = sm.instance(c)
             lo, hi = shape.min(axis=0), shape.max(axis=0)
             self._mode_starts.append((shape - 0.5 * (lo + hi)) / max(np.sum(hi - lo), TINY))
-        self.shape_bound = chi_bound(float(self.meta.get("shape_quantile", 0.99)), sm.n_modes)
-        self.noise = float(self.meta.get("noise", 1.0))
+        quantile = as_number(self.meta.get("shape_quantile", 0.99), "shape_quantile", 0.0, 1.0, open_minimum=True,
+                             open_maximum=True)
+        self.shape_bound = chi_bound(quantile, sm.n_modes)
+        self.noise = as_number(self.meta.get("noise", 1.0), "noise", 0.0)
+        if self.meta.get("n_shape") is not None:
+            per_level_counts(self.meta["n_shape"], self.n_levels, sm.n_modes, "n_shape")
         self._fitters = {}        # the fitters built by fitter(), by their settings
+
+    def _check_profiles(self, profile_means, profile_icovs):
+        """The profile models as float64 arrays, one pair per level, of the rows' and profile's sizes, finite."""
+        if not isinstance(profile_means, (list, tuple)) or not isinstance(profile_icovs, (list, tuple)):
+            raise ParameterTypeError("profile_means, profile_icovs: expected a list of arrays per level")
+        if not 1 <= len(profile_means) <= MAX_LEVELS or len(profile_icovs) != len(profile_means):
+            raise ParameterError(f"profile_means, profile_icovs: expected 1 to {MAX_LEVELS} levels "
+                                 f"(aam.limits.MAX_LEVELS) of both, got {len(profile_means)} and {len(profile_icovs)}")
+        n, length = self.shape_model.n_points, self.profile_length
+        r = len(profile_rows(self.shape_model.contours or default_contours(n), n)["point"])
+        means, icovs = [], []
+        for i, (m, s) in enumerate(zip(profile_means, profile_icovs)):
+            try:
+                m, s = np.ascontiguousarray(m, dtype=np.float64), np.ascontiguousarray(s, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ParameterTypeError(f"level {i}: profile model not numeric") from None
+            if m.shape != (r, length) or s.shape != (r, length, length):
+                raise ParameterError(f"level {i}: profile model has shapes {m.shape}, {s.shape}; "
+                                     f"expected ({r}, {length}) and ({r}, {length}, {length})")
+            if not (np.all(np.isfinite(m)) and np.all(np.isfinite(s))):
+                raise ParameterError(f"level {i}: profile model is not finite")
+            means.append(m)
+            icovs.append(s)
+        return means, icovs
 
     # -- training ---------------------------------------------------------
     @classmethod
@@ -154,15 +194,16 @@ class ASM:
         start = time.perf_counter()
         images, shapes = check_training_set(images, shapes)
         n = len(shapes[0])
-        levels = as_count(levels, "levels", minimum=1)
-        profile_length = as_count(profile_length, "profile_length", minimum=1)
-        if profile_length % 2 == 0:
-            raise ParameterError(f"profile_length: must be a positive odd number, got {profile_length}")
-        search_length = as_count(search_length, "search_length", minimum=1)
-        if not regularisation >= 0:
-            raise ParameterError(f"regularisation: must be >= 0, got {regularisation}")
-        if not 0 < shape_quantile < 1:
-            raise ParameterError(f"shape_quantile: must be in (0, 1), got {shape_quantile}")
+        levels = as_count(levels, "levels", 1, MAX_LEVELS, "aam.limits.MAX_LEVELS")
+        profile_length = _profile_length(profile_length)
+        search_length = as_count(search_length, "search_length", 1, MAX_SEARCH_LENGTH,
+                                 "aam.asm.model.MAX_SEARCH_LENGTH")
+        regularisation = as_number(regularisation, "regularisation", 0.0)
+        shape_quantile = as_number(shape_quantile, "shape_quantile", 0.0, 1.0, open_minimum=True, open_maximum=True)
+        noise = as_number(noise, "noise", 0.0)
+        face_size = None if face_size is None else as_positive(face_size, "face_size")
+        n_shape_modes = None if n_shape_modes is None else as_count(n_shape_modes, "n_shape_modes")
+        shape_variance = as_fraction(shape_variance, "shape_variance")
         contours = validate_contours(default_contours(n) if contours is None else contours, n)
         shape_model = ShapeModel.train(shapes, n_modes=n_shape_modes, variance=shape_variance,
                                        contours=contours)
@@ -171,11 +212,9 @@ class ASM:
         scales = np.array([similarity_scale(fit_similarity(mean, s)) for s in shapes])
         if face_size is None:
             reference_scale = float(np.median(scales))
-        elif face_size > 0:
+        else:
             sizes = np.array([face_size_of(s) for s in shapes])
             reference_scale = float(face_size * np.median(scales / np.maximum(sizes, TINY)))
-        else:
-            raise ParameterError(f"face_size: must be > 0 or None, got {face_size}")
         rows = profile_rows(contours, n)
         half = (profile_length + 1) // 2                  # samples either side
         pad_ref = (half + 2) * 2 ** (levels - 1)
@@ -234,11 +273,13 @@ class ASM:
         `kind` is accepted for symmetry with :meth:`aam.AAM.shape_from_box`;
         an ASM learns the landmark-box relation only.
         """
-        if kind not in BOX_KINDS:
-            raise ParameterError(f"kind: expected one of {', '.join(BOX_KINDS)}, got {kind!r}")
         if kind != "landmarks":
-            raise AAMError(f"box: the ASM has no {kind!r} box relation (only 'landmarks')")
-        return shape_in_box(self.shape_model.mean, box, self.meta["box_init"]["landmarks"])
+            as_choice(kind, BOX_KINDS, "kind")
+            raise ParameterError(f"box: the ASM has no {kind!r} box relation (only 'landmarks')")
+        relation = self.meta.get("box_init", {}).get("landmarks")
+        if relation is None:
+            raise ParameterError("box: the ASM has no box relation (its meta has no box_init)")
+        return shape_in_box(self.shape_model.mean, box, relation)
 
     # -- fitting ----------------------------------------------------------
     def start_shapes(self, box: ArrayLike, n_starts: int = 3) -> list[np.ndarray]:
@@ -252,10 +293,11 @@ class ASM:
         turned face fills its box differently from a frontal one, and the
         box, not the mean's pose, is what the caller knows.
         """
+        n_starts = as_count(n_starts, "n_starts", 1, len(FIRST_MODE_STARTS))
         first = self.shape_from_box(box)
         lo, hi = first.min(axis=0), first.max(axis=0)
         size, centre = np.sum(hi - lo), 0.5 * (lo + hi)
-        return [first] + [unit * size + centre for unit in self._mode_starts[1:max(1, int(n_starts))]]
+        return [first] + [unit * size + centre for unit in self._mode_starts[1:n_starts]]
 
     def fitter(self, *, n_shape=None) -> ASMFitter:
         """The :class:`~aam.asm.search.ASMFitter` of these settings, built once and kept by the model.
@@ -263,9 +305,11 @@ class ASM:
         `n_shape`: at most this many shape modes per level (coarse to fine), an
         int or one per level; by default ``meta["n_shape"]``, else all.
         """
-        key = None if n_shape is None else tuple(np.ravel(n_shape).tolist())
+        if n_shape is None:
+            n_shape = self.meta.get("n_shape")
+        key = tuple(per_level_counts(n_shape, self.n_levels, self.shape_model.n_modes, "n_shape"))
         if key not in self._fitters:
-            self._fitters[key] = ASMFitter(self, n_shape=n_shape)
+            self._fitters[key] = ASMFitter(self, n_shape=key)
         return self._fitters[key]
 
     def fit(self, image: np.ndarray, *, box=None, initial_shape=None, criteria=None, keep_history: bool = True,
@@ -300,7 +344,7 @@ class ASM:
             Mahalanobis distance at the final shape (finest level).
         """
         if method != "asm":
-            raise ParameterError(f"method: an ASM fits with 'asm' only, got {method!r}")
+            as_choice(method, ("asm",), "method")
         return self.fitter(n_shape=n_shape).fit(image, box=box, initial_shape=initial_shape, criteria=criteria,
                                                 n_starts=n_starts, keep_history=keep_history)
 
@@ -332,43 +376,43 @@ class ASM:
     @classmethod
     def from_model_file(cls, path: str, meta: dict, arrays: dict) -> ASM:
         """The model held by a model file's `meta` and `arrays` (:func:`aam.model_file.read_model_file`),
-        checked for consistency; `path` names the file in errors."""
+        checked completely before anything is built on it; `path` names the file in errors.
+
+        Raises
+        ------
+        ModelFileError
+            Naming `path` and what is wrong.
+        """
         try:
-            n = int(meta["n_points"])
-            n_levels = int(meta["n_levels"])
-            length = int(meta["profile_length"])
-            search = int(meta["search_length"])
-            ref = float(meta["reference_scale"])
-            training = dict(meta.get("training", {}))
-            relation = training["box_init"]["landmarks"]
-            if len(relation) != 3 or not np.all(np.isfinite(np.asarray(relation, dtype=np.float64))):
-                raise ModelFileError(f"{path}: bad box relation {relation!r}")
-            if n < 1 or n_levels < 1 or length < 1 or length % 2 == 0 or search < 1 or not ref > 0:
-                raise ModelFileError(f"{path}: bad ASM parameters (n_points={n}, levels={n_levels}, "
-                                     f"profile_length={length}, search_length={search}, reference_scale={ref})")
-            contours = validate_contours([(tuple(idx), bool(cl)) for idx, cl in meta.get("contours", [])], n)
-            shape_model = ShapeModel.from_arrays(arrays, "shape_", contours)
-            if shape_model.mean.shape != (n, 2) or shape_model.modes.shape[1:] != (n, 2) \
-                    or shape_model.sigmas.shape != (shape_model.n_modes,) or not np.all(shape_model.sigmas > 0):
+            n = as_count(meta["n_points"], "n_points", minimum=1)
+            n_levels = as_count(meta["n_levels"], "n_levels", 1, MAX_LEVELS, "aam.limits.MAX_LEVELS")
+            training = meta.get("training", {})
+            if not isinstance(training, dict) or not isinstance(training.get("box_init"), dict) \
+                    or "landmarks" not in training["box_init"]:
+                raise ModelFileError(f"{path}: no landmark box relation (training: box_init: landmarks)")
+            shape_model = ShapeModel.from_arrays(arrays, "shape_", meta.get("contours", []))
+            if shape_model.n_points != n:
                 raise ModelFileError(f"{path}: shape model does not have {n} points")
-            r = len(profile_rows(contours or default_contours(n), n)["point"])
-            means, icovs = [], []
-            for i in range(n_levels):
-                m = np.asarray(arrays[f"level{i}_profile_mean"], dtype=np.float64)
-                s = np.asarray(arrays[f"level{i}_profile_icov"], dtype=np.float64)
-                if m.shape != (r, length) or s.shape != (r, length, length):
-                    raise ModelFileError(f"{path}: level {i} profile model has shapes {m.shape}, {s.shape}; "
-                                         f"expected ({r}, {length}) and ({r}, {length}, {length})")
-                if not (np.all(np.isfinite(m)) and np.all(np.isfinite(s))):
-                    raise ModelFileError(f"{path}: level {i} profile model is not finite")
-                means.append(m)
-                icovs.append(s)
+            means = [arrays[f"level{i}_profile_mean"] for i in range(n_levels)]
+            icovs = [arrays[f"level{i}_profile_icov"] for i in range(n_levels)]
+            return cls(shape_model, means, icovs, meta["profile_length"], meta["search_length"],
+                       meta["reference_scale"], training)
         except ModelFileError:
             raise
-        except (KeyError, TypeError, ValueError, AAMError, IndexError) as exc:
-            raise ModelFileError(f"{path}: inconsistent or incomplete ASM model file "
-                                 f"({type(exc).__name__}: {exc})") from None
-        return cls(shape_model, means, icovs, length, search, ref, training)
+        except AAMError as exc:
+            raise ModelFileError(f"{path}: {exc}") from None
+        except KeyError as exc:
+            raise ModelFileError(f"{path}: incomplete ASM model file (no {exc})") from None
+        except (TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise ModelFileError(f"{path}: inconsistent ASM model file ({type(exc).__name__}: {exc})") from None
+
+
+def _profile_length(value) -> int:
+    """A profile length: an odd count from 1 to :data:`MAX_PROFILE_LENGTH`."""
+    length = as_count(value, "profile_length", 1, MAX_PROFILE_LENGTH, "aam.asm.model.MAX_PROFILE_LENGTH")
+    if length % 2 == 0:
+        raise ParameterError(f"profile_length: must be a positive odd number, got {length}")
+    return length
 
 
 def load_asm(path: str | os.PathLike) -> ASM:

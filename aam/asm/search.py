@@ -32,13 +32,13 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from ..errors import ParameterError
-from ..fitting.criteria import parse_criteria
+from ..errors import ParameterError, ParameterTypeError
+from ..fitting.criteria import check_history_size, parse_criteria
 from ..fitting.result import FitResult
 from ..geometry import apply_similarity, fit_weighted_similarity
 from ..jit import kernel
 from ..landmarks import default_contours
-from ..validation import as_count, as_points, check_image, per_level_counts
+from ..validation import as_bool, as_count, as_points, check_image, check_on_image, on_image, per_level_counts
 from .profiles import TINY, bilinear_replicated, profile_rows, row_normals
 from .pyramid import crop_pyramid
 
@@ -80,6 +80,8 @@ class ASMFitter:
     """
 
     def __init__(self, asm, *, n_shape=None):
+        if getattr(asm, "kind", None) != "ASM":
+            raise ParameterTypeError(f"asm: expected an aam.ASM, got {type(asm).__name__}")
         self.model = asm
         sm = asm.shape_model
         n = sm.n_points
@@ -135,12 +137,12 @@ class ASMFitter:
         """
         t_start = time.perf_counter()
         asm = self.model
-        n_starts = 3 if n_starts is None else as_count(n_starts, "n_starts")
-        if not 1 <= n_starts <= len(FIRST_MODE_STARTS):
-            raise ParameterError(f"n_starts: must be 1 to {len(FIRST_MODE_STARTS)}, got {n_starts!r}")
-        if regress:
+        n_starts = 3 if n_starts is None else as_count(n_starts, "n_starts", 1, len(FIRST_MODE_STARTS))
+        if regress is not None and as_bool(regress, "regress"):
             raise ParameterError("regress: an ASM has no start regression")
+        keep_history = as_bool(keep_history, "keep_history")
         max_iter, eps = parse_criteria(criteria, DEFAULT_ASM_CRITERIA)
+        check_history_size(max_iter, 1, asm.n_points)
         check_image(image)
         if initial_shape is not None:
             start = as_points(initial_shape, n_points=asm.n_points, name="initial_shape", spread=True)
@@ -150,11 +152,12 @@ class ASMFitter:
             start = starts[0]
         else:
             raise ParameterError("fit: give a box=(x, y, w, h) or an initial_shape")
+        check_on_image(start, image.shape, None if initial_shape is not None else box)
         view = self._view(image, start)
         hypotheses = [self._hypothesis(s0, view, i, initial_shape is not None, keep_history)
                       for i, s0 in enumerate(starts)]
         h = self._search(hypotheses, view, max_iter, eps, keep_history)
-        return self._result(h, view, start, t_start)
+        return self._result(h, view, start, image.shape, t_start)
 
     def _view(self, image, start):
         """The pyramid the search runs on: the face cropped and scaled to the model's reference scale."""
@@ -224,8 +227,8 @@ class ASMFitter:
             done = it_done - (status == DIVERGED)
             h.history.extend(view.to_image(p, lv) for p in path[:done])
 
-    def _result(self, h, view, start, t_start):
-        """The :class:`FitResult` of the hypothesis `h`, in image coordinates."""
+    def _result(self, h, view, start, image_shape, t_start):
+        """The :class:`FitResult` of the hypothesis `h`, in image coordinates (diverged when it left the image)."""
         asm, n = self.model, self.model.n_points
         lv = len(view.pyramid) - len(h.n_iter)               # the finest level reached
         point, prev, nxt, n_iso = self._rows
@@ -238,8 +241,11 @@ class ASMFitter:
         s = 2 ** lv / view.scale
         t_img = (h.pose[2:] * 2 ** lv - view.shift) / view.scale
         pose_img = np.array([h.pose[0] * s, h.pose[1] * s, t_img[0], t_img[1]])
+        points = view.to_image(h.points, lv)           # = the instance of c_full under pose_img
+        if not (h.status == "diverged" or on_image(points, image_shape)):
+            h.status = "diverged"           # it left the image: nothing there can confirm it
         return FitResult(
-            points=view.to_image(h.points, lv),        # = the instance of c_full under pose_img
+            points=points,
             initial_points=start,
             history=h.history,
             costs=np.array(h.costs),
