@@ -19,16 +19,21 @@ Examples
 
 from __future__ import annotations
 
+import inspect
 import os
 
 import numpy as np
 
-from .boxes import check_box
-from .errors import ParameterTypeError, ShapeError
+from .boxes import BOX_KINDS, check_box
+from .errors import ParameterError, ParameterTypeError, ShapeError
 from .fitting.protocol import LandmarkModel
 from .loading import load_model
+from .validation import as_choice
 
 __all__ = ["FacemarkAAM", "createFacemarkAAM"]
+
+#: What the adapter's fit gives ``model.fit`` itself (not options): the image, the start, no history.
+_GIVEN = ("image", "box", "initial_shape", "keep_history")
 
 
 class FacemarkAAM:
@@ -49,14 +54,23 @@ class FacemarkAAM:
     def __init__(self, model: LandmarkModel | None = None, box_kind: str = "detector", **fit_options):
         if model is not None and not isinstance(model, LandmarkModel):
             raise ParameterTypeError(f"model: expected an aam model (use aam.load_model), got {type(model).__name__}")
-        self.model = model
-        self.box_kind = box_kind
+        self.box_kind = as_choice(box_kind, BOX_KINDS, "box_kind")
         self.fit_options = fit_options
+        self.model = None if model is None else self._checked(model)
         self.last_results = []
+
+    def _checked(self, model):
+        """`model`, once :attr:`fit_options` are options its ``fit`` takes (the adapter gives the start itself)."""
+        taken = set(inspect.signature(model.fit).parameters) - set(_GIVEN)
+        unknown = sorted(set(self.fit_options) - taken)
+        if unknown:
+            raise ParameterError(f"fit_options: {', '.join(unknown)} not taken by an adapter's fit (it takes "
+                                 f"{', '.join(sorted(taken))})")
+        return model
 
     def loadModel(self, path: str | os.PathLike) -> None:
         """Load a model file (Facemark's ``loadModel``)."""
-        self.model = load_model(path)
+        self.model = self._checked(load_model(path))
 
     def fit(self, image: np.ndarray, faces) -> tuple[bool, list[np.ndarray]]:
         """Fit every face box ``(x, y, w, h)``; returns ``(ok, [ (1, N, 2) float32 arrays ])``."""

@@ -11,15 +11,20 @@ Examples
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterTypeError
 from ..evaluation import face_size
 from ..geometry import apply_similarity
-from ..validation import as_gray, as_points
+from ..validation import as_bool, as_count, as_gray, as_number, as_points
 from .tracker import Tracker
 
-__all__ = ["calibrate_tracking"]
+__all__ = ["calibrate_tracking", "TRACKER_OPTIONS"]
+
+#: The options a :class:`Tracker` takes (its parameters after the model), which `tracker_options` may give.
+TRACKER_OPTIONS = tuple(list(inspect.signature(Tracker).parameters)[1:])
 
 
 def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None, n_images: int = 200,
@@ -61,13 +66,32 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
         ``residual``, ``mahalanobis``, ``residual_typical`` (the positives'
         median) and the percentiles measured, with ``config``.
     """
-    images, shapes = list(images), list(shapes)
+    try:
+        images, shapes = list(images), list(shapes)
+    except TypeError:
+        raise ParameterTypeError("images, shapes: expected sequences") from None
     if len(images) != len(shapes) or not images:
         raise ParameterError(f"images, shapes: expected equal non-zero lengths, got {len(images)} and {len(shapes)}")
+    n_images = as_count(n_images, "n_images", minimum=1)
+    perturbation = as_number(perturbation, "perturbation", 0.0)
+    if not isinstance(seed, np.random.Generator):
+        seed = as_count(seed, "seed")
+    quantile = as_number(quantile, "quantile", 0.0, 100.0, open_minimum=True)
+    margin = as_number(margin, "margin", 0.0, 1.0)
+    store = as_bool(store, "store")
+    unknown = sorted(set(tracker_options) - set(TRACKER_OPTIONS))
+    if unknown:
+        raise ParameterError(f"tracker_options: unknown {', '.join(unknown)}; a Tracker takes {', '.join(TRACKER_OPTIONS)}")
     if tracker is None:
-        tracker = Tracker(model, detector=lambda frame: np.zeros((0, 4)), **tracker_options)
+        tracker = Tracker(model, **{"detector": lambda frame: np.zeros((0, 4)), **tracker_options})
+    elif not isinstance(tracker, Tracker):
+        raise ParameterTypeError(f"tracker: expected an aam.tracking.Tracker, got {type(tracker).__name__}")
+    elif tracker_options:
+        raise ParameterError("tracker, tracker_options: give a tracker or its options, not both")
+    elif tracker.model is not model:
+        raise ParameterError("tracker: it tracks another model")
     rng = np.random.default_rng(seed)
-    pick = np.unique(np.linspace(0, len(images) - 1, min(int(n_images), len(images))).round().astype(int))
+    pick = np.unique(np.linspace(0, len(images) - 1, min(n_images, len(images))).round().astype(int))
     pos_r, pos_m, neg_r = [], [], []
     for i in pick:
         gray = as_gray(images[i], name=f"images[{i}]")

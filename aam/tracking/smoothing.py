@@ -23,9 +23,9 @@ import math
 
 import numpy as np
 
-from ..errors import ParameterError, ParameterTypeError
+from ..errors import ParameterError, ParameterTypeError, ShapeError
 from ..geometry import apply_similarity, fit_similarity, invert_similarity, similarity_scale
-from ..validation import as_points
+from ..validation import as_count, as_number, as_points, as_positive
 
 __all__ = ["OneEuroFilter", "LandmarkSmoother", "make_smoother"]
 
@@ -56,14 +56,9 @@ class OneEuroFilter:
     (2, 2)
     """
 
-    def __init__(self, freq=25.0, min_cutoff=1.0, beta=0.05, d_cutoff=1.0):
-        for name, v in (("freq", freq), ("min_cutoff", min_cutoff), ("d_cutoff", d_cutoff)):
-            if not (isinstance(v, (int, float, np.integer, np.floating)) and v > 0):
-                raise ParameterError(f"{name}: expected a positive number, got {v!r}")
-        if not (isinstance(beta, (int, float, np.integer, np.floating)) and beta >= 0):
-            raise ParameterError(f"beta: expected a number >= 0, got {beta!r}")
-        self.freq, self.min_cutoff, self.beta, self.d_cutoff = float(freq), float(min_cutoff), float(beta), \
-            float(d_cutoff)
+    def __init__(self, freq: float = 25.0, min_cutoff: float = 1.0, beta: float = 0.05, d_cutoff: float = 1.0):
+        self.freq, self.min_cutoff = as_positive(freq, "freq"), as_positive(min_cutoff, "min_cutoff")
+        self.beta, self.d_cutoff = as_number(beta, "beta", 0.0), as_positive(d_cutoff, "d_cutoff")
         self.reset()
 
     def reset(self) -> None:
@@ -75,13 +70,21 @@ class OneEuroFilter:
         tau = 1.0 / (2.0 * math.pi * cutoff)
         return 1.0 / (1.0 + tau * self.freq)
 
-    def __call__(self, x, gap=1):
-        """Filter the next value `x`; `gap` frames since the last one."""
-        x = np.asarray(x, dtype=np.float64)
+    def __call__(self, x, gap: int = 1) -> np.ndarray:
+        """Filter the next value `x` (an array of the first one's shape, finite); `gap` frames since the last one."""
+        gap = as_count(gap, "gap", minimum=1)
+        try:
+            x = np.asarray(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ShapeError(f"x: expected numbers, got {x!r:.80}") from None
+        if not np.all(np.isfinite(x)):
+            raise ShapeError("x: contains NaN or inf")
         if self._x is None:
             self._x, self._dx = x.copy(), np.zeros_like(x)
             return x.copy()
-        dt_freq = self.freq / max(int(gap), 1)
+        if x.shape != self._x.shape:
+            raise ShapeError(f"x: of shape {x.shape}, the filter's values are {self._x.shape} (reset it first)")
+        dt_freq = self.freq / gap
         dx = (x - self._x) * dt_freq
         a_d = 1.0 / (1.0 + dt_freq / (2.0 * math.pi * self.d_cutoff))
         self._dx = a_d * dx + (1.0 - a_d) * self._dx
@@ -118,7 +121,8 @@ class LandmarkSmoother:
     (3, 2)
     """
 
-    def __init__(self, freq=25.0, min_cutoff=1.0, beta=0.2, pose_min_cutoff=1.0, pose_beta=1.0, d_cutoff=1.0):
+    def __init__(self, freq: float = 25.0, min_cutoff: float = 1.0, beta: float = 0.2, pose_min_cutoff: float = 1.0,
+                 pose_beta: float = 1.0, d_cutoff: float = 1.0):
         self.shape_filter = OneEuroFilter(freq, min_cutoff, beta, d_cutoff)
         self.pose_filter = OneEuroFilter(freq, pose_min_cutoff, pose_beta, d_cutoff)
         self.reset()
@@ -129,9 +133,12 @@ class LandmarkSmoother:
         self.shape_filter.reset()
         self.pose_filter.reset()
 
-    def __call__(self, points, gap=1):
-        """The smoothed version of the next `points`; `gap` frames since the last call."""
+    def __call__(self, points, gap: int = 1) -> np.ndarray:
+        """The smoothed version of the next `points` (as many as the first ones); `gap` frames since the last call."""
         pts = as_points(points, name="points")
+        gap = as_count(gap, "gap", minimum=1)
+        if self._ref is not None and len(pts) != len(self._ref):
+            raise ShapeError(f"points: {len(pts)} points, the smoother follows {len(self._ref)} (reset it first)")
         if self._ref is None:
             self._ref = pts - pts.mean(axis=0)
             self._size = max(float(np.sqrt(np.mean(np.sum(self._ref ** 2, axis=1)))), 1e-9)

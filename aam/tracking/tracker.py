@@ -41,12 +41,13 @@ import cv2
 import numpy as np
 
 from ..detection import detect_faces
-from ..errors import ParameterError, ParameterTypeError
+from ..errors import FitError, ParameterError, ParameterTypeError
 from ..fitting.criteria import parse_criteria
 from ..fitting.fitter import fitter_settings
-from ..fitting.protocol import MODEL_KINDS, LandmarkModel
+from ..fitting.protocol import MODEL_KINDS, LandmarkModel, check_calibration
+from ..limits import MAX_STARTS
 from ..shape_model import chi_bound
-from ..validation import as_count, as_points, check_image
+from ..validation import as_choice, as_count, as_number, as_points, as_positive, check_image
 from .motion import predict_shape
 from .smoothing import make_smoother
 
@@ -198,6 +199,7 @@ class Tracker:
         self.model = model
         self.is_aam = model.kind == "AAM"
         self.criteria = tuple(criteria)
+        fps = as_positive(fps, "fps")
         self.n_shape = None if n_shape is None else as_count(n_shape, "n_shape")
         self.n_appearance = None if n_appearance is None else as_count(n_appearance, "n_appearance")
         if self.is_aam:
@@ -217,18 +219,13 @@ class Tracker:
             raise ParameterTypeError(f"detector: expected a callable frame -> boxes, got {type(detector).__name__}")
         self.detector = detector
         self.smoother = make_smoother(smoothing, fps)
-        if not 0.0 <= float(motion) <= 1.5:
-            raise ParameterError(f"motion: expected a damping in [0, 1.5], got {motion!r}")
-        self.motion = float(motion)
-        self.reacquire_starts = int(reacquire_starts)
-        if int(redetect_every) < 1:
-            raise ParameterError(f"redetect_every: expected an integer >= 1, got {redetect_every!r}")
-        self.redetect_every = int(redetect_every)
-        if box_kind not in ("detector", "landmarks"):
-            raise ParameterError(f"box_kind: expected 'detector' or 'landmarks', got {box_kind!r}")
+        self.motion = as_number(motion, "motion", 0.0, 1.5)
+        self.reacquire_starts = as_count(reacquire_starts, "reacquire_starts", 1, MAX_STARTS, "aam.limits.MAX_STARTS")
+        self.redetect_every = as_count(redetect_every, "redetect_every", minimum=1)
+        box_kind = as_choice(box_kind, ("detector", "landmarks"), "box_kind")
         relations = getattr(model, "meta", {}).get("box_init", {}) or {}
         self.box_kind = box_kind if relations.get(box_kind) is not None else "landmarks"
-        self.max_candidates = max(1, int(max_candidates))
+        self.max_candidates = as_count(max_candidates, "max_candidates", minimum=1)
         self.thresholds = self._thresholds(thresholds)
         self.reset()
 
@@ -241,17 +238,19 @@ class Tracker:
 
     def _thresholds(self, given):
         if given is not None:
-            try:
-                out = {"residual": float(given["residual"]), "mahalanobis": float(given["mahalanobis"])}
-            except (KeyError, TypeError, ValueError):
-                raise ParameterError("thresholds: expected a dict with 'residual' and 'mahalanobis'") from None
-            out["residual_typical"] = float(given.get("residual_typical", 0.5 * out["residual"]))
+            if not isinstance(given, dict) or "residual" not in given or "mahalanobis" not in given:
+                raise ParameterError("thresholds: expected a dict with 'residual' and 'mahalanobis'")
+            out = {key: as_number(given[key], f"thresholds: {key}", 0.0, infinite=True)
+                   for key in ("residual", "mahalanobis")}
+            typical = given.get("residual_typical", 0.5 * out["residual"])
+            out["residual_typical"] = as_number(typical, "thresholds: residual_typical", 0.0, infinite=True)
             out["source"] = "given"
             return out
         stored = getattr(self.model, "meta", {}).get("tracking")
         if isinstance(stored, dict):
-            for entry in stored.get("calibrations", []):
-                if entry.get("config") == self.config():
+            for i, entry in enumerate(stored.get("calibrations", [])):
+                if isinstance(entry, dict) and entry.get("config") == self.config():
+                    entry = check_calibration(entry, f"model.meta['tracking'] calibration {i}")
                     return {"residual": float(entry["residual"]), "mahalanobis": float(entry["mahalanobis"]),
                             "residual_typical": float(entry["residual_typical"]), "source": "calibrated"}
         return _default_thresholds(self.model, self.track_fitter)
@@ -306,10 +305,21 @@ class Tracker:
         return self.track_fitter.fit(image, initial_shape=start, criteria=self.criteria, n_starts=1, regress=False,
                                      keep_history=False)
 
+    def _fit_or_none(self, image, start):
+        """:meth:`fit_frame`, or None when the start lies off the image (there is nothing to track there)."""
+        try:
+            return self.fit_frame(image, start)
+        except FitError:
+            return None
+
     def _fit_full(self, image, start, n_starts):
-        if self.is_aam:
-            return self.full_fitter.fit(image, initial_shape=start, n_starts=n_starts, keep_history=False)
-        return self.full_fitter.fit(image, initial_shape=start, keep_history=False)
+        """The full fit from `start`, or None when it lies off the image."""
+        try:
+            if self.is_aam:
+                return self.full_fitter.fit(image, initial_shape=start, n_starts=n_starts, keep_history=False)
+            return self.full_fitter.fit(image, initial_shape=start, keep_history=False)
+        except FitError:
+            return None
 
     def plausible(self, result, image_shape: tuple) -> bool:
         """Whether a fit looks like a face: residual and Mahalanobis within the thresholds,
@@ -344,15 +354,22 @@ class Tracker:
         best = None
         for start in starts[: self.max_candidates]:
             full = self._fit_full(frame, start, self.reacquire_starts)
-            if full.status == "diverged":
+            if full is None or full.status == "diverged":
                 continue
-            check = self.fit_frame(frame, full.points)
+            check = self._fit_or_none(frame, full.points)
             if self.plausible(check, frame.shape[:2]) and (best is None or check.residual < best.residual):
                 best = check
         return best
 
     def _detect_starts(self, frame):
-        boxes = np.asarray(self.detector(frame), dtype=np.float64).reshape(-1, 4)
+        found = self.detector(frame)
+        try:
+            boxes = np.asarray(found, dtype=np.float64)
+        except (TypeError, ValueError):
+            boxes = np.zeros((1, 0))
+        if boxes.ndim == 0 or (boxes.size or boxes.ndim > 1) and (boxes.ndim > 2 or boxes.shape[-1] != 4):
+            raise ParameterError(f"detector: expected (K, 4) boxes (x, y, w, h), got {found!r:.80}")
+        boxes = boxes.reshape(-1, 4)
         starts = []
         for box in boxes:
             if box[2] > 0 and box[3] > 0 and np.isfinite(box).all():
@@ -390,7 +407,7 @@ class Tracker:
             if kind == "box":
                 result = self._acquire(frame, [start])
             else:
-                r = self.fit_frame(frame, start)
+                r = self._fit_or_none(frame, start)
                 result = r if self.plausible(r, frame.shape[:2]) else self._acquire(frame, [start])
             fit_ms += 1e3 * (time.perf_counter() - tf)
             state = "reacquired" if result is not None else "lost"
@@ -401,7 +418,7 @@ class Tracker:
             else:
                 start = prev
             tf = time.perf_counter()
-            r = self.fit_frame(frame, start)
+            r = self._fit_or_none(frame, start)
             fit_ms += 1e3 * (time.perf_counter() - tf)
             if self.plausible(r, frame.shape[:2]):
                 result, state = r, "tracking"
