@@ -168,6 +168,11 @@ def cases(folder):
         finally:
             model().meta.pop("tracking")
 
+    def diverged(result):
+        if result.status != "diverged" or result.converged:
+            raise AssertionError(f"status {result.status}")
+        return result
+
     def calibrate(**options):
         return lambda: calibrate_tracking(model(), images()[:4], shapes()[:4], store=False, **options)
 
@@ -371,6 +376,9 @@ def cases(folder):
     add("ASM fit initial shape 10**6 px away", lambda: asm().fit(image(), initial_shape=far_shape(1e6)))
     add("ASM fit box half off the image", fit_asm(box=(-60.0, 60.0, 130.0, 130.0)), "ok")
     add("tracking a face off the frame", tracking_off_the_frame, "ok")
+    add("AAM fit box of 1e-3 px: diverged", lambda: diverged(model().fit(image(), box=(100, 100, 1e-3, 1e-3))), "ok")
+    add("ASM fit box of 1e-3 px: diverged", lambda: diverged(asm().fit(image(), box=(100, 100, 1e-3, 1e-3))), "ok")
+    add("AAM fit a 1 x 50 image", lambda: model().fit(np.zeros((1, 50), np.uint8), box=(0, 0, 2, 2)))
 
     # -- 4. model files that load but are broken ---------------------------------------------------
     add("AAM file: nan in the mean shape", broken("AAM", set_array("shape_mean", with_nan)))
@@ -408,6 +416,8 @@ def cases(folder):
     add("AAM file: frame size negative",
         broken("AAM", lambda meta, arrays: meta["levels"][1].__setitem__("frame_size", [-5, 40])))
     add("AAM file: scales decreasing", broken("AAM", lambda meta, arrays: meta["levels"][0].__setitem__("scale", 2.0)))
+    add("AAM file: scales not increasing",
+        broken("AAM", lambda meta, arrays: meta["levels"][1].__setitem__("scale", meta["levels"][0]["scale"])))
     add("AAM file: scale nan", broken("AAM", lambda meta, arrays: meta["levels"][0].__setitem__("scale", nan)))
     add("AAM file: scale a string", broken("AAM", lambda meta, arrays: meta["levels"][0].__setitem__("scale", "x")))
     add("AAM file: 100 levels", broken("AAM", lambda meta, arrays: meta.__setitem__("levels", meta["levels"] * 50)))
