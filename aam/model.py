@@ -36,7 +36,7 @@ from .evaluation import bounding_box, perturbed_box
 from .features import FEATURES, compute_features, downscale, n_channels
 from .fitting.algorithms import LevelData
 from .fitting.fitter import Fitter, fitter_settings
-from .fitting.protocol import check_model_meta
+from .fitting.protocol import check_model_meta, model_file_errors
 from .fitting.result import FitResult
 from .fitting.views import fit_region, level_view
 from .geometry import as_similarity, fit_similarity, fitted_scale, similarity_scale
@@ -533,7 +533,7 @@ class AAM:
         ModelFileError
             Naming `path` and what is wrong.
         """
-        try:
+        with model_file_errors(path, "AAM"):
             n_points = as_count(meta["n_points"], "n_points")
             contours = meta.get("contours", [])
             shape_model = ShapeModel.from_arrays(arrays, "shape_", contours)
@@ -568,14 +568,6 @@ class AAM:
                 regressor = StartRegressor.from_arrays(arrays, "start_", start["n_stages"], n_shape,
                                                        levels[0].texture.pca.mean.size, n_points, path)
             return cls(shape_model, levels, features, meta.get("training", {}), regressor)
-        except ModelFileError:
-            raise
-        except AAMError as exc:
-            raise ModelFileError(f"{path}: {exc}") from None
-        except KeyError as exc:
-            raise ModelFileError(f"{path}: incomplete AAM model file (no {exc})") from None
-        except (TypeError, ValueError, IndexError, AttributeError) as exc:
-            raise ModelFileError(f"{path}: inconsistent AAM model file ({type(exc).__name__}: {exc})") from None
 
 
 #: Defaults of the start regression (``AAM.train(start_regression=...)``).

@@ -29,10 +29,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..boxes import BOX_KINDS, box_relation, shape_in_box
-from ..errors import AAMError, ModelFileError, ParameterError, ParameterTypeError
+from ..errors import ModelFileError, ParameterError, ParameterTypeError
 from ..evaluation import bounding_box
 from ..evaluation import face_size as face_size_of
-from ..fitting.protocol import check_model_meta
+from ..fitting.protocol import check_model_meta, model_file_errors
 from ..fitting.result import FitResult
 from ..geometry import fit_similarity, similarity_scale
 from ..landmarks import default_contours, validate_contours
@@ -383,7 +383,7 @@ class ASM:
         ModelFileError
             Naming `path` and what is wrong.
         """
-        try:
+        with model_file_errors(path, "ASM"):
             n = as_count(meta["n_points"], "n_points", minimum=1)
             n_levels = as_count(meta["n_levels"], "n_levels", 1, MAX_LEVELS, "aam.limits.MAX_LEVELS")
             training = meta.get("training", {})
@@ -397,14 +397,6 @@ class ASM:
             icovs = [arrays[f"level{i}_profile_icov"] for i in range(n_levels)]
             return cls(shape_model, means, icovs, meta["profile_length"], meta["search_length"],
                        meta["reference_scale"], training)
-        except ModelFileError:
-            raise
-        except AAMError as exc:
-            raise ModelFileError(f"{path}: {exc}") from None
-        except KeyError as exc:
-            raise ModelFileError(f"{path}: incomplete ASM model file (no {exc})") from None
-        except (TypeError, ValueError, IndexError, AttributeError) as exc:
-            raise ModelFileError(f"{path}: inconsistent ASM model file ({type(exc).__name__}: {exc})") from None
 
 
 def _profile_length(value) -> int:

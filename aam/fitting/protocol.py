@@ -20,19 +20,20 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from ..boxes import check_relation
-from ..errors import ParameterError, ParameterTypeError
+from ..errors import AAMError, ModelFileError, ParameterError, ParameterTypeError
 from ..validation import as_number
 from .result import FitResult
 
 __all__ = ["LandmarkModel", "LandmarkFitter", "MODEL_KINDS", "check_model_meta", "check_calibration",
-           "CALIBRATION_KEYS"]
+           "model_file_errors", "CALIBRATION_KEYS"]
 
 #: The thresholds a calibration entry of ``meta["tracking"]["calibrations"]`` holds (besides its ``config``).
 CALIBRATION_KEYS = ("residual", "mahalanobis", "residual_typical")
@@ -148,3 +149,20 @@ def check_model_meta(meta, name: str = "meta") -> dict:
         for i, entry in enumerate(calibrations):
             check_calibration(entry, f"{name}: tracking calibration {i}")
     return dict(meta)
+
+
+@contextlib.contextmanager
+def model_file_errors(path: str, kind: str) -> Iterator[None]:
+    """Turn what goes wrong while a model of `kind` is built from the file `path` (a ``from_model_file``)
+    into one :class:`~aam.errors.ModelFileError` naming the file: a check's message, a missing entry or array,
+    an entry of the wrong type."""
+    try:
+        yield
+    except ModelFileError:
+        raise
+    except AAMError as exc:
+        raise ModelFileError(f"{path}: {exc}") from None
+    except KeyError as exc:
+        raise ModelFileError(f"{path}: incomplete {kind} model file (no {exc})") from None
+    except (TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise ModelFileError(f"{path}: inconsistent {kind} model file ({type(exc).__name__}: {exc})") from None
