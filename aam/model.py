@@ -228,6 +228,14 @@ class AAM:
         Returns
         -------
         AAM
+
+        Raises
+        ------
+        ParameterTypeError, ParameterError
+            For an option of the wrong type or value, or past a limit (:mod:`aam.limits`), before any work.
+        ShapeError
+            For landmarks that are not ``(N, 2)`` point sets of one N, or shapes (textures) that do not
+            vary beyond their pose (:data:`aam.pca.NO_VARIATION`): there is nothing to model.
         """
         start = time.perf_counter()
         images, shapes = check_training_set(images, shapes, min_points=3)
@@ -410,6 +418,11 @@ class AAM:
         Returns
         -------
         FitResult
+
+        Raises
+        ------
+        FitError
+            When less than a quarter of the start lies on the image; see :meth:`aam.fitting.Fitter.fit`.
         """
         return self.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance).fit(
             image, box=box, initial_shape=initial_shape, criteria=criteria, n_starts=n_starts, regress=regress,

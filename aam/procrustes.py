@@ -108,6 +108,8 @@ def generalized_procrustes(shapes, *, max_iter: int = 100, tol: float = 1e-10) -
     """
     max_iter = as_count(max_iter, "max_iter", 1, MAX_ITERATIONS, "aam.limits.MAX_ITERATIONS")
     tol = as_number(tol, "tol", 0.0)
+    if isinstance(shapes, (str, bytes)) or not hasattr(shapes, "__iter__"):
+        raise ShapeError(f"shapes: expected a sequence of (N, 2) shapes, got {type(shapes).__name__}")
     shapes = [as_points(s, name=f"shapes[{i}]") for i, s in enumerate(shapes)]
     if len(shapes) < 2:
         raise ShapeError(f"shapes: need at least 2 shapes for Procrustes analysis, got {len(shapes)}")

@@ -164,7 +164,10 @@ class TextureModel:
 
     def to_intensity(self, texture: ArrayLike) -> np.ndarray:
         """Map a normalised texture to gray levels with the training average gain and bias."""
-        return np.asarray(texture) * self.intensity[1] + self.intensity[0]
+        try:
+            return np.asarray(texture, dtype=np.float64) * self.intensity[1] + self.intensity[0]
+        except (TypeError, ValueError):
+            raise ShapeError("texture: not a numeric array") from None
 
     def project(self, texture: ArrayLike, *, return_photometric: bool = False):
         """Coordinates `b` (sigma units) of a raw texture.

@@ -190,6 +190,13 @@ class ASM:
         Returns
         -------
         ASM
+
+        Raises
+        ------
+        ParameterTypeError, ParameterError
+            For an option of the wrong type or value, or past a limit, before any work.
+        ShapeError
+            For shapes that do not vary beyond their pose (:data:`aam.pca.NO_VARIATION`).
         """
         start = time.perf_counter()
         images, shapes = check_training_set(images, shapes)

@@ -34,6 +34,7 @@ import functools
 import numpy as np
 
 from ..jit import kernel
+from ..landmarks.contours import validate_contours
 
 __all__ = ["profile_rows", "normalised_profiles", "sample_profiles", "row_normals", "sample_strips",
            "bilinear_replicated", "TINY"]
@@ -59,6 +60,7 @@ def profile_rows(contours, n_points: int) -> dict:
         no contour, whose rows ``Nc .. Nc+Ni-1`` look along the model x axis
         and ``Nc+Ni .. R-1`` along its y axis.
     """
+    contours = validate_contours(contours, n_points)
     prev = np.full(n_points, -1)
     nxt = np.full(n_points, -1)
     for idx, closed in contours:

@@ -133,7 +133,13 @@ class ASMFitter:
         -------
         FitResult
             ``params["appearance"]`` is empty; ``residual`` is the mean profile
-            Mahalanobis distance at the final shape (finest level).
+            Mahalanobis distance at the final shape (finest level); ``status`` is
+            ``"diverged"`` when it ended with less than a quarter of its landmarks on the image.
+
+        Raises
+        ------
+        FitError
+            When less than a quarter of the start lies on the image (naming the box and the image size).
         """
         t_start = time.perf_counter()
         asm = self.model

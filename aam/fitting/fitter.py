@@ -235,6 +235,17 @@ class Fitter:
         Returns
         -------
         FitResult
+            ``status`` is ``"diverged"`` when the fit ended with less than a quarter of its landmarks
+            on the image (:data:`aam.validation.MIN_ON_IMAGE`).
+
+        Raises
+        ------
+        ParameterTypeError, ParameterError
+            For an option of the wrong type or value (naming it).
+        ImageError
+            For an image that is not one, or smaller than 2 x 2 pixels.
+        FitError
+            When less than a quarter of the start lies on the image (naming the box and the image size).
         """
         t_start = time.perf_counter()
         model, method = self.model, self.settings.method
@@ -319,6 +330,8 @@ def _coordinates(shape_model, shape, c):
 def fit(model, image: np.ndarray, *, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
         **fit_options) -> FitResult:
     """Fit `model` to `image`: :meth:`aam.AAM.fit` (the model's :class:`Fitter` for these settings)."""
+    if getattr(model, "kind", None) != "AAM":
+        raise ParameterTypeError(f"model: expected an aam.AAM, got {type(model).__name__}")
     return model.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance).fit(
         image, **fit_options)
 
