@@ -397,25 +397,22 @@ def test_any_text_is_a_pts_or_a_named_error(folder, text):
     only_our_errors(read_boxes, path)
 
 
-# What the suite finds past the readers' part, at more examples (AAM_FUZZ_EXAMPLES=3000): the model
-# classes build a model from metadata that read_model_file accepts as JSON, and some values escape
-# as builtin exceptions or allocate what they declare. Kept here as reproducers, expected to fail
-# until aam/model.py, aam/asm/model.py and the warp check them (issue 18, the model-file part).
+# Metadata that read_model_file accepts as JSON but the model classes must refuse: values that
+# once escaped from AAM / ASM as builtin exceptions or allocated what they declared.
 MODEL_CLASS_ESCAPES = [
-    ("AAM", ("training",), [0, 0]),                          # AAM.__init__: dict(meta) outside the try
-    ("AAM", ("n_points",), float("inf")),                    # int(inf): OverflowError is not caught
+    ("AAM", ("training",), [0, 0]),                          # dict(meta) of a list
+    ("AAM", ("n_points",), float("inf")),                    # int(inf)
     ("AAM", ("levels", 0, "frame_size", 0), float("inf")),   # the warp: int(inf)
-    ("AAM", ("levels", 1, "frame_size", 1), 10 ** 9),        # MAX_FRAME_PIXELS not checked: MemoryError
+    ("AAM", ("levels", 1, "frame_size", 1), 10 ** 9),        # past MAX_FRAME_PIXELS: MemoryError
     ("AAM", ("start_regression", "n_stages"), float("inf")),
-    ("ASM", ("training", "noise"), [[1, 2]]),                # float(list) outside the try
+    ("ASM", ("training", "noise"), [[1, 2]]),                # float(list)
 ]
 
 
 @pytest.mark.parametrize("kind,path,value", MODEL_CLASS_ESCAPES)
-@pytest.mark.xfail(raises=(TypeError, ValueError, OverflowError, MemoryError), strict=False,
-                   reason="the model classes, not the readers: see MODEL_CLASS_ESCAPES")
-def test_model_metadata_the_model_classes_trip_on(models, folder, kind, path, value):
+def test_model_metadata_the_model_classes_refuse(models, folder, kind, path, value):
     meta, arrays = models[kind]
     file = folder / "escape.npz"
     file.write_bytes(npz_bytes(replaced(meta, path, value), arrays))
-    only_our_errors(aam.load_model, file)
+    with pytest.raises(aam.ModelFileError, match="escape.npz"):
+        aam.load_model(file)
