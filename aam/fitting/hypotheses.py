@@ -110,7 +110,7 @@ class Hypotheses:
         self.algo, self.feat = algo, feat
         c, pose = d.project_shape(shapes, c)
         shapes = d.shape_of(c, pose)
-        self.textures = normalise_textures(d.warp.sample(feat, shapes))
+        self.textures = normalise_textures(d.warp.sample_shapes(feat, shapes))
         self.fresh = np.ones(len(shapes), bool)          # textures[k] is what shapes[k] samples
         start = algo.start(self.textures)
         self.stateful = start is not None
@@ -185,9 +185,9 @@ class Hypotheses:
         d = self.algo.d
         shapes = self.search.current.shapes
         if len(which) == len(shapes):
-            self.textures = normalise_textures(d.warp.sample(self.feat, shapes))
+            self.textures = normalise_textures(d.warp.sample_shapes(self.feat, shapes))
         elif len(which):
-            self.textures[which] = normalise_textures(d.warp.sample(self.feat, shapes[which]))
+            self.textures[which] = normalise_textures(d.warp.sample_shapes(self.feat, shapes[which]))
         self.fresh[which] = True
 
     def settle(self) -> np.ndarray:

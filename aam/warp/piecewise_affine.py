@@ -321,6 +321,20 @@ class PiecewiseAffineWarp:
         shapes = shape[None] if single else shape
         if shapes.ndim != 3 or shapes.shape[1:] != (self.n_points, 2):
             raise ShapeError(f"shape: expected ({self.n_points}, 2) points, got {shape.shape}")
+        out = self.sample_shapes(image, np.ascontiguousarray(shapes), interpolation=interpolation)
+        return out[0] if single else out
+
+    def sample_shapes(self, image: np.ndarray, shapes: np.ndarray, *, interpolation: int = cv2.INTER_LINEAR
+                      ) -> np.ndarray:
+        """:meth:`sample` without its checks, for the fitting loops: `image` an image
+        :func:`~aam.validation.check_image` passes, of at most 4 channels, and `shapes` a
+        float64 ``(K, N, 2)`` array; returns ``(K, P)`` / ``(K, P, C)``.
+
+        Raises
+        ------
+        ShapeError
+            When a shape holds NaN or an infinity.
+        """
         if not np.isfinite(shapes).all():
             raise ShapeError("shape: contains NaN or inf")
         k, n = len(shapes), self.n_pixels
@@ -335,8 +349,7 @@ class PiecewiseAffineWarp:
             raise ImageError(f"image: cannot be sampled (dtype {image.dtype}, shape {image.shape}): "
                              f"{str(exc).strip().splitlines()[-1]}") from None
         out = out.reshape((rows * _REMAP_WIDTH,) + image.shape[2:])[:total]
-        out = out.reshape((k, n) + image.shape[2:]).astype(np.float32, copy=False)
-        return out[0] if single else out
+        return out.reshape((k, n) + image.shape[2:]).astype(np.float32, copy=False)
 
     def to_frame(self, texture: ArrayLike, fill: float = 0.0) -> np.ndarray:
         """Lay a texture ``(P,)`` / ``(P, C)`` out as an image of the frame (`fill` outside the
