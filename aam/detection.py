@@ -1,13 +1,27 @@
-"""Face detection with OpenCV's Haar cascade, for starting fits and tracks.
+"""Face detection, for starting fits and tracks: BlazeFace (default) or OpenCV's Haar cascade.
+
+=================== ============================================================================
+``"blazeface"``     both BlazeFace networks (:mod:`aam.blazeface`): faces from about 4% of the
+                    image's longer side up; on the 300-W crops it finds every face (LFPW test
+                    224 of 224, HELEN train 870 of 870), where Haar finds 99.6% and 93.9%
+``"blazeface-front"`` the short-range network only: faces from about a tenth of the image up, in
+                    a third of the time (webcams, portraits, face crops)
+``"haar"``          ``haarcascade_frontalface_default.xml``: frontal faces only, slower
+=================== ============================================================================
+
+A model records which detector its detector-box relation was learnt for
+(:func:`aam.boxes.detector_name`); fits and tracks without a box use that one.
 
 Examples
 --------
 >>> image, truth = aam.load_dataset("data/synthetic/test")[0]
 >>> faces = detect_faces(image)
->>> faces.tolist()
-[[79, 10, 144, 144]]
->>> best_match(faces, aam.evaluation.bounding_box(truth)).tolist()      # the face of these landmarks
-[79.0, 10.0, 144.0, 144.0]
+>>> faces.round().tolist()
+[[93.0, 37.0, 116.0, 116.0]]
+>>> best_match(faces, aam.evaluation.bounding_box(truth)).round().tolist()      # the face of these landmarks
+[93.0, 37.0, 116.0, 116.0]
+>>> detect_faces(image, detector="haar").tolist()
+[[79.0, 10.0, 144.0, 144.0]]
 """
 
 from __future__ import annotations
@@ -18,10 +32,16 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .blazeface import BlazeFace
 from .errors import AAMError, ParameterError, ParameterTypeError, ShapeError
-from .validation import as_count, as_gray, as_list, as_number
+from .validation import as_choice, as_count, as_gray, as_list, as_number, check_image
 
-__all__ = ["detect_faces", "best_match"]
+__all__ = ["detect_faces", "best_match", "DETECTORS", "DEFAULT_DETECTOR"]
+
+#: The detectors :func:`detect_faces` runs.
+DETECTORS = ("blazeface", "blazeface-front", "haar")
+#: The detector used when none is named (and the one models learn their detector relation for).
+DEFAULT_DETECTOR = "blazeface"
 
 _CASCADES = {}
 
@@ -37,23 +57,27 @@ def _cascade(name):
     return _CASCADES[name]
 
 
-def detect_faces(image: np.ndarray, *, scale_factor: float = 1.1, min_neighbors: int = 4,
-                 min_size: tuple[int, int] = (30, 30),
+def detect_faces(image: np.ndarray, *, detector: str = DEFAULT_DETECTOR, min_score: float = 0.5,
+                 scale_factor: float = 1.1, min_neighbors: int = 4, min_size: tuple[int, int] = (30, 30),
                  cascade: str = "haarcascade_frontalface_default.xml") -> np.ndarray:
-    """Detect frontal faces; boxes ``(x, y, w, h)``, largest first.
+    """Detect faces; boxes ``(x, y, w, h)``, largest first.
 
     Parameters
     ----------
     image : ndarray
         Gray or BGR, as OpenCV loads it.
+    detector : {"blazeface", "blazeface-front", "haar"}
+        Which detector (see the module's table).
+    min_score : float
+        BlazeFace: the score (0 to 1) a face needs.
     scale_factor, min_neighbors, min_size
-        As for ``cv2.CascadeClassifier.detectMultiScale``.
+        Haar: as for ``cv2.CascadeClassifier.detectMultiScale``.
     cascade : str
-        File name in ``cv2.data.haarcascades``.
+        Haar: the file name in ``cv2.data.haarcascades``.
 
     Returns
     -------
-    (K, 4) int ndarray
+    (K, 4) float ndarray
         ``(x, y, w, h)`` per face; ``(0, 4)`` when there is none.
 
     Raises
@@ -61,10 +85,28 @@ def detect_faces(image: np.ndarray, *, scale_factor: float = 1.1, min_neighbors:
     ImageError
         When `image` is not an image.
     ParameterError
-        For a `scale_factor` not above 1, a negative count or size, a `cascade` that is a path.
+        For an unknown detector, a score outside [0, 1], a `scale_factor` not above 1, a negative
+        count or size, a `cascade` that is a path.
     AAMError
-        When the cascade file cannot be loaded.
+        When the cascade or network file cannot be loaded.
     """
+    detector = as_choice(detector, DETECTORS, "detector")
+    if detector == "haar":
+        faces = _haar(image, scale_factor, min_neighbors, min_size, cascade)
+    else:
+        check_image(image)
+        min_score = as_number(min_score, "min_score", 0.0, 1.0)
+        faces, _ = BlazeFace.load("front").detect(image, min_score=min_score)
+        if detector == "blazeface":
+            far, _ = BlazeFace.load("back").detect(image, min_score=min_score)
+            # the short-range box where both networks find a face, the long-range one where only it does
+            new = [box for box in far if len(faces) == 0 or _iou(faces, box).max() <= 0.3]
+            faces = np.vstack([faces] + [np.array(new).reshape(-1, 4)])
+    faces = np.asarray(faces, dtype=np.float64).reshape(-1, 4)
+    return faces[np.argsort(-faces[:, 2] * faces[:, 3], kind="stable")]
+
+
+def _haar(image, scale_factor, min_neighbors, min_size, cascade):
     scale_factor = as_number(scale_factor, "scale_factor", 1.0, open_minimum=True)
     min_neighbors = as_count(min_neighbors, "min_neighbors")
     size = as_list(min_size, "min_size")
@@ -77,10 +119,17 @@ def detect_faces(image: np.ndarray, *, scale_factor: float = 1.1, min_neighbors:
         raise ParameterError(f"cascade: expected a file name in cv2.data.haarcascades, not a path, got {cascade!r}")
     gray = as_gray(image)
     gray8 = np.clip(gray, 0, 255).astype(np.uint8)
-    faces = _cascade(cascade).detectMultiScale(gray8, scaleFactor=scale_factor, minNeighbors=min_neighbors,
-                                               minSize=size)
-    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 4)
-    return faces[np.argsort(-faces[:, 2] * faces[:, 3], kind="stable")]
+    return _cascade(cascade).detectMultiScale(gray8, scaleFactor=scale_factor, minNeighbors=min_neighbors,
+                                              minSize=size)
+
+
+def _iou(boxes: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Intersection over union of each of `boxes` (K, 4) with `box` (4,)."""
+    x, y, w, h = box
+    ix = np.clip(np.minimum(boxes[:, 0] + boxes[:, 2], x + w) - np.maximum(boxes[:, 0], x), 0, None)
+    iy = np.clip(np.minimum(boxes[:, 1] + boxes[:, 3], y + h) - np.maximum(boxes[:, 1], y), 0, None)
+    inter = ix * iy
+    return inter / (boxes[:, 2] * boxes[:, 3] + w * h - inter)
 
 
 def best_match(boxes: ArrayLike, reference: ArrayLike) -> np.ndarray | None:
@@ -113,10 +162,7 @@ def best_match(boxes: ArrayLike, reference: ArrayLike) -> np.ndarray | None:
         raise ShapeError(f"reference: width and height must be positive and finite, got {[x, y, w, h]}")
     if len(boxes) == 0:
         return None
-    ix = np.clip(np.minimum(boxes[:, 0] + boxes[:, 2], x + w) - np.maximum(boxes[:, 0], x), 0, None)
-    iy = np.clip(np.minimum(boxes[:, 1] + boxes[:, 3], y + h) - np.maximum(boxes[:, 1], y), 0, None)
-    inter = ix * iy
-    iou = inter / (boxes[:, 2] * boxes[:, 3] + w * h - inter)
+    iou = _iou(boxes, np.array([x, y, w, h]))
     i = int(np.argmax(iou))
     return boxes[i] if iou[i] > 0.2 else None
 

@@ -352,6 +352,11 @@ def test_detection_facemark_features_geometry(model, train):
                            ({"min_neighbors": -1}, ParameterError), ({"min_size": (-1, 5)}, ParameterError),
                            ({"cascade": "../../../etc/passwd"}, ParameterError), ({"cascade": 5}, ParameterTypeError)]:
         with pytest.raises(error):
+            aam.detect_faces(image, detector="haar", **options)
+    for options, error in [({"detector": "dlib"}, ParameterError), ({"detector": ["haar"]}, ParameterTypeError),
+                           ({"min_score": 1.5}, ParameterError), ({"min_score": float("nan")}, ParameterError),
+                           ({"min_score": "0.5"}, ParameterTypeError)]:
+        with pytest.raises(error, match=next(iter(options))):
             aam.detect_faces(image, **options)
     with pytest.raises(ShapeError):
         aam.detection.best_match([[0, 0, 0, 0]], [0, 0, 10, 10])
