@@ -5,7 +5,9 @@ how: the *box relation* ``[k, ox, oy]`` puts the mean at scale
 ``k (w + h) / 2`` with its centre at ``(x + w/2 + ox w, y + h/2 + oy h)``,
 the medians over the training set of the similarity taking the mean onto
 each shape. One relation is learnt for landmark bounding boxes and, when
-the face detector finds the training faces, one for its boxes.
+the face detector finds the training faces, one for its boxes; the model
+records which detector that was (:func:`detector_name`), and a fit given no
+box detects the face with it (:func:`detected_faces`).
 
 Examples
 --------
@@ -23,13 +25,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .detection import best_match, detect_faces
-from .errors import ParameterError, ShapeError
+from .detection import DEFAULT_DETECTOR, DETECTORS, best_match, detect_faces
+from .errors import FitError, ParameterError, ShapeError
 from .evaluation import bounding_box
 from .geometry import fit_similarity
 from .validation import as_count
 
-__all__ = ["check_box", "check_relation", "box_relation", "shape_in_box", "detector_relation", "BOX_KINDS"]
+__all__ = ["check_box", "check_relation", "box_relation", "shape_in_box", "detector_relation", "detector_name",
+           "detected_faces", "BOX_KINDS"]
 
 #: What a box given to a fit can be: a landmark bounding box, or a face detector's box.
 BOX_KINDS = ("landmarks", "detector")
@@ -103,16 +106,46 @@ def shape_in_box(mean: np.ndarray, box: ArrayLike, relation) -> np.ndarray:
     return mean * scale + centre
 
 
-def detector_relation(mean: np.ndarray, grays, shapes, min_matches: int = 5) -> list[float] | None:
-    """The box relation of the Haar detector's boxes (:func:`aam.detect_faces`), or None when it
+def detector_relation(mean: np.ndarray, images, shapes, min_matches: int = 5,
+                      detector: str = DEFAULT_DETECTOR) -> list[float] | None:
+    """The box relation of `detector`'s boxes (:func:`aam.detect_faces`), or None when it
     finds fewer than `min_matches` of the training faces (each matched to its landmark box)."""
     min_matches = as_count(min_matches, "min_matches", minimum=1)
     matched_shapes, matched_boxes = [], []
-    for g, s in zip(grays, shapes):
-        box = best_match(detect_faces(g), bounding_box(s))
+    for image, s in zip(images, shapes):
+        box = best_match(detect_faces(image, detector=detector), bounding_box(s))
         if box is not None:
             matched_shapes.append(s)
             matched_boxes.append(box)
     if len(matched_boxes) < min(min_matches, len(shapes)):
         return None
     return box_relation(mean, matched_shapes, matched_boxes)
+
+
+def detector_name(meta: dict) -> str | None:
+    """The detector a model's detector relation is for (models from before the name was
+    recorded learnt it for Haar's boxes), or None when it has none."""
+    relations = meta.get("box_init") or {}
+    if relations.get("detector") is None:
+        return None
+    name = relations.get("detector_name", "haar")
+    return name if name in DETECTORS else None
+
+
+def detected_faces(model, image: np.ndarray) -> tuple[np.ndarray, str]:
+    """The faces for a fit given no box: the boxes ``(K, 4)`` the model's detector finds in
+    `image` (:func:`detector_name`; the default detector when it has none), largest first,
+    and the kind of box they are for :meth:`shape_from_box` (``"detector"``, or
+    ``"landmarks"`` for a model without a detector relation).
+
+    Raises
+    ------
+    FitError
+        When no face is found.
+    """
+    name = detector_name(model.meta)
+    faces = detect_faces(image, detector=name or DEFAULT_DETECTOR)
+    if len(faces) == 0:
+        height, width = image.shape[:2]
+        raise FitError(f"image: no face detected ({width} x {height} pixels); give box= or initial_shape=")
+    return faces, "detector" if name else "landmarks"

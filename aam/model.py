@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike
 
 from .appearance import AppearanceModel
 from .boxes import BOX_KINDS, box_relation, detector_relation, shape_in_box
+from .detection import DEFAULT_DETECTOR
 from .errors import AAMError, ModelFileError, ParameterError, ParameterTypeError, ShapeError
 from .evaluation import bounding_box, perturbed_box
 from .features import FEATURES, compute_features, downscale, n_channels
@@ -309,7 +310,8 @@ class AAM:
             "training_seconds": round(time.perf_counter() - start, 3),
             "mean_training_scale": float(np.median(sizes)),
             "box_init": {"landmarks": landmark_relation,
-                         "detector": detector_relation(mean, grays, shapes) if detector else None},
+                         "detector": detector_relation(mean, images, shapes) if detector else None,
+                         "detector_name": DEFAULT_DETECTOR if detector else None},
         }
         return cls(shape_model, levels, features, meta, regressor)
 

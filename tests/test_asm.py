@@ -331,8 +331,8 @@ def test_bad_inputs(asm, synthetic):
     for box in [(10, 10, 0, 50), (10, 10, 50, -1), (10, 10, np.nan, 5), (1, 2, 3)]:
         with pytest.raises(aam.ShapeError, match="box"):
             asm.fit(image, box=box)
-    with pytest.raises(ValueError, match="box"):
-        asm.fit(image)
+    with pytest.raises(aam.FitError, match="no face detected"):
+        asm.fit(np.full((120, 160), 128, np.uint8))
     with pytest.raises(ValueError, match="method"):
         asm.fit(image, box=(10, 10, 50, 50), method="aic")
     with pytest.raises(ValueError, match="n_starts"):

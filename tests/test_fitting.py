@@ -138,8 +138,8 @@ def test_bad_fit_input(model, test_set):
         model.fit(image, box=bounding_box(truth), method="newton")
     with pytest.raises(ValueError, match="box"):
         model.fit(image, box=(0, 0, -5, 10))
-    with pytest.raises(ValueError, match="or an initial_shape"):
-        model.fit(image)
+    with pytest.raises(aam.FitError, match="no face detected"):
+        model.fit(np.full((120, 160), 128, np.uint8))
     with pytest.raises(aam.ShapeError, match="initial_shape"):
         model.fit(image, initial_shape=truth[:10])
     with pytest.raises(aam.ImageError):

@@ -32,6 +32,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from ..boxes import detected_faces
 from ..errors import ParameterError, ParameterTypeError
 from ..fitting.criteria import check_history_size, parse_criteria
 from ..fitting.result import FitResult
@@ -111,7 +112,9 @@ class ASMFitter:
             Gray or BGR, as OpenCV loads it.
         box : (x, y, w, h), optional
             Landmark-box-like face box; the search starts from
-            :meth:`aam.ASM.start_shapes` in it.
+            :meth:`aam.ASM.start_shapes` in it. With neither `box` nor
+            `initial_shape`, the box of the largest face detected
+            (:func:`aam.boxes.detected_faces`).
         initial_shape : (N, 2) array_like, optional
             Start from these landmarks instead (projected onto the model; a
             single hypothesis).
@@ -139,7 +142,8 @@ class ASMFitter:
         Raises
         ------
         FitError
-            When less than a quarter of the start lies on the image (naming the box and the image size).
+            When less than a quarter of the start lies on the image (naming the box and the image size),
+            or, without a box, when no face is detected.
         """
         t_start = time.perf_counter()
         asm = self.model
@@ -153,11 +157,11 @@ class ASMFitter:
         if initial_shape is not None:
             start = as_points(initial_shape, n_points=asm.n_points, name="initial_shape", spread=True)
             starts = [start]
-        elif box is not None:
+        else:
+            if box is None:
+                box = detected_faces(asm, image)[0][0]
             starts = asm.start_shapes(box, n_starts)
             start = starts[0]
-        else:
-            raise ParameterError("fit: give a box=(x, y, w, h) or an initial_shape")
         check_on_image(start, image.shape, None if initial_shape is not None else box)
         view = self._view(image, start)
         hypotheses = [self._hypothesis(s0, view, i, initial_shape is not None, keep_history)

@@ -33,6 +33,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ParameterError, ParameterTypeError
+from ..boxes import detected_faces
 from ..limits import MAX_STARTS
 from ..shape_model import project_shapes
 from ..start_regression import StartRegressor
@@ -60,6 +61,8 @@ DEFAULT_FIT_SHAPE_MODES = (3, 15)
 #: 0.225 -> 0.255), so it keeps 30. After the start regression, with its 5
 #: starts, 5 modes still win (aic IMM 0.0275 vs 0.0274 with 30, LFPW 0.0350 vs 0.0365).
 DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)}
+#: (A model's ``meta["fit_defaults"]["appearance_modes"]`` may replace these per method: the
+#: bundled face68 model's cross-validation chose (5, 50) for aic.)
 
 #: Starts at the coarsest level by default: after the start regression, the
 #: regressed start and its 4 diagonal neighbours for the appearance-aware
@@ -109,7 +112,9 @@ def fitter_settings(model, method: str = "aic", prior: bool = True, n_shape=None
     n = len(indices)
     shape_default = [DEFAULT_FIT_SHAPE_MODES[0]] + [DEFAULT_FIT_SHAPE_MODES[1]] * (n - 1)
     shape_counts = per_level_counts(n_shape, n, model.shape_model.n_modes, "n_shape", shape_default)
-    coarse, finer = DEFAULT_FIT_APPEARANCE_MODES[method]
+    # a model may carry its own (coarsest, finer) defaults per method, chosen when it was built
+    own = ((model.meta or {}).get("fit_defaults") or {}).get("appearance_modes") or {}
+    coarse, finer = own.get(method, DEFAULT_FIT_APPEARANCE_MODES[method])
     # a one-level fit's only level is also its finest: all its appearance modes
     app_default = [coarse] + [finer] * (n - 1) if n > 1 else [finer]
     app_counts = per_level_counts(n_appearance, n, None, "n_appearance", app_default)
@@ -212,7 +217,9 @@ class Fitter:
             Gray or BGR, as OpenCV loads it.
         box : (x, y, w, h), optional
             Landmark-box-like face box; the mean shape is placed in it as
-            training learnt.
+            training learnt. With neither `box` nor `initial_shape`, the
+            largest face the model's detector finds
+            (:func:`aam.boxes.detected_faces`).
         initial_shape : (N, 2) array_like, optional
             Start from these landmarks instead.
         criteria : (type, max_iter, eps), optional
@@ -245,7 +252,8 @@ class Fitter:
         ImageError
             For an image that is not one, or smaller than 2 x 2 pixels.
         FitError
-            When less than a quarter of the start lies on the image (naming the box and the image size).
+            When less than a quarter of the start lies on the image (naming the box and the image size),
+            or, without a box, when no face is detected.
         """
         t_start = time.perf_counter()
         model, method = self.model, self.settings.method
@@ -266,7 +274,8 @@ class Fitter:
         elif box is not None:
             start = model.shape_from_box(box)
         else:
-            raise ParameterError("fit: give a box=(x, y, w, h) or an initial_shape")
+            faces, kind = detected_faces(model, image)
+            start = model.shape_from_box(faces[0], kind=kind)
         check_on_image(start, image.shape, None if initial_shape is not None else box)
         mean = model.shape_model.mean
         gray, origin, block = fit_region(image, start, self.reference_scales[-1], mean)

@@ -27,9 +27,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..boxes import check_relation
+from ..boxes import BOX_KINDS, check_relation
+from ..detection import DETECTORS
 from ..errors import AAMError, ModelFileError, ParameterError, ParameterTypeError
-from ..validation import as_number
+from ..validation import as_count, as_number
 from .result import FitResult
 
 __all__ = ["LandmarkModel", "LandmarkFitter", "MODEL_KINDS", "check_model_meta", "check_calibration",
@@ -136,9 +137,26 @@ def check_model_meta(meta, name: str = "meta") -> dict:
     if relations is not None:
         if not isinstance(relations, Mapping):
             raise ParameterError(f"{name}: box_init: expected a dict of box relations, got {relations!r:.80}")
-        for kind, relation in relations.items():
+        for kind in BOX_KINDS:
+            relation = relations.get(kind)
             if relation is not None or kind == "landmarks":
                 check_relation(relation, f"{name}: box_init[{kind!r}]")
+        detector = relations.get("detector_name")
+        if detector is not None and detector not in DETECTORS:
+            raise ParameterError(f"{name}: box_init: unknown detector_name {detector!r:.80}; "
+                                 f"known: {', '.join(DETECTORS)}")
+    defaults = meta.get("fit_defaults")
+    if defaults is not None:
+        modes = defaults.get("appearance_modes", {}) if isinstance(defaults, Mapping) else None
+        if not isinstance(modes, Mapping):
+            raise ParameterError(f"{name}: fit_defaults: expected {{'appearance_modes': {{method: [coarsest, finer]}}}}, "
+                                 f"got {defaults!r:.80}")
+        for method, counts in modes.items():
+            if method not in ("aic", "sic", "poic") or not isinstance(counts, (list, tuple)) or len(counts) != 2:
+                raise ParameterError(f"{name}: fit_defaults: appearance_modes: expected method: [coarsest, finer], "
+                                     f"got {method!r:.20}: {counts!r:.40}")
+            for count in counts:
+                as_count(count, f"{name}: fit_defaults: appearance_modes[{method!r}]", 1)
     if "mean_training_scale" in meta:
         as_number(meta["mean_training_scale"], f"{name}: mean_training_scale", 0.0, open_minimum=True)
     tracking = meta.get("tracking")

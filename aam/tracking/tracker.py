@@ -34,13 +34,15 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
-from ..detection import detect_faces
+from ..boxes import detector_name
+from ..detection import DEFAULT_DETECTOR, detect_faces
 from ..errors import FitError, ParameterError, ParameterTypeError
 from ..fitting.criteria import parse_criteria
 from ..fitting.fitter import fitter_settings
@@ -152,7 +154,8 @@ class Tracker:
         ignores it.
     detector : callable, optional
         ``frame -> (K, 4)`` boxes ``(x, y, w, h)``, largest / best first.
-        Default :func:`aam.detect_faces`. Used to start and to re-acquire.
+        Default :func:`aam.detect_faces` with the detector the model's detector-box relation
+        was learnt for (:func:`aam.boxes.detector_name`). Used to start and to re-acquire.
     smoothing : None, "one_euro", dict or OneEuroFilter
         Temporal smoothing of the reported points (the fits themselves are
         not smoothed): :class:`LandmarkSmoother`, whose parameters a dict gives.
@@ -214,7 +217,8 @@ class Tracker:
             self.levels = None
             self.track_fitter = self.full_fitter = model.fitter()
         if detector is None:
-            detector = detect_faces
+            name = detector_name(getattr(model, "meta", {}) or {}) or DEFAULT_DETECTOR
+            detector = functools.partial(detect_faces, detector=name)
         if not callable(detector):
             raise ParameterTypeError(f"detector: expected a callable frame -> boxes, got {type(detector).__name__}")
         self.detector = detector
