@@ -23,9 +23,9 @@ import numpy as np
 
 from . import annotate_cli
 from .asm import ASM
-from .detection import detect_faces
+from .boxes import detected_faces
 from .drawing import draw_fit
-from .errors import AAMError, DatasetError, ParameterError
+from .errors import AAMError, DatasetError, FitError, ParameterError
 from .evaluation import bounding_box, normalised_error, perturbed_box, read_boxes, summarise_errors
 from .figures import write_figures
 from .fitting.result import FitResult
@@ -220,31 +220,39 @@ def cmd_fit(args: argparse.Namespace) -> int:
         stem = os.path.splitext(name)[0]
         try:
             image = read_image(path)
-            kind = "landmarks"
             if args.box is not None:
-                box = args.box
+                boxes_here, kind = [args.box], "landmarks"
             elif boxes is not None:
                 if name not in boxes and stem not in boxes:
                     raise AAMError(f"{path}: no box for this image in {args.boxes}")
-                box = boxes.get(name, boxes.get(stem))
+                boxes_here, kind = [boxes.get(name, boxes.get(stem))], "landmarks"
             else:
-                faces = detect_faces(image)
-                if len(faces) == 0:
-                    raise AAMError(f"{path}: no face detected (give --box or --boxes)")
-                box, kind = faces[0], "detector" if model.meta.get("box_init", {}).get("detector") else "landmarks"
-            result = model.fit(image, initial_shape=model.shape_from_box(box, kind=kind),
-                               **_fit_options(args, model))
-            with _writing(os.path.join(args.out, stem + ".pts")):
-                write_pts(os.path.join(args.out, stem + ".pts"), result.points)
+                try:                              # every face the model's detector finds, largest first
+                    boxes_here, kind = detected_faces(model, image)
+                except FitError:
+                    raise AAMError(f"{path}: no face detected (give --box or --boxes)") from None
+            results = [model.fit(image, initial_shape=model.shape_from_box(box, kind=kind), **_fit_options(args, model))
+                       for box in boxes_here]
+            # one .pts per face: NAME.pts for a given box, NAME_1.pts, NAME_2.pts, ... for detected faces
+            numbered = args.box is None and boxes is None
+            for k, result in enumerate(results, start=1):
+                pts = os.path.join(args.out, f"{stem}_{k}.pts" if numbered else f"{stem}.pts")
+                with _writing(pts):
+                    write_pts(pts, result.points)
+            overlay_image = image
+            for result in results:
+                overlay_image = draw_fit(overlay_image, result, model.contours)
             overlay = os.path.join(args.out, stem + "_fit.png")
-            if not cv2.imwrite(overlay, draw_fit(image, result, model.contours)):
+            if not cv2.imwrite(overlay, overlay_image):
                 raise AAMError(f"{overlay}: OpenCV could not write the overlay")
+            result = results[0]
         except (AAMError, OSError) as exc:
             failures += 1
             print(f"aam fit: {_one_line(exc)}", file=sys.stderr)
             continue
         if args.quiet or len(files) == 1:
-            print(f"{name}: {result.status} in {result.time_ms:.1f} ms, residual {result.residual:.3f}, "
+            faces = f" ({len(results)} faces; the largest:)" if len(results) > 1 else ""
+            print(f"{name}:{faces} {result.status} in {result.time_ms:.1f} ms, residual {result.residual:.3f}, "
                   f"mahalanobis {result.mahalanobis:.2f}")
     print(f"fitted {len(files) - failures} of {len(files)} images; results in {args.out}")
     return 0 if failures == 0 else 1
