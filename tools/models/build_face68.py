@@ -62,16 +62,29 @@ def training_set(limit, mirror):
     return images, shapes, sources
 
 
+#: Fit defaults the model carries (``meta["fit_defaults"]``), chosen by benchmarks/cv_face68.py on
+#: held-out HELEN training faces (every 5th): with mirroring, aic with 5 / 50 appearance modes
+#: (coarsest / finer levels) 0.0327 against 0.0344 with the library's 5 / 30.
+FIT_DEFAULTS = {"appearance_modes": {"aic": [5, 50]}}
+
+
 def evaluate(model, test, boxes, method):
+    """Errors on `test` from `boxes` (None: from the detected face, without a box)."""
     errors, inter, times = [], [], []
-    model.fit(test.images[0], box=boxes[0], method=method, keep_history=False)      # warm-up
-    for image, box, truth in zip(test.images, boxes, test.shapes):
+    missed = 0
+    model.fit(test.images[0], box=boxes[0] if boxes else None, method=method, keep_history=False)      # warm-up
+    for i, (image, truth) in enumerate(zip(test.images, test.shapes)):
         t0 = time.perf_counter()
-        result = model.fit(image, box=box, method=method, keep_history=False)
+        try:
+            result = model.fit(image, box=boxes[i] if boxes else None, method=method, keep_history=False)
+        except aam.FitError:
+            missed += 1
+            continue
         times.append(1e3 * (time.perf_counter() - t0))
         errors.append(normalised_error(result.points, truth))
         inter.append(interocular_error(result.points, truth))
     row = summarise_errors(errors)
+    row["no_face_detected"] = missed
     row["interocular_mean"] = float(np.mean(inter))
     row["median_ms"] = float(np.median(times))
     return row
@@ -93,13 +106,15 @@ def main():
     options = {"max_texture_modes": args.max_texture_modes, "contours": aam.landmarks.IBUG68_CONTOURS}
     model = aam.AAM.train(images, shapes, progress=True, **options)
     seconds = time.perf_counter() - t0
+    model.meta["fit_defaults"] = FIT_DEFAULTS
     model.meta["bundled"] = {
         "name": "face68",
         "trained_on": sources,
         "mirrored": not args.no_mirror,
         "n_faces": len(images),
         "options": {"max_texture_modes": args.max_texture_modes, "features": model.features,
-                    "scales": model.scales},
+                    "scales": model.scales, "fit_defaults": FIT_DEFAULTS,
+                    "detector": model.meta["box_init"]["detector_name"]},
         "code_version": code_version(),
         "terms": TERMS,
         "test_set": "lfpw/testset (224 faces), disjoint from the training set",
@@ -113,12 +128,13 @@ def main():
     table = read_boxes(SHARED / "boxes" / "lfpw_test_perturbed.json")
     boxes = [table[n] for n in test.names]
     rows = {m: evaluate(model, test, boxes, m) for m in ("aic", "sic", "poic")}
-    print("\nLFPW testset, starts from the shared perturbed boxes\n")
-    print("| fitter | mean | median | fail (>0.05) | inter-ocular mean | median fit |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    rows.update({f"{m}, detected face (no box)": evaluate(model, test, None, m) for m in ("aic", "poic")})
+    print("\nLFPW testset, starts from the shared perturbed boxes (or the detector's box)\n")
+    print("| fitter | mean | median | fail (>0.05) | inter-ocular mean | median fit | no face found |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for m, r in rows.items():
         print(f"| {m} | {r['mean']:.4f} | {r['median']:.4f} | {r['failure_rate']:.2f} | "
-              f"{r['interocular_mean']:.4f} | {r['median_ms']:.2f} ms |")
+              f"{r['interocular_mean']:.4f} | {r['median_ms']:.2f} ms | {r['no_face_detected']} |")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump({"file_mb": size_mb, "training_seconds": seconds, "n_faces": len(images),
