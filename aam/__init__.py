@@ -20,7 +20,7 @@ from .texture_model import TextureModel
 from .appearance import AppearanceModel
 from .model import AAM
 from .asm import ASM
-from .loading import load_model
+from .loading import bundled_models, load_model
 from .fitting import FitResult, Fitter
 from .validation import read_image
 from .detection import detect_faces
@@ -32,7 +32,7 @@ __all__ = [
     "AAMError", "DatasetError", "FitError", "ImageError", "LandmarkFileError", "ModelFileError",
     "ParameterError", "ParameterIndexError", "ParameterTypeError", "ShapeError", "Dataset", "load_dataset", "read_asf", "read_landmarks", "read_ljson", "read_pts",
     "write_asf", "write_ljson", "write_pts", "geometry", "procrustes", "PCA", "ShapeModel",
-    "PiecewiseAffineWarp", "TextureModel", "AppearanceModel", "AAM", "ASM", "load_model", "Fitter", "FitResult",
+    "PiecewiseAffineWarp", "TextureModel", "AppearanceModel", "AAM", "ASM", "load_model", "bundled_models", "Fitter", "FitResult",
     "read_image",
     "synthetic", "detect_faces", "createFacemarkAAM", "Tracker", "TrackResult", "VideoError",
     "calibrate_tracking", "open_video", "track_video",

@@ -1,4 +1,8 @@
-"""Loading a model file: an AAM or an ASM, whichever the file holds.
+"""Loading a model: a bundled one by name (``"face68"``), or any model file by path.
+
+Bundled models live in ``aam/models/<name>.npz`` inside the package; their
+metadata (``model.meta["bundled"]``) says what they were trained on, with
+which options and code version, and under which terms.
 
 Examples
 --------
@@ -10,32 +14,61 @@ Examples
 ...     loaded = load_model(os.path.join(folder, "model.npz"))
 >>> loaded.kind, loaded.n_points
 ('ASM', 68)
+>>> "face68" in bundled_models()
+True
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 from .asm import ASM
 from .errors import ModelFileError
 from .model import AAM
 from .model_file import read_model_file
 
-__all__ = ["load_model", "MODEL_CLASSES"]
+__all__ = ["load_model", "bundled_models", "bundled_model_path", "MODEL_CLASSES", "MODELS_DIR"]
 
 #: The class of each kind of model a model file can hold.
 MODEL_CLASSES = {AAM.kind: AAM, ASM.kind: ASM}
 
+#: Where the bundled models are, inside the package.
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+
+
+def bundled_models() -> list[str]:
+    """The names of the bundled models (``aam.load_model(name)`` loads one)."""
+    return sorted(p.stem for p in MODELS_DIR.glob("*.npz"))
+
+
+def bundled_model_path(name: str) -> Path | None:
+    """The file of the bundled model `name`, or None when `name` is not one."""
+    path = MODELS_DIR / f"{name}.npz"
+    return path if name in bundled_models() else None
+
 
 def load_model(path: str | os.PathLike) -> AAM | ASM:
-    """Load a model written by ``save``: an :class:`~aam.AAM` or an :class:`~aam.ASM`.
+    """Load a model: a bundled one by name (:func:`bundled_models`), or a file written by ``save``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A bundled model's name, such as ``"face68"``, or the path of a model
+        file (``.npz``): an :class:`~aam.AAM` or an :class:`~aam.ASM`.
 
     Raises
     ------
     ModelFileError
-        When the file is missing, truncated, of another format version,
-        holds pickled objects, is of an unknown kind or is inconsistent.
+        When `path` is neither a bundled model's name nor a file, or when the
+        file is truncated, of another format version, holds pickled objects,
+        is of an unknown kind or is inconsistent.
     """
+    if isinstance(path, str) and not os.path.exists(path) and bundled_model_path(path) is not None:
+        path = bundled_model_path(path)
+    elif isinstance(path, str) and not os.path.exists(path) and os.sep not in path and "." not in path:
+        names = ", ".join(bundled_models()) or "none"
+        raise ModelFileError(f"{path}: no such model file, and not the name of a bundled model ({names})")
     meta, arrays = read_model_file(path)
     kind = meta.get("kind")
     if kind not in MODEL_CLASSES:
