@@ -86,8 +86,8 @@ def _port(text: str) -> int:
 def _add_arguments(p):
     """Add the command's arguments to parser `p`; returns it."""
     p.add_argument("images_dir", help="folder of images; .pts files are written next to them")
-    p.add_argument("--template", metavar="FILE.pts|MODEL.npz",
-                   help="the points to place (a .pts file) or a trained model (its mean shape, contours and "
+    p.add_argument("--template", metavar="FILE.pts|MODEL.npz|face68",
+                   help="the points to place (a .pts file) or a trained model, a file or a bundled one by name (its mean shape, contours and "
                         "'propose'); default: the point count of the folder's .pts files, else the 68-point "
                         "iBUG markup")
     p.add_argument("--port", type=_port, default=8765, help="port on 127.0.0.1 (0 picks a free one; default 8765)")

@@ -190,6 +190,9 @@ def _image_files(path):
     return [path]
 
 
+MODEL_HELP = "a model file (.npz), or a bundled model's name: face68 (68 iBUG points, in-the-wild faces)"
+
+
 def _fit_options(args, model=None):
     """Fit keyword arguments from the command line; an ASM model file means method "asm"."""
     if getattr(model, "kind", None) == "ASM" or args.method == "asm":
@@ -416,7 +419,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("info", help="describe a model file")
-    p.add_argument("model")
+    p.add_argument("model", help=MODEL_HELP)
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("synth", help="write synthetic faces with exact landmarks")
@@ -428,7 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_synth)
 
     p = sub.add_parser("fit", help="fit a model to an image or a folder of images")
-    p.add_argument("model")
+    p.add_argument("model", help=MODEL_HELP)
     p.add_argument("image", help="an image file or a folder of images")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--box", type=_box, help="face box x,y,w,h (0-based pixels)")
@@ -440,7 +443,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_fit)
 
     p = sub.add_parser("eval", help="fit a landmarked test folder and report normalised errors")
-    p.add_argument("model")
+    p.add_argument("model", help=MODEL_HELP)
     p.add_argument("test_dir")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--boxes", help="JSON file of start boxes per image name")
@@ -462,7 +465,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("track", help="track landmarks through a video, a camera or a folder of frames")
-    p.add_argument("model")
+    p.add_argument("model", help=MODEL_HELP)
     p.add_argument("video", help="a video file OpenCV reads, a camera index, or a folder of images")
     p.add_argument("--out", required=True, help="CSV: frame,state,quality,x0,y0,x1,y1,...")
     p.add_argument("--pts-dir", help="also write one .pts file per frame here")

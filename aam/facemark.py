@@ -2,8 +2,8 @@
 
 A Facemark user switches in one line::
 
-    facemark = aam.createFacemarkAAM(aam.load_model("model.npz"))
-    ok, landmarks = facemark.fit(image, faces)     # faces from a detector
+    facemark = aam.createFacemarkAAM("face68")       # the bundled model, or a model file, or a model
+    ok, landmarks = facemark.fit(image, aam.detect_faces(image))
 
 Examples
 --------
@@ -41,9 +41,10 @@ class FacemarkAAM:
 
     Parameters
     ----------
-    model : aam.AAM or aam.ASM, optional
-        Any :class:`~aam.fitting.protocol.LandmarkModel`; or load one later
-        with :meth:`loadModel`.
+    model : aam.AAM, aam.ASM, str or path-like, optional
+        Any :class:`~aam.fitting.protocol.LandmarkModel`, or what
+        :func:`aam.load_model` loads (a bundled model's name such as
+        ``"face68"``, or a model file); or load one later with :meth:`loadModel`.
     box_kind : {"detector", "landmarks"}
         What the boxes passed to :meth:`fit` are. Detector boxes use the
         detector relation learnt at training when the model has one.
@@ -51,7 +52,10 @@ class FacemarkAAM:
         Passed to ``model.fit`` (``method``, ``criteria``, ...).
     """
 
-    def __init__(self, model: LandmarkModel | None = None, box_kind: str = "detector", **fit_options):
+    def __init__(self, model: LandmarkModel | str | os.PathLike | None = None, box_kind: str = "detector",
+                 **fit_options):
+        if isinstance(model, (str, os.PathLike)):
+            model = load_model(model)
         if model is not None and not isinstance(model, LandmarkModel):
             raise ParameterTypeError(f"model: expected an aam model (use aam.load_model), got {type(model).__name__}")
         self.box_kind = as_choice(box_kind, BOX_KINDS, "box_kind")
@@ -69,7 +73,7 @@ class FacemarkAAM:
         return model
 
     def loadModel(self, path: str | os.PathLike) -> None:
-        """Load a model file (Facemark's ``loadModel``)."""
+        """Load a model: a bundled one by name or a model file (Facemark's ``loadModel``)."""
         self.model = self._checked(load_model(path))
 
     def fit(self, image: np.ndarray, faces) -> tuple[bool, list[np.ndarray]]:
@@ -92,6 +96,7 @@ class FacemarkAAM:
         return len(landmarks) > 0, landmarks
 
 
-def createFacemarkAAM(model: LandmarkModel | None = None, **fit_options) -> FacemarkAAM:
-    """Create a Facemark-style fitter around an `aam` model (or load it later with ``loadModel``)."""
+def createFacemarkAAM(model: LandmarkModel | str | os.PathLike | None = None, **fit_options) -> FacemarkAAM:
+    """Create a Facemark-style fitter around an `aam` model, a bundled model's name or a model file
+    (or load it later with ``loadModel``)."""
     return FacemarkAAM(model, **fit_options)

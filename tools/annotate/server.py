@@ -52,14 +52,14 @@ from collections import Counter
 import cv2
 import numpy as np
 
-from aam.detection import detect_faces
-from aam.errors import AAMError, LandmarkFileError
+from aam.boxes import detected_faces
+from aam.errors import AAMError, FitError, LandmarkFileError
 from aam.landmarks import IMAGE_EXTENSIONS, IBUG68_CONTOURS, default_contours, read_pts, write_pts
 from aam.landmarks.text import write_text_atomic
 from aam.files import read_file
 from aam.jsonfile import parse_json as json_value
 from aam.limits import MAX_TEXT_BYTES
-from aam.loading import load_model
+from aam.loading import bundled_models, load_model
 from aam.synthetic import face_shape
 from aam.validation import read_image
 
@@ -279,11 +279,11 @@ def load_template(spec):
     ext = os.path.splitext(spec)[1].lower()
     if ext == ".pts":
         return Template.from_pts(spec), None
-    if ext == ".npz":
-
+    if ext == ".npz" or spec in bundled_models():
         model = load_model(spec)
         return Template.from_model(model, source=f"{model.kind} {os.path.basename(spec)}"), model
-    raise AAMError(f"--template {spec}: expected a .pts landmark file or a model .npz")
+    raise AAMError(f"--template {spec}: expected a .pts landmark file, a model .npz or a bundled model's name "
+                   f"({', '.join(bundled_models()) or 'none'})")
 
 
 # ---------------------------------------------------------------------------
@@ -552,11 +552,11 @@ class Workspace:
         with self._fit_lock:
             image = read_image(path)
             if box is None:
-                faces = detect_faces(image)
-                if len(faces) == 0:
-                    raise Refused(422, "no face found by the detector: draw a box around the face (B) first")
+                try:                      # the detector the model's box relation was learnt for
+                    faces, kind = detected_faces(self.model, image)
+                except FitError:
+                    raise Refused(422, "no face found by the detector: draw a box around the face (B) first") from None
                 box = [float(v) for v in faces[0]]
-                kind = "detector" if self.model.meta.get("box_init", {}).get("detector") else "landmarks"
                 start, how = self.model.shape_from_box(box, kind=kind), "detector box"
             else:
                 start, how = self.model.shape_from_box([float(v) for v in box]), "drawn box"
