@@ -2,8 +2,9 @@
 
 =================== ============================================================================
 ``"blazeface"``     both BlazeFace networks (:mod:`aam.blazeface`): faces from about 4% of the
-                    image's longer side up; on the 300-W crops it finds every face (LFPW test
-                    224 of 224, HELEN train 870 of 870), where Haar finds 99.6% and 93.9%
+                    image's longer side up (the long-range one on images of at least
+                    :data:`FAR_RANGE_MIN_SIDE` pixels); on the 300-W crops it finds every face
+                    (LFPW test 224 of 224, HELEN train 870 of 870), Haar 99.6% and 93.9%
 ``"blazeface-front"`` the short-range network only: faces from about a tenth of the image up, in
                     a third of the time (webcams, portraits, face crops)
 ``"haar"``          ``haarcascade_frontalface_default.xml``: frontal faces only, slower
@@ -42,6 +43,10 @@ __all__ = ["detect_faces", "best_match", "DETECTORS", "DEFAULT_DETECTOR"]
 DETECTORS = ("blazeface", "blazeface-front", "haar")
 #: The detector used when none is named (and the one models learn their detector relation for).
 DEFAULT_DETECTOR = "blazeface"
+#: ``"blazeface"`` runs the long-range network only on images at least this long: on a smaller
+#: one, a face below the short-range network's reach (a tenth of the side) is under 48 pixels,
+#: too small to fit 68 landmarks to.
+FAR_RANGE_MIN_SIDE = 480
 
 _CASCADES = {}
 
@@ -97,7 +102,7 @@ def detect_faces(image: np.ndarray, *, detector: str = DEFAULT_DETECTOR, min_sco
         check_image(image)
         min_score = as_number(min_score, "min_score", 0.0, 1.0)
         faces, _ = BlazeFace.load("front").detect(image, min_score=min_score)
-        if detector == "blazeface":
+        if detector == "blazeface" and max(image.shape[:2]) >= FAR_RANGE_MIN_SIDE:
             far, _ = BlazeFace.load("back").detect(image, min_score=min_score)
             # the short-range box where both networks find a face, the long-range one where only it does
             new = [box for box in far if len(faces) == 0 or _iou(faces, box).max() <= 0.3]
