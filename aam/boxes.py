@@ -107,13 +107,16 @@ def shape_in_box(mean: np.ndarray, box: ArrayLike, relation) -> np.ndarray:
 
 
 def detector_relation(mean: np.ndarray, images, shapes, min_matches: int = 5,
-                      detector: str = DEFAULT_DETECTOR) -> list[float] | None:
+                      detector: str = DEFAULT_DETECTOR, done=None) -> list[float] | None:
     """The box relation of `detector`'s boxes (:func:`aam.detect_faces`), or None when it
-    finds fewer than `min_matches` of the training faces (each matched to its landmark box)."""
+    finds fewer than `min_matches` of the training faces (each matched to its landmark box).
+    `done`, when given, is called with 1 after each image (a progress bar's ``update``)."""
     min_matches = as_count(min_matches, "min_matches", minimum=1)
     matched_shapes, matched_boxes = [], []
     for image, s in zip(images, shapes):
         box = best_match(detect_faces(image, detector=detector), bounding_box(s))
+        if done is not None:
+            done(1)
         if box is not None:
             matched_shapes.append(s)
             matched_boxes.append(box)

@@ -284,7 +284,7 @@ class AAM:
                                      f"(aam.limits.MAX_ARRAY_VALUES)")
         levels = []
         n_work = len(scales) * len(images) + (options["n_samples"] * (options["n_stages"] + 1) * len(images)
-                                              if options else 0)
+                                              if options else 0) + (len(images) if detector else 0)
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
         for scale, warp in zip(scales, warps):
             ref_pose = fit_similarity(mean, warp.reference_shape)
@@ -304,13 +304,14 @@ class AAM:
         if options:
             regressor = _train_start_regressor(levels, shape_model, features, grays, shapes,
                                                landmark_relation, options, bar.update)
+        detected = detector_relation(mean, images, shapes, done=bar.update) if detector else None
         bar.close()
         meta = {
             "n_training_images": len(images),
             "training_seconds": round(time.perf_counter() - start, 3),
             "mean_training_scale": float(np.median(sizes)),
             "box_init": {"landmarks": landmark_relation,
-                         "detector": detector_relation(mean, images, shapes) if detector else None,
+                         "detector": detected,
                          "detector_name": DEFAULT_DETECTOR if detector else None},
         }
         return cls(shape_model, levels, features, meta, regressor)
