@@ -64,7 +64,9 @@ def training_set(limit, mirror):
 
 #: Fit defaults the model carries (``meta["fit_defaults"]``), chosen by benchmarks/cv_face68.py on
 #: held-out HELEN training faces (every 5th): with mirroring, aic with 5 / 50 appearance modes
-#: (coarsest / finer levels) 0.0327 against 0.0344 with the library's 5 / 30.
+#: (coarsest / finer levels) 0.0327 against 0.0344 with the library's 5 / 30. More starts after
+#: the regression (9 instead of 5: 0.0316) were not kept: within the noise of 174 faces, at twice
+#: the time, and on the LFPW test set 0.0324 against 0.0316.
 FIT_DEFAULTS = {"appearance_modes": {"aic": [5, 50]}}
 
 
