@@ -361,7 +361,7 @@ def test_compiled_project_out_takes_the_python_path(monkeypatch, regression):
         out = out.reshape((len(shapes), warp.n_pixels) + image.shape[2:])
         return out[0] if np.ndim(shape) == 2 else out
 
-    monkeypatch.setattr(aam.PiecewiseAffineWarp, "sample", exact_sample)
+    monkeypatch.setattr(aam.PiecewiseAffineWarp, "sample_shapes", exact_sample)      # what the fitting loops call
     slow = run(general=True)
     for a, b in zip(fast, slow):
         shape_a, history_a, costs_a, n_iter_a, status_a, _, (residual_a, appearance_a) = a
