@@ -13,8 +13,8 @@ one point set onto another is linear in these numbers, and composing two is
 multiplying ``a + ib`` as complex numbers.
 
 The functions here take and give numpy arrays; :func:`fitted_scale` and
-:func:`fit_weighted_similarity` are compiled, for the inner loops of the
-fits (they can be called from other compiled code too).
+:func:`fit_weighted_similarity` are compiled (:mod:`aam.geometry_loops`), for
+the inner loops of the fits, which call them without Python.
 
 Examples
 --------
@@ -29,6 +29,10 @@ True
 True
 >>> float(similarity_scale(pose))
 2.0
+>>> round(fitted_scale(src, dst), 12)
+2.0
+>>> np.allclose(fit_weighted_similarity(src, dst, np.array([1.0, 2.0, 3.0])), pose)
+True
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import ParameterError, ParameterTypeError, ShapeError
-from .jit import kernel
+from .geometry_loops import fit_weighted_similarity, fitted_scale
 
 __all__ = [
     "IDENTITY",
@@ -164,55 +168,3 @@ def fit_similarity(source: np.ndarray, target: np.ndarray, weights: np.ndarray |
     tx = mt[0] - (a * ms[0] - b * ms[1])
     ty = mt[1] - (b * ms[0] + a * ms[1])
     return np.array([a, b, tx, ty])
-
-
-@kernel
-def fitted_scale(source, target):
-    """The scale of the least-squares similarity taking `source` onto `target` ((N, 2) each), compiled.
-
-    A degenerate `source` gives 0 (where :func:`fit_similarity` raises).
-    """
-    n = source.shape[0]
-    mx = my = tx = ty = 0.0
-    for i in range(n):
-        mx += source[i, 0]
-        my += source[i, 1]
-        tx += target[i, 0]
-        ty += target[i, 1]
-    mx, my, tx, ty = mx / n, my / n, tx / n, ty / n
-    a = b = norm = 0.0
-    for i in range(n):
-        u, v, x, y = source[i, 0] - mx, source[i, 1] - my, target[i, 0] - tx, target[i, 1] - ty
-        a += u * x + v * y
-        b += u * y - v * x
-        norm += u * u + v * v
-    return np.hypot(a, b) / max(norm, 1e-300)
-
-
-@kernel(fast=False)
-def fit_weighted_similarity(source, target, weights):
-    """Weighted least-squares ``(a, b, tx, ty)`` taking `source` onto `target` ((N, 2) each), compiled.
-
-    `weights` (N,) need not sum to 1. A degenerate `source` (all the weight
-    on one point) gives ``a = b = nan`` and the translation between the
-    weighted centroids.
-    """
-    total = weights.sum()
-    sx = sy = dx = dy = 0.0
-    for i in range(source.shape[0]):
-        sx += weights[i] * source[i, 0]
-        sy += weights[i] * source[i, 1]
-        dx += weights[i] * target[i, 0]
-        dy += weights[i] * target[i, 1]
-    sx, sy, dx, dy = sx / total, sy / total, dx / total, dy / total
-    num_a = num_b = den = 0.0
-    for i in range(source.shape[0]):
-        u, v = source[i, 0] - sx, source[i, 1] - sy
-        x, y = target[i, 0] - dx, target[i, 1] - dy
-        num_a += weights[i] * (u * x + v * y)
-        num_b += weights[i] * (u * y - v * x)
-        den += weights[i] * (u * u + v * v)
-    if not den > 1e-300 * total:
-        return np.nan, np.nan, dx, dy
-    a, b = num_a / den, num_b / den
-    return a, b, dx - (a * sx - b * sy), dy - (b * sx + a * sy)

@@ -1,0 +1,70 @@
+"""Build the compiled inner loops: every ``aam/**/*_loops.pyx`` becomes an extension module.
+
+The metadata lives in setup.cfg; this file only declares the extensions, so that
+``pip install .`` (or ``-e .``) compiles the loops once, at install time, and the
+first fit after installing runs at full speed (no just-in-time compilation).
+
+Compiler flags (GCC and Clang):
+
+- ``-O3`` and the reassociations numba's ``fastmath`` allowed before
+  (``-fassociative-math -fno-signed-zeros -freciprocal-math -ffp-contract=fast``,
+  so sums vectorise), but not ``-ffinite-math-only``: a diverging fit must
+  still show itself by NaN and infinity;
+- ``-march=native`` when the compiler takes it, as the loops are built on the
+  machine that runs them; ``AAM_PORTABLE=1`` leaves it out (for wheels built
+  to be copied elsewhere).
+"""
+
+import os
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from Cython.Build import cythonize
+from setuptools import Extension, setup
+
+FAST_MATH = ["-fassociative-math", "-fno-signed-zeros", "-freciprocal-math", "-ffp-contract=fast",
+             "-fno-math-errno", "-fno-trapping-math"]
+
+
+def accepts(flag):
+    """Whether the C compiler builds a trivial file with `flag`."""
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()
+    with tempfile.TemporaryDirectory() as folder:
+        source = Path(folder) / "probe.c"
+        source.write_text("int main(void) { return 0; }\n")
+        try:
+            done = subprocess.run(compiler + [flag, str(source), "-o", str(Path(folder) / "probe")],
+                                  capture_output=True, timeout=60)
+        except (OSError, subprocess.SubprocessError):
+            return False
+        return done.returncode == 0
+
+
+def compile_flags():
+    if sys.platform == "win32":
+        return ["/O2", "/fp:fast"]
+    flags = ["-O3"] + FAST_MATH
+    if os.environ.get("AAM_PORTABLE", "") in ("", "0") and accepts("-march=native"):
+        flags.append("-march=native")
+    return flags
+
+
+def extensions():
+    flags = compile_flags()
+    modules = []
+    for source in sorted(Path("aam").rglob("*_loops.pyx")):
+        name = ".".join(source.with_suffix("").parts)
+        modules.append(Extension(name, [str(source)], include_dirs=[np.get_include()],
+                                 extra_compile_args=flags,
+                                 define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")]))
+    return cythonize(modules, language_level=3,
+                     compiler_directives={"boundscheck": False, "wraparound": False, "cdivision": True,
+                                          "initializedcheck": False, "nonecheck": False,
+                                          "embedsignature": True})
+
+
+setup(ext_modules=extensions())
