@@ -14,11 +14,11 @@ from scipy.special import gammaincinv
 
 from .errors import ParameterTypeError, ShapeError
 from .geometry import apply_similarity, as_similarity, fit_similarity, invert_similarity
-from .jit import kernel
 from .landmarks.contours import validate_contours
 from .limits import MAX_ITERATIONS, MAX_POINTS
 from .pca import PCA
 from .procrustes import generalized_procrustes
+from .shape_model_loops import project_shapes, shapes_of
 from .validation import as_count, as_points, as_vector
 
 __all__ = ["ShapeModel", "similarity_basis", "chi_bound", "project_shapes", "shapes_of"]
@@ -275,89 +275,3 @@ class ShapeModel:
     def from_arrays(cls, arrays: dict, prefix: str = "shape_", contours=None) -> ShapeModel:
         """The model written by :meth:`to_arrays`, checked (:meth:`aam.pca.PCA.check`)."""
         return cls(PCA.from_arrays(arrays, prefix), contours)
-
-
-# -- compiled kernels: the projection every fitting step makes ----------------------
-
-@kernel(error_model="numpy")   # a collapsed shape gives NaN
-def project_shapes(shapes, c0, mean_flat, scaled_modes, unscaled_modes, n_iter, c_out, pose_out):
-    """Shape coordinates and similarity nearest to each of K shapes.
-
-    The mean is centred and the modes are orthogonal to translation, so the
-    translation is the shape's centroid; then `n_iter` alternations, from
-    `c0`, of the least-squares rotation-scale ``(a, b)`` taking the instance
-    ``mean + c scaled_modes`` onto the centred shape ``u``, and of the
-    coordinates ``c = R(a, b)^-1 u unscaled_modes``; a last ``(a, b)`` ends it.
-
-    Parameters
-    ----------
-    shapes : (K, N, 2) float64
-    c0 : (K, n) float64
-    mean_flat : (2N,) float64
-    scaled_modes : (n, 2N) float64
-        ``c -> offsets``.
-    unscaled_modes : (2N, n) float64
-        ``offsets -> c``.
-    n_iter : int
-    c_out : (K, n) float64, output
-    pose_out : (K, 4) float64, output
-        ``(a, b, tx, ty)``.
-    """
-    n_shapes, n_points = shapes.shape[0], shapes.shape[1]
-    n, dim = c0.shape[1], 2 * n_points
-    u = np.empty(dim)
-    v = np.empty(dim)
-    inst = np.empty(dim)
-    local = np.empty(dim)
-    for k in range(n_shapes):
-        tx, ty = 0.0, 0.0
-        for i in range(n_points):
-            tx += shapes[k, i, 0]
-            ty += shapes[k, i, 1]
-        tx, ty = tx / n_points, ty / n_points
-        for i in range(n_points):
-            ux, uy = shapes[k, i, 0] - tx, shapes[k, i, 1] - ty
-            u[2 * i], u[2 * i + 1] = ux, uy
-            v[2 * i], v[2 * i + 1] = uy, -ux          # u turned by -90 degrees
-        for j in range(n):
-            c_out[k, j] = c0[k, j]
-        a, b = 0.0, 0.0
-        for it in range(n_iter + 1):
-            for i in range(dim):
-                inst[i] = mean_flat[i]
-            for j in range(n):
-                cj = c_out[k, j]
-                for i in range(dim):
-                    inst[i] += cj * scaled_modes[j, i]
-            su, sv, ss = 0.0, 0.0, 0.0
-            for i in range(dim):
-                su += inst[i] * u[i]
-                sv += inst[i] * v[i]
-                ss += inst[i] * inst[i]
-            a, b = su / ss, sv / ss
-            if it == n_iter:
-                break
-            r = a * a + b * b
-            for i in range(dim):
-                local[i] = (a * u[i] + b * v[i]) / r
-            for j in range(n):
-                acc = 0.0
-                for i in range(dim):
-                    acc += local[i] * unscaled_modes[i, j]
-                c_out[k, j] = acc
-        pose_out[k, 0], pose_out[k, 1], pose_out[k, 2], pose_out[k, 3] = a, b, tx, ty
-
-
-@kernel
-def shapes_of(c, pose, mean_flat, scaled_modes, out):
-    """The shapes ``(K, N, 2)`` with coordinates `c` (K, n) under `pose` (K, 4), into `out`."""
-    n_points = out.shape[1]
-    for k in range(c.shape[0]):
-        a, b, tx, ty = pose[k, 0], pose[k, 1], pose[k, 2], pose[k, 3]
-        for i in range(n_points):
-            x, y = mean_flat[2 * i], mean_flat[2 * i + 1]
-            for j in range(c.shape[1]):
-                x += c[k, j] * scaled_modes[j, 2 * i]
-                y += c[k, j] * scaled_modes[j, 2 * i + 1]
-            out[k, i, 0] = a * x - b * y + tx
-            out[k, i, 1] = b * x + a * y + ty

@@ -24,8 +24,8 @@ import numpy as np
 
 from .errors import ModelFileError, ParameterError
 from .geometry import apply_similarity, invert_similarity
-from .jit import kernel
-from .shape_model import project_shapes, shapes_of, similarity_basis
+from .shape_model import similarity_basis
+from .start_regression_loops import regress_start
 from .texture_model import normalise_rows
 from .validation import as_count, as_number
 from .warp.sampling import sample_texture
@@ -221,57 +221,3 @@ def _kept_directions(data):
 def _instances(data, c):
     """Model-frame shapes ``(K, N, 2)`` of coordinates `c`."""
     return (data.mean_flat + c @ data.scaled_modes).reshape(len(c), -1, 2)
-
-
-@kernel(error_model="numpy")
-def regress_start(view, vertices, weights, template, stages, basis, geometry, c, pose):
-    """A start moved by every stage of a start regression (:class:`StartRegressor`).
-
-    Each stage samples the normalised texture at the shape of `c` under
-    `pose` (:func:`sample_texture`, :func:`normalise_rows`), less
-    `template`; maps it to the landmarks' displacement in the model frame,
-    as coordinates on `basis` (``x R[:-1] + R[-1]``); moves the model-frame
-    instance by it, back under `pose`; and projects the result
-    (:func:`project_shapes`, two alternations from the current `c`) to give
-    the next `c` and `pose`.
-
-    Parameters
-    ----------
-    view : (H, W, C) float32
-    vertices, weights : (P, 3)
-    template : (D,) float32
-    stages : (S, D + 1, r) float32
-    basis : (2N, r) float64
-        The displacement directions the stages' outputs are coordinates on.
-    geometry : tuple
-        ``(mean_flat (2N,), scaled_modes (n, 2N), unscaled_modes (2N, n))`` float64.
-    c, pose : (1, n), (1, 4) float64, updated in place
-    """
-    mean_flat, scaled_modes, unscaled_modes = geometry
-    dim, n_points, rank = template.shape[0], mean_flat.shape[0] // 2, basis.shape[1]
-    shape = np.empty((1, n_points, 2))
-    raw = np.empty((1, dim), np.float32)
-    x = np.empty(dim, np.float32)
-    c_new = np.empty_like(c)
-    for k in range(stages.shape[0]):
-        R = stages[k]
-        shapes_of(c, pose, mean_flat, scaled_modes, shape)
-        sample_texture(view, vertices, weights, shape[0], raw[0])
-        normalise_rows(raw, raw)
-        for i in range(dim):
-            x[i] = raw[0, i] - template[i]
-        move = np.dot(x, R[:dim])
-        a, b, tx, ty = pose[0, 0], pose[0, 1], pose[0, 2], pose[0, 3]
-        for i in range(n_points):
-            px, py = mean_flat[2 * i], mean_flat[2 * i + 1]
-            for j in range(c.shape[1]):
-                px += c[0, j] * scaled_modes[j, 2 * i]
-                py += c[0, j] * scaled_modes[j, 2 * i + 1]
-            for r in range(rank):
-                step = np.float64(move[r] + R[dim, r])
-                px += basis[2 * i, r] * step
-                py += basis[2 * i + 1, r] * step
-            shape[0, i, 0] = a * px - b * py + tx
-            shape[0, i, 1] = b * px + a * py + ty
-        project_shapes(shape, c, mean_flat, scaled_modes, unscaled_modes, 2, c_new, pose)
-        c[:] = c_new

@@ -11,8 +11,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import ParameterError, ParameterTypeError, ShapeError
-from .jit import kernel
 from .pca import PCA
+from .texture_model_loops import normalise_rows
 from .validation import as_count, as_list
 
 __all__ = ["TextureModel", "normalise_texture", "normalise_textures", "normalise_rows"]
@@ -41,29 +41,6 @@ def normalise_textures(textures: np.ndarray) -> np.ndarray:
     out = np.empty_like(flat)
     normalise_rows(flat, out)
     return out
-
-
-@kernel
-def normalise_rows(textures, out):
-    """Each row of `textures` (K, D) to zero mean and unit standard deviation, into `out`.
-
-    A constant row (standard deviation <= 1e-12) is only centred. `out` may
-    be `textures` itself.
-    """
-    n_rows, dim = textures.shape
-    for k in range(n_rows):
-        total = 0.0
-        for i in range(dim):
-            total += textures[k, i]
-        mu = total / dim
-        sq = 0.0
-        for i in range(dim):
-            d = textures[k, i] - mu
-            sq += d * d
-        sd = np.sqrt(sq / dim)
-        inv = 1.0 / sd if sd > 1e-12 else 1.0
-        for i in range(dim):
-            out[k, i] = (textures[k, i] - mu) * inv
 
 
 class TextureModel:

@@ -33,8 +33,8 @@ from .errors import FitError, ImageError, ParameterError, ParameterIndexError, P
 from .features.resize import block_average
 from .files import check_path, read_file
 from .image_header import declared_size
-from .jit import kernel
 from .limits import MAX_IMAGE_PIXELS, MAX_POINTS
+from .validation_loops import points_on_image
 
 __all__ = ["as_points", "check_image", "as_gray", "as_gray_region", "read_image", "check_training_set",
            "per_level_counts", "as_count", "as_bool", "as_number", "as_positive", "as_fraction", "as_choice",
@@ -446,17 +446,6 @@ def as_image_size(value, name: str = "image_size") -> tuple[int, int]:
         raise ParameterError(f"{name}: {width} x {height} is more than {MAX_IMAGE_PIXELS} pixels "
                              f"(aam.limits.MAX_IMAGE_PIXELS)")
     return width, height
-
-
-@kernel
-def points_on_image(points, width, height):
-    """How many of `points` (N, 2) lie on a `width` x `height` image (pixel centres 0 .. size - 1)."""
-    count = 0
-    for i in range(points.shape[0]):
-        x, y = points[i, 0], points[i, 1]
-        if 0.0 <= x <= width - 1.0 and 0.0 <= y <= height - 1.0:
-            count += 1
-    return count
 
 
 def on_image(points: np.ndarray, image_shape: tuple) -> bool:

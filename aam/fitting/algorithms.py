@@ -37,9 +37,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..jit import kernel
 from ..shape_model import project_shapes, shapes_of, similarity_basis
 from ..warp.composition import compose_warps, vertex_affine_csc, vertex_affine_map
+from .algorithms_loops import channel_products, row_rms, schur_steps
 
 __all__ = ["LevelData", "StepGeometry", "ProjectOut", "Simultaneous", "Alternating", "ALGORITHMS", "rms",
            "channel_products", "row_rms", "schur_steps"]
@@ -80,7 +80,8 @@ class LevelData:
         ref_scale = level.reference_scale
         self.ref_scale = ref_scale
         modes = shape_model.modes[: self.n_shape] * (shape_model.sigmas[: self.n_shape, None, None] * ref_scale)
-        self.basis = np.vstack([similarity_basis(s0), modes.reshape(self.n_shape, -1)])   # (n_p, 2N)
+        basis = np.vstack([similarity_basis(s0), modes.reshape(self.n_shape, -1)])
+        self.basis = np.ascontiguousarray(basis)                                       # (n_p, 2N)
         self.n_params = len(self.basis)
         self.jacobian = warp.jacobian(self.basis)                                       # (P, 2, n_p)
         self.channels = int(np.prod(tex.texture_shape[1:])) if len(tex.texture_shape) > 1 else 1
@@ -303,106 +304,3 @@ class Simultaneous(_AppearanceAware):
 
 
 ALGORITHMS = {"poic": ProjectOut, "sic": Simultaneous, "aic": Alternating}
-
-
-# -- compiled kernels of the update rules -------------------------------------------
-
-@kernel
-def channel_products(gradients, residuals, out):
-    """The gradient of an appearance instance weighted by the residual.
-
-    ``out[k, 2 p + d]`` = sum over channels ``c`` of
-    ``gradients[k, (p C + c) 2 + d] residuals[k, p C + c]``: rows of
-    ``(P, C, 2)`` gradients and ``(P, C)`` residuals, flattened, to ``(P, 2)``.
-
-    Parameters
-    ----------
-    gradients : (K, 2 P C) float32
-    residuals : (K, P C) float32
-    out : (K, 2 P) float32, output
-    """
-    n_pix = out.shape[1] // 2
-    n_ch = residuals.shape[1] // n_pix
-    for k in range(gradients.shape[0]):
-        g, r, o = gradients[k], residuals[k], out[k]
-        for p in range(n_pix):
-            gx, gy = np.float32(0.0), np.float32(0.0)
-            for c in range(n_ch):
-                i = p * n_ch + c
-                gx += g[2 * i] * r[i]
-                gy += g[2 * i + 1] * r[i]
-            o[2 * p], o[2 * p + 1] = gx, gy
-
-
-@kernel
-def row_rms(a, out):
-    """``out[k]`` = root mean square of row ``a[k]`` of a (K, D) array (float64 sums)."""
-    for k in range(a.shape[0]):
-        total = 0.0
-        for i in range(a.shape[1]):
-            total += np.float64(a[k, i]) * a[k, i]
-        out[k] = np.sqrt(total / a.shape[1])
-
-
-@kernel(error_model="numpy")   # 1 / 0 is inf, not an exception
-def schur_steps(sdtsd, asd, weights, vector, shape_weight, c, sdtr, delta):
-    """Gauss-Newton steps with the appearance block eliminated, for K hypotheses.
-
-    Solves ``H delta = g`` with ``H = SD^T SD + diag(shape_weight) -
-    (A SD)^T diag(weights) (A SD)`` and ``g = SD^T r - (A SD)^T (weights
-    vector) + shape_weight c`` (the last on the shape coordinates, after the
-    4 similarity ones), by Gaussian elimination with partial pivoting. A
-    singular ``H`` gives a non-finite step (the fit then stops as diverged).
-
-    Parameters
-    ----------
-    sdtsd : (K, n_p, n_p) float64
-    asd : (K, m, n_p) float64
-    weights : (m,) float64
-    vector : (K, m) float64
-    shape_weight : (n_p,) float64
-    c : (K, n_p - 4) float64
-    sdtr : (K, n_p) float64
-    delta : (K, n_p) float64, output
-    """
-    n_hyp, m, n_p = asd.shape
-    h = np.empty((n_p, n_p))
-    g = np.empty(n_p)
-    for k in range(n_hyp):
-        for i in range(n_p):
-            for j in range(n_p):
-                h[i, j] = sdtsd[k, i, j]
-            h[i, i] += shape_weight[i]
-            g[i] = sdtr[k, i]
-        for q in range(m):
-            wq = weights[q]
-            vq = wq * vector[k, q]
-            for i in range(n_p):
-                a = asd[k, q, i]
-                g[i] -= a * vq
-                wa = wq * a
-                for j in range(n_p):
-                    h[i, j] -= wa * asd[k, q, j]
-        for i in range(4, n_p):
-            g[i] += shape_weight[i] * c[k, i - 4]
-        for col in range(n_p):                       # elimination with partial pivoting
-            piv = col
-            for i in range(col + 1, n_p):
-                if abs(h[i, col]) > abs(h[piv, col]):
-                    piv = i
-            if piv != col:
-                for j in range(n_p):
-                    h[col, j], h[piv, j] = h[piv, j], h[col, j]
-                g[col], g[piv] = g[piv], g[col]
-            inv = 1.0 / h[col, col]
-            for i in range(col + 1, n_p):
-                f = h[i, col] * inv
-                if f != 0.0:
-                    for j in range(col + 1, n_p):
-                        h[i, j] -= f * h[col, j]
-                    g[i] -= f * g[col]
-        for i in range(n_p - 1, -1, -1):
-            acc = g[i]
-            for j in range(i + 1, n_p):
-                acc -= h[i, j] * delta[k, j]
-            delta[k, i] = acc / h[i, i]

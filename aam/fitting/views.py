@@ -14,11 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ImageError
-from ..features.igo import gradient_orientations
-from ..features.resize import downscale_rows
 from ..geometry import fitted_scale
-from ..jit import kernel
 from ..validation import as_gray_region
+from .views_loops import crop_box, make_view
 
 __all__ = ["fit_region", "level_view", "crop_box", "make_view", "VIEW_PAD", "FIT_SLACK"]
 
@@ -82,63 +80,3 @@ def level_view(gray: np.ndarray, shape: np.ndarray, ref_scale: float, model_mean
     view, x0, y0, fx, fy = make_view(gray, local, model_mean, ref_scale, VIEW_PAD, 8.0 / block, features == "igo")
     offset = np.array([x0 * block + origin[0], y0 * block + origin[1]])
     return (view if features == "igo" else view[:, :, 0]), offset, np.array([fx / block, fy / block])
-
-
-# -- compiled kernels -----------------------------------------------------------------
-
-@kernel
-def crop_box(points, pad_sizes, pad_pixels, width, height):
-    """``(x0, y0, x1, y1)``: the bounding box of `points` grown by `pad_sizes` times its
-    larger side plus `pad_pixels`, clipped to a `width` x `height` image; the whole image
-    when less than 2 x 2 pixels of the box are on it."""
-    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
-    for i in range(points.shape[0]):
-        lo_x, hi_x = min(lo_x, points[i, 0]), max(hi_x, points[i, 0])
-        lo_y, hi_y = min(lo_y, points[i, 1]), max(hi_y, points[i, 1])
-    pad = pad_sizes * max(hi_x - lo_x, hi_y - lo_y) + pad_pixels
-    x0, y0 = int(max(0.0, np.floor(lo_x - pad))), int(max(0.0, np.floor(lo_y - pad)))
-    x1 = int(min(float(width), np.ceil(hi_x + pad) + 1.0))
-    y1 = int(min(float(height), np.ceil(hi_y + pad) + 1.0))
-    if x1 - x0 < 2 or y1 - y0 < 2:          # (almost) entirely off the image
-        return 0, 0, width, height
-    return x0, y0, x1, y1
-
-
-@kernel
-def make_view(gray, shape, mean, ref_scale, pad_sizes, pad_pixels, igo):
-    """A level's view of `gray` around `shape`: cropped, downscaled so the face's scale is at
-    most `ref_scale` (the frame's), and as IGO features when `igo`.
-
-    Parameters
-    ----------
-    gray : (H, W) float32, C-contiguous
-    shape : (N, 2) float64, in `gray`'s pixels
-    mean : (N, 2) float64
-        The model's mean shape (the face's scale is that of the similarity from it).
-    ref_scale, pad_sizes, pad_pixels : float
-        The frame's scale; the crop's margin (:func:`crop_box`).
-    igo : bool
-
-    Returns
-    -------
-    view : (h, w, C) float32
-        C = 2 with `igo`, else 1 (the gray levels).
-    x0, y0 : int
-        The crop's corner in `gray`.
-    fx, fy : float
-        The factors applied: point ``p`` of `gray` is ``(p - (x0, y0) + 0.5) * (fx, fy) - 0.5`` in the view.
-    """
-    f = min(1.0, ref_scale / max(fitted_scale(mean, shape), 1e-9))
-    x0, y0, x1, y1 = crop_box(shape, pad_sizes, pad_pixels, gray.shape[1], gray.shape[0])
-    rows = gray[y0:y1]
-    if f >= 0.999:
-        small, fx, fy = np.ascontiguousarray(rows[:, x0:x1]), 1.0, 1.0
-    else:
-        small, fx, fy = downscale_rows(rows, x0, x1 - x0, f)
-    h, w = small.shape
-    if igo:
-        view = np.empty((h, w, 2), np.float32)
-        gradient_orientations(small, view)
-    else:
-        view = small.reshape(h, w, 1)
-    return view, x0, y0, fx, fy

@@ -14,8 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse
-
-from ..jit import kernel
+from .composition_loops import compose_warps
 
 __all__ = ["vertex_affine_map", "vertex_affine_csc", "compose_warps"]
 
@@ -49,42 +48,3 @@ def vertex_affine_csc(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     ``(indptr, indices, data)`` as :func:`compose_warps` reads it."""
     csc = scipy.sparse.csc_matrix(matrix)
     return csc.indptr.astype(np.int64), csc.indices.astype(np.int64), csc.data.astype(np.float64)
-
-
-@kernel
-def compose_warps(shapes, delta, basis, affine_ptr, affine_rows, affine_values, out):
-    """Matthews & Baker's composition ``W(shape) o W(delta)^-1`` for K shapes.
-
-    Every vertex ``v`` moves by ``-A_v (delta basis)_v``, where ``A_v`` is its
-    average of the affine maps of its triangles, read from the sparse map of
-    :func:`vertex_affine_map` given column-compressed (:func:`vertex_affine_csc`).
-
-    Parameters
-    ----------
-    shapes : (K, N, 2) float64
-    delta : (K, n_p) float64
-    basis : (n_p, 2N) float64
-    affine_ptr, affine_rows, affine_values
-        The matrix in CSC form.
-    out : (K, N, 2) float64, output
-    """
-    n_shapes, n_points = shapes.shape[0], shapes.shape[1]
-    step = np.empty(2 * n_points)
-    entry = np.empty(4)
-    for k in range(n_shapes):
-        flat = shapes[k].reshape(2 * n_points)          # row r of the map is coordinate r of the shape
-        for i in range(2 * n_points):
-            step[i] = 0.0
-        for p in range(delta.shape[1]):
-            dp = delta[k, p]
-            for i in range(2 * n_points):
-                step[i] += dp * basis[p, i]
-        for v in range(n_points):
-            for q in range(4):
-                acc = 0.0
-                for idx in range(affine_ptr[4 * v + q], affine_ptr[4 * v + q + 1]):
-                    acc += affine_values[idx] * flat[affine_rows[idx]]
-                entry[q] = acc
-            sx, sy = step[2 * v], step[2 * v + 1]
-            out[k, v, 0] = shapes[k, v, 0] - (entry[0] * sx + entry[1] * sy)
-            out[k, v, 1] = shapes[k, v, 1] - (entry[2] * sx + entry[3] * sy)

@@ -1,0 +1,99 @@
+"""The compiled loop of :mod:`aam.start_regression`: every stage of a start regression, on one start.
+
+A ``c_`` function (no GIL, for other compiled loops: ``cimport`` it from
+``aam.start_regression_loops``) and a Python function of the same name
+without the prefix, which :mod:`aam.start_regression` exports. Each stage's
+map is one BLAS ``sgemv`` (SciPy's, as numpy's ``dot`` would call it).
+"""
+
+from libc.stdint cimport int64_t
+from libc.stdlib cimport free, malloc
+from scipy.linalg.cython_blas cimport sgemv
+
+import numpy as np
+
+from aam.shape_model_loops cimport c_project_shapes, c_shapes_of
+from aam.texture_model_loops cimport c_normalise_rows
+from aam.warp.sampling_loops cimport c_sample_texture
+
+
+cdef void c_regress_start(const float[:, :, ::1] view, const int64_t[:, ::1] vertices, const double[:, ::1] weights,
+                          const float[::1] template, const float[:, :, ::1] stages, const double[:, ::1] basis,
+                          const double[::1] mean_flat, const double[:, ::1] scaled_modes,
+                          const double[:, ::1] unscaled_modes, double[:, ::1] c, double[:, ::1] pose,
+                          double[:, :, ::1] shape, float[:, ::1] raw, double[:, ::1] c_new) noexcept nogil:
+    cdef int dim = template.shape[0], rank = basis.shape[1], one = 1
+    cdef Py_ssize_t n_points = mean_flat.shape[0] // 2, n = c.shape[1], k, i, j, r
+    cdef float alpha = 1.0, beta = 0.0
+    cdef double a, b, tx, ty, px, py, step
+    cdef float* x = <float*> malloc((dim + rank) * sizeof(float))
+    cdef float* move = x + dim
+    if x == NULL:
+        return
+    for k in range(stages.shape[0]):
+        c_shapes_of(c, pose, mean_flat, scaled_modes, shape)
+        c_sample_texture(view, vertices, weights, shape[0], raw[0])
+        c_normalise_rows(raw, raw)
+        for i in range(dim):
+            x[i] = raw[0, i] - template[i]
+        # move = x R[:dim]: R is (dim, rank) C-ordered, i.e. (rank, dim) column-major
+        sgemv("N", &rank, &dim, &alpha, <float*> &stages[k, 0, 0], &rank, x, &one, &beta, move, &one)
+        a = pose[0, 0]
+        b = pose[0, 1]
+        tx = pose[0, 2]
+        ty = pose[0, 3]
+        for i in range(n_points):
+            px = mean_flat[2 * i]
+            py = mean_flat[2 * i + 1]
+            for j in range(n):
+                px = px + c[0, j] * scaled_modes[j, 2 * i]
+                py = py + c[0, j] * scaled_modes[j, 2 * i + 1]
+            for r in range(rank):
+                step = <double> (move[r] + stages[k, dim, r])
+                px = px + basis[2 * i, r] * step
+                py = py + basis[2 * i + 1, r] * step
+            shape[0, i, 0] = a * px - b * py + tx
+            shape[0, i, 1] = b * px + a * py + ty
+        c_project_shapes(shape, c, mean_flat, scaled_modes, unscaled_modes, 2, c_new, pose)
+        for j in range(n):
+            c[0, j] = c_new[0, j]
+    free(x)
+
+
+def regress_start(const float[:, :, ::1] view, const int64_t[:, ::1] vertices, const double[:, ::1] weights,
+                  const float[::1] template, const float[:, :, ::1] stages, const double[:, ::1] basis, geometry,
+                  double[:, ::1] c, double[:, ::1] pose):
+    """A start moved by every stage of a start regression (:class:`~aam.start_regression.StartRegressor`).
+
+    Each stage samples the normalised texture at the shape of `c` under
+    `pose` (:func:`~aam.warp.sampling.sample_texture`,
+    :func:`~aam.texture_model.normalise_rows`), less `template`; maps it to
+    the landmarks' displacement in the model frame, as coordinates on
+    `basis` (``x R[:-1] + R[-1]``); moves the model-frame instance by it,
+    back under `pose`; and projects the result
+    (:func:`~aam.shape_model.project_shapes`, two alternations from the
+    current `c`) to give the next `c` and `pose`.
+
+    Parameters
+    ----------
+    view : (H, W, C) float32
+    vertices, weights : (P, 3) int64, float64
+    template : (D,) float32
+    stages : (S, D + 1, r) float32
+    basis : (2N, r) float64
+        The displacement directions the stages' outputs are coordinates on.
+    geometry : tuple
+        ``(mean_flat (2N,), scaled_modes (n, 2N), unscaled_modes (2N, n))`` float64.
+    c, pose : (1, n), (1, 4) float64, updated in place
+
+    All arrays C-contiguous.
+    """
+    cdef const double[::1] mean_flat = geometry[0]
+    cdef const double[:, ::1] scaled_modes = geometry[1]
+    cdef const double[:, ::1] unscaled_modes = geometry[2]
+    cdef double[:, :, ::1] shape = np.empty((1, mean_flat.shape[0] // 2, 2))
+    cdef float[:, ::1] raw = np.empty((1, template.shape[0]), np.float32)
+    cdef double[:, ::1] c_new = np.empty((1, c.shape[1]))
+    with nogil:
+        c_regress_start(view, vertices, weights, template, stages, basis, mean_flat, scaled_modes, unscaled_modes,
+                        c, pose, shape, raw, c_new)

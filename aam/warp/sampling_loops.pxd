@@ -1,0 +1,8 @@
+# The compiled loops of aam.warp.sampling, for other compiled loops to cimport.
+
+from libc.stdint cimport int64_t
+
+cdef void c_warp_maps(const int64_t[:, ::1] vertices, const double[:, ::1] weights, const double[:, :, ::1] shapes,
+                      float[:, ::1] out) noexcept nogil
+cdef void c_sample_texture(const float[:, :, ::1] view, const int64_t[:, ::1] vertices,
+                           const double[:, ::1] weights, const double[:, ::1] shape, float[::1] out) noexcept nogil
