@@ -1,6 +1,6 @@
 """Paired A/B of this checkout's aam against an earlier commit, in one process.
 
-Run: ``python benchmarks/ab_commits.py --base COMMIT [--data imm,lfpw] [--tracking] [--json out.json]``
+Run: ``python benchmarks/ab_commits.py --base COMMIT [--data imm,lfpw] [--tracking] [--no-asm] [--json out.json]``
 
 The earlier commit's ``aam/`` is extracted (``git archive``) into a temporary
 folder as the package ``aam_base`` (the package imports itself only
@@ -111,7 +111,7 @@ def compare_files(a, b):
                                                          or not np.array_equal(x[k], y[k]))]
 
 
-def fitting(base, name, train, test, boxes, workdir, train_both):
+def fitting(base, name, train, test, boxes, workdir, train_both, asm=True):
     out = {}
     files = {"new": workdir / f"{name}_new.npz", "base": workdir / f"{name}_base.npz"}
     t0 = time.perf_counter()
@@ -132,13 +132,14 @@ def fitting(base, name, train, test, boxes, workdir, train_both):
                       lambda im, box: new_model.fit(im, box=box, keep_history=False, **options),
                       grays, boxes, test.shapes, aam.evaluation.normalised_error)
         table[label] = summary(rows)
-    asm_new = aam.ASM.train(train.images, train.shapes, contours=train.contours)
-    asm_new.save(workdir / f"{name}_asm.npz")
-    asm_base = base.load_model(workdir / f"{name}_asm.npz")
-    rows = paired(lambda im, box: asm_base.fit(im, box=box, keep_history=False),
-                  lambda im, box: asm_new.fit(im, box=box, keep_history=False),
-                  grays, boxes, test.shapes, aam.evaluation.normalised_error)
-    table["asm"] = summary(rows)
+    if asm:
+        asm_new = aam.ASM.train(train.images, train.shapes, contours=train.contours)
+        asm_new.save(workdir / f"{name}_asm.npz")
+        asm_base = base.load_model(workdir / f"{name}_asm.npz")
+        rows = paired(lambda im, box: asm_base.fit(im, box=box, keep_history=False),
+                      lambda im, box: asm_new.fit(im, box=box, keep_history=False),
+                      grays, boxes, test.shapes, aam.evaluation.normalised_error)
+        table["asm"] = summary(rows)
     print_table(f"{name}: starts from the shared perturbed boxes", table)
     out["fitters"] = table
     return out
@@ -210,6 +211,7 @@ def main():
     parser.add_argument("--model", help="LFPW model file for --tracking: loaded if it exists, else written")
     parser.add_argument("--json")
     parser.add_argument("--threads-any", action="store_true", help="do not pin BLAS to one thread")
+    parser.add_argument("--no-asm", action="store_true", help="leave the ASM row out")
     args = parser.parse_args()
     base = load_base(args.base)
     workdir = Path(tempfile.mkdtemp(prefix="aam_ab_models_"))
@@ -218,7 +220,8 @@ def main():
     splits = {"imm": imm_split, "lfpw": lfpw_split}
     for name in filter(None, args.data.split(",")):
         train, test, boxes = splits[name]()
-        report[name] = fitting(base, name, train, test, boxes, workdir, train_both=(name == "imm"))
+        report[name] = fitting(base, name, train, test, boxes, workdir, train_both=(name == "imm"),
+                               asm=not args.no_asm)
     if args.tracking:
         report["tracking"] = tracking(base, workdir, args.model)
     if args.json:
