@@ -33,8 +33,8 @@ import functools
 
 import numpy as np
 
-from ..jit import kernel
 from ..landmarks.contours import validate_contours
+from .profiles_loops import bilinear_replicated, row_normals, sample_strips
 
 __all__ = ["profile_rows", "normalised_profiles", "sample_profiles", "row_normals", "sample_strips",
            "bilinear_replicated", "TINY"]
@@ -137,69 +137,3 @@ def sample_profiles(image: np.ndarray, points: np.ndarray, rotation: np.ndarray,
     # samples at half-integer offsets -half+1/2 .. half-1/2: the derivatives fall on integers
     samples = sample_strips(image, np.ascontiguousarray(points[rows["point"]]), normals, k + (length + 1) // 2)
     return normalised_profiles(samples, length), normals
-
-
-# -- compiled kernels -----------------------------------------------------------------
-
-@kernel(fast=False)
-def row_normals(points, rotation, point, prev, nxt, n_isolated):
-    """Unit sampling direction ``(R, 2)`` of every profile row.
-
-    Contour rows take the normal of the chord between their neighbours (the
-    tangent turned by +90 degrees); the isolated points' two rows take the
-    pose rotation `rotation` ``(cos, sin)`` and it turned by 90 degrees.
-    """
-    n_contour = prev.shape[0]
-    out = np.empty((point.shape[0], 2))
-    for r in range(point.shape[0]):
-        if r < n_contour:
-            nx = -(points[nxt[r], 1] - points[prev[r], 1])
-            ny = points[nxt[r], 0] - points[prev[r], 0]
-            size = np.hypot(nx, ny)
-            if size > TINY:
-                out[r, 0], out[r, 1] = nx / size, ny / size
-            else:
-                out[r, 0], out[r, 1] = rotation[0], rotation[1]
-        elif r < n_contour + n_isolated:
-            out[r, 0], out[r, 1] = rotation[0], rotation[1]
-        else:
-            out[r, 0], out[r, 1] = -rotation[1], rotation[0]
-    return out
-
-
-@kernel(fast=False, inline="always")
-def bilinear_replicated(image, x, y):
-    """Bilinear sample of `image` at ``(x, y)``, edges replicated."""
-    h, w = image.shape
-    x0, y0 = np.floor(x), np.floor(y)
-    fx, fy = x - x0, y - y0
-    ix, iy = int(x0), int(y0)
-    ix0, ix1 = min(max(ix, 0), w - 1), min(max(ix + 1, 0), w - 1)
-    iy0, iy1 = min(max(iy, 0), h - 1), min(max(iy + 1, 0), h - 1)
-    top = (1.0 - fx) * image[iy0, ix0] + fx * image[iy0, ix1]
-    bottom = (1.0 - fx) * image[iy1, ix0] + fx * image[iy1, ix1]
-    return (1.0 - fy) * top + fy * bottom
-
-
-@kernel(fast=False)
-def sample_strips(image, points, normals, half):
-    """Gray levels at offsets ``-half+1/2 .. half-1/2`` along each row's normal.
-
-    Parameters
-    ----------
-    image : (H, W) float32
-    points : (R, 2) float64
-        The landmark of each row.
-    normals : (R, 2) float64
-    half : int
-
-    Returns
-    -------
-    (R, 2 half) float64
-    """
-    out = np.empty((points.shape[0], 2 * half))
-    for r in range(points.shape[0]):
-        for j in range(2 * half):
-            t = j - (half - 0.5)
-            out[r, j] = bilinear_replicated(image, points[r, 0] + t * normals[r, 0], points[r, 1] + t * normals[r, 1])
-    return out
