@@ -140,6 +140,36 @@ def test_compiled_search_matches_the_numpy_definition(synthetic):
     assert np.count_nonzero(best != k) > n_rows // 2          # the test exercises real moves
 
 
+
+def test_compiled_loops_read_float32_and_float64_images_alike(synthetic):
+    """The compiled loops take either pixel type (others are read as float32), with one TINY; the two
+    types' loops are compiled apart, so they may round a product differently (by an ulp)."""
+    from aam.asm import profiles_loops
+    from aam.asm.profiles import TINY, bilinear_replicated, sample_strips
+    assert profiles_loops.TINY == TINY
+    _, test = synthetic
+    image, truth = test[0]
+    gray = np.round(aam.validation.as_gray(image))            # integer levels: exact in both types
+    rows = profile_rows(aam.landmarks.IBUG68_CONTOURS, 68)
+    normals = np.tile([0.6, 0.8], (len(rows["point"]), 1))
+    at = truth[rows["point"]] + 0.25
+    strips = sample_strips(gray.astype(np.float32), at, normals, 5)
+    np.testing.assert_allclose(sample_strips(gray.astype(np.float64), at, normals, 5), strips, rtol=1e-14)
+    np.testing.assert_array_equal(sample_strips(gray.astype(np.uint8), at, normals, 5), strips)
+    one = bilinear_replicated(gray, 10.25, -3.0)
+    assert bilinear_replicated(gray.astype(np.float64), 10.25, -3.0) == pytest.approx(one, rel=1e-14)
+    L, k = 7, 3
+    mean, icov = np.zeros((len(rows["point"]), L)), np.tile(np.eye(L), (len(rows["point"]), 1, 1))
+    out = []
+    for dtype in (np.float32, np.float64):
+        move, weight = np.empty((68, 2)), np.empty(68)
+        cost = search(gray.astype(dtype), truth, np.array([1.0, 0.0]), rows["point"], rows["prev"], rows["next"],
+                      len(rows["isolated"]), k, mean, icov, move, weight)
+        out.append((cost, move, weight))
+    np.testing.assert_allclose(out[0][0], out[1][0], rtol=1e-12)
+    np.testing.assert_allclose(out[0][1], out[1][1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out[0][2], out[1][2], rtol=1e-12)
+
 # -- (b) search on synthetic faces ----------------------------------------------
 
 def test_search_converges_from_perturbed_boxes(asm, synthetic, starts):

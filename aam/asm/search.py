@@ -15,10 +15,11 @@ than half the search range, or the shape stops moving.
 
 An iteration does little arithmetic (a few hundred short profiles and a
 shape projection) but, written with numpy, needs some seventy array calls,
-whose overheads made up most of its time; its loops are compiled here:
-:func:`search` (where each landmark wants to go), :func:`fit_shape` (the
-plausible shape explaining that) and :func:`search_level` (their iterations
-on one pyramid level). :class:`ASMFitter` holds the hypotheses and the
+whose overheads made up most of its time; its loops are compiled
+(:mod:`aam.asm.search_loops`, built at install time): :func:`search` (where
+each landmark wants to go), :func:`fit_shape` (the plausible shape
+explaining that) and :func:`search_level` (their iterations on one pyramid
+level). :class:`ASMFitter` holds the hypotheses and the
 coarse-to-fine loop. Points are ``(N, 2)`` arrays, poses ``(a, b, tx, ty)``
 (:mod:`aam.geometry`).
 """
@@ -36,11 +37,11 @@ from ..errors import ParameterError, ParameterTypeError
 from ..fitting.criteria import check_history_size, parse_criteria
 from ..fitting.result import FitResult
 from ..geometry import apply_similarity, fit_weighted_similarity
-from ..jit import kernel
 from ..landmarks import default_contours
 from ..validation import as_bool, as_count, as_points, check_image, check_on_image, on_image, per_level_counts
-from .profiles import TINY, bilinear_replicated, profile_rows, row_normals
+from .profiles import profile_rows
 from .pyramid import crop_pyramid
+from .search_loops import fit_shape, model_points, search, search_level
 
 __all__ = ["ASMFitter", "SearchView", "Hypothesis", "search", "fit_shape", "model_points", "search_level", "STATUS_NAMES",
            "DEFAULT_ASM_CRITERIA", "FIRST_MODE_STARTS", "MAX_ITER", "CONVERGED", "DIVERGED"]
@@ -294,240 +295,3 @@ class Hypothesis:
 def _rotation(pose):
     """Unit ``(cos, sin)`` of a pose's rotation."""
     return pose[:2] / np.hypot(pose[0], pose[1])
-
-
-# -- compiled kernels -------------------------------------------------------------------
-
-@kernel
-def search(image, points, rotation, point, prev, nxt, n_isolated, k, mean, icov, move, weight):
-    """One profile search: where along its normal each landmark wants to go.
-
-    For every row, the normalised derivative profiles at offsets ``-k..k`` are
-    compared with the row's model by ``f(d) = (g_d - mean)^T icov (g_d - mean)``;
-    the best offset is refined by the parabola through it and its neighbours.
-
-    Parameters
-    ----------
-    image : (H, W) float32
-        The pyramid level.
-    points : (N, 2) float64
-        Current landmarks on that level.
-    rotation : (2,) float64
-        Unit ``(cos, sin)`` of the pose (for the isolated points' axes).
-    point, prev, nxt, n_isolated
-        The rows (:func:`aam.asm.profiles.profile_rows`).
-    k : int
-    mean : (R, L) float64
-    icov : (R, L, L) float64
-    move : (N, 2) float64, output
-        Sum of the moves of each landmark's rows.
-    weight : (N,) float64, output
-        Mean match quality ``1 / (1 + f / L)`` of each landmark's rows.
-
-    Returns
-    -------
-    center : float
-        Mean ``sqrt(f(0))`` over the rows (the cost of staying).
-    far : float
-        Fraction of rows whose best offset is more than ``k / 2`` away.
-    """
-    n_rows, length = mean.shape
-    n_off = 2 * k + 1
-    half = k + (length + 1) // 2
-    normals = row_normals(points, rotation, point, prev, nxt, n_isolated)
-    g = np.empty(2 * half - 1)
-    diff = np.empty((n_off, length))
-    cost = np.empty(n_off)
-    count = np.zeros(points.shape[0])
-    move[:] = 0.0
-    weight[:] = 0.0
-    center, far = 0.0, 0
-    for r in range(n_rows):
-        nx, ny = normals[r, 0], normals[r, 1]
-        px, py = points[point[r], 0], points[point[r], 1]
-        previous = 0.0
-        for j in range(2 * half):                 # derivatives fall on the integer offsets
-            t = j - (half - 0.5)
-            value = bilinear_replicated(image, px + t * nx, py + t * ny)
-            if j > 0:
-                g[j - 1] = value - previous
-            previous = value
-        for d in range(n_off):                    # the normalised profile at offset d - k, minus the mean
-            total = 0.0
-            for i in range(length):
-                total += abs(g[d + i])
-            scale = 1.0 / max(total, TINY)
-            for i in range(length):
-                diff[d, i] = g[d + i] * scale - mean[r, i]
-        cost[:] = 0.0                             # f(d) = diff_d^T icov diff_d
-        for i in range(length):
-            for d in range(n_off):
-                acc = 0.0
-                for j in range(length):
-                    acc += icov[r, i, j] * diff[d, j]
-                cost[d] += diff[d, i] * acc
-        best = 0
-        for d in range(1, n_off):
-            if cost[d] < cost[best]:
-                best = d
-        delta = 0.0
-        if 0 < best < 2 * k:
-            curv = cost[best - 1] - 2.0 * cost[best] + cost[best + 1]
-            if curv > TINY:
-                delta = min(max(0.5 * (cost[best - 1] - cost[best + 1]) / curv, -0.5), 0.5)
-        p = point[r]
-        step = best - k + delta
-        move[p, 0] += step * nx
-        move[p, 1] += step * ny
-        weight[p] += 1.0 / (1.0 + cost[best] / length)
-        count[p] += 1.0
-        center += np.sqrt(max(cost[k], 0.0))
-        if abs(best - k) > 0.5 * k:
-            far += 1
-    for p in range(points.shape[0]):
-        if count[p] > 0:
-            weight[p] /= count[p]
-    return center / n_rows, far / n_rows
-
-
-@kernel
-def model_points(mean, modes, sigmas, c):
-    """``mean + sum_k c_k sigma_k mode_k``: the shape ``(N, 2)`` with coordinates `c`."""
-    out = mean.copy()
-    flat = out.reshape(-1)                        # x0, y0, x1, y1, ... as the modes are laid out
-    for k in range(c.shape[0]):
-        ck = c[k] * sigmas[k]
-        for j in range(flat.shape[0]):
-            flat[j] += ck * modes[k, j]
-    return out
-
-
-@kernel
-def fit_shape(target, w, c, mean, modes, sigmas, shrink, bound, n_alt):
-    """Pose and shape coordinates explaining the points `target`.
-
-    Alternates `n_alt` times: the `w`-weighted similarity from the model
-    shape ``mean + sum_k c_k sigma_k mode_k`` onto `target`; then, in the
-    model frame, ``c_k = shrink_k <mode_k, pose^-1(target) - mean>`` (the MAP
-    estimate under the Gaussian prior, the modes being orthonormal), scaled
-    back into the ball ``|c| <= bound``. A last similarity fits the final
-    shape.
-
-    Parameters
-    ----------
-    target : (N, 2) float64
-    w : (N,) float64
-    c : (K,) float64
-        Start coordinates.
-    mean : (N, 2) float64
-    modes : (K, 2N) float64
-        Orthonormal modes, ``x0, y0, x1, y1, ...``.
-    sigmas, shrink : (K,) float64
-    bound : float
-    n_alt : int
-
-    Returns
-    -------
-    c : (K,) float64
-    pose : (4,) float64
-        ``(a, b, tx, ty)``.
-    points : (N, 2) float64
-        The shape of `c` under `pose`.
-    """
-    c = c.copy()
-    local = np.empty_like(mean)
-    flat = local.reshape(-1)
-    for _ in range(n_alt):
-        a, b, tx, ty = fit_weighted_similarity(model_points(mean, modes, sigmas, c), target, w)
-        d = a * a + b * b
-        for i in range(mean.shape[0]):
-            u, v = target[i, 0] - tx, target[i, 1] - ty
-            local[i, 0] = (a * u + b * v) / d - mean[i, 0]
-            local[i, 1] = (a * v - b * u) / d - mean[i, 1]
-        norm = 0.0
-        for k in range(c.shape[0]):
-            acc = 0.0
-            for j in range(flat.shape[0]):
-                acc += modes[k, j] * flat[j]
-            c[k] = shrink[k] * acc
-            norm += c[k] * c[k]
-        norm = np.sqrt(norm)
-        if norm > bound:
-            c *= bound / norm
-    model = model_points(mean, modes, sigmas, c)
-    a, b, tx, ty = fit_weighted_similarity(model, target, w)
-    for i in range(model.shape[0]):
-        x, y = model[i, 0], model[i, 1]
-        model[i, 0] = a * x - b * y + tx
-        model[i, 1] = b * x + a * y + ty
-    pose = np.empty(4)
-    pose[0], pose[1], pose[2], pose[3] = a, b, tx, ty
-    return c, pose, model
-
-
-@kernel(fast=False)
-def search_level(image, points, c, pose, point, prev, nxt, n_isolated, k, mean, icov, mean_shape, modes, sigmas,
-                 shrink, bound, max_iter, eps, scale_range, path, costs):
-    """The iterations of one pyramid level: search, fit the shape, repeat.
-
-    Each iteration moves the landmarks by :func:`search` and explains the
-    moved points by :func:`fit_shape` (match-weighted). The level ends after
-    `max_iter` iterations, when fewer than 10% of the rows want to move by
-    more than ``k / 2`` (Cootes et al.), or when the mean landmark motion is
-    below `eps` pixels; it fails when the pose's scale leaves `scale_range`
-    or stops being finite (the last good state is kept).
-
-    Parameters
-    ----------
-    image : (H, W) float32
-    points : (N, 2) float64
-        Landmarks on the level, the shape of `c` under `pose`.
-    c : (K,) float64
-    pose : (4,) float64
-    point, prev, nxt, n_isolated, k, mean, icov
-        As for :func:`search`.
-    mean_shape, modes, sigmas, shrink, bound
-        As for :func:`fit_shape`.
-    max_iter : int
-    eps : float
-    scale_range : (2,) float64
-        Bounds of a plausible scale.
-    path : (max_iter, N, 2) float64, output
-        The landmarks after every iteration.
-    costs : (max_iter,) float64, output
-        The mean profile distance of staying put, before every iteration.
-
-    Returns
-    -------
-    c, pose, points
-        The final state.
-    n_iter : int
-    status : int
-        :data:`MAX_ITER`, :data:`CONVERGED` or :data:`DIVERGED`.
-    """
-    n = points.shape[0]
-    move = np.empty((n, 2))
-    weight = np.empty(n)
-    target = np.empty((n, 2))
-    rotation = np.empty(2)
-    for it in range(max_iter):
-        size = np.hypot(pose[0], pose[1])
-        rotation[0], rotation[1] = pose[0] / size, pose[1] / size
-        center, far = search(image, points, rotation, point, prev, nxt, n_isolated, k, mean, icov, move, weight)
-        costs[it] = center
-        for i in range(n):
-            target[i, 0] = points[i, 0] + move[i, 0]
-            target[i, 1] = points[i, 1] + move[i, 1]
-        c_new, pose_new, points_new = fit_shape(target, weight, c, mean_shape, modes, sigmas, shrink, bound, 1)
-        size = np.hypot(pose_new[0], pose_new[1])
-        if not (np.isfinite(size) and np.isfinite(pose_new[2]) and np.isfinite(pose_new[3])
-                and scale_range[0] < size < scale_range[1]):
-            return c, pose, points, it + 1, DIVERGED
-        motion = 0.0
-        for i in range(n):
-            motion += np.hypot(points_new[i, 0] - points[i, 0], points_new[i, 1] - points[i, 1])
-        c, pose, points = c_new, pose_new, points_new
-        path[it] = points
-        if far < 0.1 or motion / n < eps:
-            return c, pose, points, it + 1, CONVERGED
-    return c, pose, points, max_iter, MAX_ITER
