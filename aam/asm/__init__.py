@@ -4,7 +4,9 @@
 - :mod:`.profiles`: which landmarks have profiles and how they are read;
 - :mod:`.pyramid`: the face cropped at the model's scale and its pyramid;
 - :mod:`.search`: the profile search and shape fit (compiled), and
-  :class:`ASMFitter`, the coarse-to-fine loop over hypotheses.
+  :class:`ASMFitter`, the coarse-to-fine loop over hypotheses;
+- :mod:`.profiles_loops`, :mod:`.search_loops`: the compiled loops of those two
+  (Cython, built when the package is installed).
 """
 
 from .model import ASM, load_asm
