@@ -1,4 +1,4 @@
-"""The compiled loops (each beside its concept, compiled by aam.jit) against their numpy definitions."""
+"""The compiled loops (Cython, each module M's in M_loops.pyx beside it) against their numpy definitions."""
 
 import cv2
 import numpy as np
