@@ -61,10 +61,11 @@ def extensions():
         modules.append(Extension(name, [str(source)], include_dirs=[np.get_include()],
                                  extra_compile_args=flags,
                                  define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")]))
-    return cythonize(modules, language_level=3,
+    return cythonize(modules, language_level=3, nthreads=os.cpu_count() or 1,
                      compiler_directives={"boundscheck": False, "wraparound": False, "cdivision": True,
                                           "initializedcheck": False, "nonecheck": False,
                                           "embedsignature": True})
 
 
-setup(ext_modules=extensions())
+# the extensions compile in parallel, one per core
+setup(ext_modules=extensions(), options={"build_ext": {"parallel": os.cpu_count() or 1}})

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.special import gammaincinv
 
 from .errors import ParameterTypeError, ShapeError
 from .geometry import apply_similarity, as_similarity, fit_similarity, invert_similarity
@@ -33,6 +32,8 @@ def chi_bound(quantile: float, k: int) -> float:
     >>> round(chi_bound(0.99, 1), 4)                 # 99% of a normal lies within 2.5758 sigmas
     2.5758
     """
+    from scipy.special import gammaincinv       # here, not at the top: scipy.special takes 0.2-0.4 s to
+                                                # import, and only the ASM and the tracker need it
     return float(np.sqrt(2.0 * gammaincinv(0.5 * k, quantile))) if k > 0 else 0.0
 
 

@@ -13,7 +13,6 @@ pass (:func:`compose_warps`).
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse
 from .composition_loops import compose_warps
 
 __all__ = ["vertex_affine_map", "vertex_affine_csc", "compose_warps"]
@@ -46,5 +45,6 @@ def vertex_affine_map(reference: np.ndarray, triangles: np.ndarray) -> np.ndarra
 def vertex_affine_csc(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The map of :func:`vertex_affine_map` (about 5% non-zero) in column-compressed form,
     ``(indptr, indices, data)`` as :func:`compose_warps` reads it."""
-    csc = scipy.sparse.csc_matrix(matrix)
-    return csc.indptr.astype(np.int64), csc.indices.astype(np.int64), csc.data.astype(np.float64)
+    columns, rows = np.nonzero(matrix.T)              # column by column, rows increasing in each
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(columns, minlength=matrix.shape[1]))])
+    return indptr.astype(np.int64), rows.astype(np.int64), matrix[rows, columns].astype(np.float64)

@@ -16,9 +16,6 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-import scipy.ndimage
-import scipy.sparse
-import scipy.spatial
 from numpy.typing import ArrayLike
 
 from ..errors import ImageError, ParameterError, ParameterTypeError, ShapeError
@@ -39,6 +36,8 @@ def triangulate(points: ArrayLike) -> np.ndarray:
     points = as_points(points, name="points")
     if len(points) < 3:
         raise ShapeError(f"points: need at least 3 points to triangulate, got {len(points)}")
+    import scipy.spatial            # here, not at the top: only training triangulates, and the import
+                                    # costs 0.1-0.2 s of every process's start
     try:
         tri = scipy.spatial.Delaunay(points)
     except scipy.spatial.QhullError as exc:
@@ -226,12 +225,7 @@ class PiecewiseAffineWarp:
         self.pixels = np.stack([xs, ys], axis=1).astype(np.float64)
         self.pixel_triangle = owner[ys, xs]
         self.barycentric = np.ascontiguousarray(bary[ys, xs], dtype=np.float64)
-        n = self.n_pixels
-        rows = np.repeat(np.arange(n), 3)
-        cols = tris[self.pixel_triangle].ravel()
-        self._bary_matrix = scipy.sparse.csr_matrix(
-            (self.barycentric.ravel(), (rows, cols)), shape=(n, len(ref)))
-        # the same, for the compiled sampler: each pixel's three corners (weighted by barycentric)
+        # each pixel's three corners, weighted by `barycentric` (for the compiled sampler too)
         self.pixel_vertices = np.ascontiguousarray(tris[self.pixel_triangle], dtype=np.int64)
 
     def _precompute_gradient_stencil(self):
@@ -252,9 +246,23 @@ class PiecewiseAffineWarp:
         self._stencil = np.stack(stencil, axis=1)
         with np.errstate(divide="ignore"):
             self._inv_steps = np.where(np.stack(steps, axis=1) > 0, 1.0 / np.stack(steps, axis=1), 0.0)
-        # Nearest mask pixel of every frame pixel, to extend textures past the mask.
-        _, (iy, ix) = scipy.ndimage.distance_transform_edt(~self.mask, return_indices=True)
-        self._nearest_pixel = index[iy, ix]
+        self._index = index
+        self._nearest = None
+
+    def _nearest_pixel(self) -> np.ndarray:
+        """The nearest mask pixel of every frame pixel, to extend textures past the mask (computed
+        on first use: scipy.ndimage, whose import costs 0.1-0.2 s, is needed by rendering only)."""
+        if self._nearest is None:
+            import scipy.ndimage
+            _, (iy, ix) = scipy.ndimage.distance_transform_edt(~self.mask, return_indices=True)
+            self._nearest = self._index[iy, ix]
+        return self._nearest
+
+    def _barycentric_combination(self, values: np.ndarray) -> np.ndarray:
+        """Each mask pixel's barycentric combination of its corners' rows of `values` ``(N, ...)``."""
+        corners = values[self.pixel_vertices]                                   # (P, 3, ...)
+        w = self.barycentric.reshape(self.barycentric.shape + (1,) * (values.ndim - 1))
+        return w[:, 0] * corners[:, 0] + w[:, 1] * corners[:, 1] + w[:, 2] * corners[:, 2]
 
     # -- properties -------------------------------------------------------
     @property
@@ -291,7 +299,7 @@ class PiecewiseAffineWarp:
 
     def image_coordinates(self, shape: ArrayLike) -> np.ndarray:
         """``(P, 2)`` image positions of the mask pixels when warped onto `shape`."""
-        return self._bary_matrix @ self._check_shape(shape)
+        return self._barycentric_combination(self._check_shape(shape))
 
     def sample(self, image: np.ndarray, shape: ArrayLike, *, interpolation: int = cv2.INTER_LINEAR) -> np.ndarray:
         """Sample `image` at `shape`: the shape-free texture in the reference frame.
@@ -408,9 +416,7 @@ class PiecewiseAffineWarp:
         if basis.ndim not in (2, 3) or basis[0].size != 2 * self.n_points:
             raise ShapeError(f"basis: expected (K, {self.n_points}, 2) or (K, {2 * self.n_points}), got {basis.shape}")
         basis = basis.reshape(-1, self.n_points, 2)
-        jx = self._bary_matrix @ basis[:, :, 0].T
-        jy = self._bary_matrix @ basis[:, :, 1].T
-        return np.stack([jx, jy], axis=1)
+        return self._barycentric_combination(basis.transpose(1, 2, 0))         # (N, 2, K) -> (P, 2, K)
 
     def render(self, texture: ArrayLike, shape: ArrayLike, *, image: np.ndarray | None = None,
                image_size: tuple[int, int] | None = None,
@@ -489,4 +495,4 @@ class PiecewiseAffineWarp:
         return image, painted
 
     def _extended_frame(self, texture):
-        return texture[self._nearest_pixel].astype(np.float32)
+        return texture[self._nearest_pixel()].astype(np.float32)
