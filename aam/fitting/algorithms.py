@@ -216,8 +216,11 @@ class _AppearanceAware:
     def __init__(self, data, prior=True):
         self.d = data
         m, n_p = data.n_appearance, data.n_params
-        sds = np.stack([data.steepest_descent(g) for g in data.gradients], axis=1)   # (D, m+1, n_p)
-        flat = sds.reshape(sds.shape[0], -1)
+        # steepest-descent images of the template and every mode at once: per pixel and channel,
+        # (m+1, 2) gradients times the (2, n_p) Jacobian (the same sums as steepest_descent's)
+        grads = np.ascontiguousarray(data.gradients.transpose(1, 2, 0, 3))              # (P, C, m+1, 2)
+        sds = np.matmul(grads, data.jacobian[:, None])                                 # (P, C, m+1, n_p)
+        flat = sds.reshape(-1, (m + 1) * n_p)                                          # (D, (m+1) n_p)
         gram = (flat.T @ flat).reshape(m + 1, n_p, m + 1, n_p)                         # G_ij[a, b]
         self.gram = gram.transpose(0, 2, 1, 3).reshape((m + 1) ** 2, n_p * n_p).astype(np.float32)
         cross = data.A.astype(np.float64) @ flat
