@@ -3,12 +3,12 @@
 A ``c_`` function (no GIL, for other compiled loops: ``cimport`` it from
 ``aam.start_regression_loops``) and a Python function of the same name
 without the prefix, which :mod:`aam.start_regression` exports. Each stage's
-map is one BLAS ``sgemv`` (SciPy's, as numpy's ``dot`` would call it).
+map is a plain loop the compiler vectorises (a BLAS ``sgemv`` from SciPy
+would cost every process the import of scipy.linalg, 0.2-0.6 s).
 """
 
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
-from scipy.linalg.cython_blas cimport sgemv
 
 import numpy as np
 
@@ -22,9 +22,10 @@ cdef void c_regress_start(const float[:, :, ::1] view, const int64_t[:, ::1] ver
                           const double[::1] mean_flat, const double[:, ::1] scaled_modes,
                           const double[:, ::1] unscaled_modes, double[:, ::1] c, double[:, ::1] pose,
                           double[:, :, ::1] shape, float[:, ::1] raw, double[:, ::1] c_new) noexcept nogil:
-    cdef int dim = template.shape[0], rank = basis.shape[1], one = 1
+    cdef Py_ssize_t dim = template.shape[0], rank = basis.shape[1]
     cdef Py_ssize_t n_points = mean_flat.shape[0] // 2, n = c.shape[1], k, i, j, r
-    cdef float alpha = 1.0, beta = 0.0
+    cdef float xi
+    cdef const float* row
     cdef double a, b, tx, ty, px, py, step
     cdef float* x = <float*> malloc((dim + rank) * sizeof(float))
     cdef float* move = x + dim
@@ -36,8 +37,14 @@ cdef void c_regress_start(const float[:, :, ::1] view, const int64_t[:, ::1] ver
         c_normalise_rows(raw, raw)
         for i in range(dim):
             x[i] = raw[0, i] - template[i]
-        # move = x R[:dim]: R is (dim, rank) C-ordered, i.e. (rank, dim) column-major
-        sgemv("N", &rank, &dim, &alpha, <float*> &stages[k, 0, 0], &rank, x, &one, &beta, move, &one)
+        # move = x R[:dim], R (dim, rank): rows of R added up, weighted by x
+        for r in range(rank):
+            move[r] = 0.0
+        for i in range(dim):
+            xi = x[i]
+            row = &stages[k, i, 0]
+            for r in range(rank):
+                move[r] += xi * row[r]
         a = pose[0, 0]
         b = pose[0, 1]
         tx = pose[0, 2]

@@ -3,15 +3,14 @@
 :func:`c_project_out_level` runs one level's iterations without the GIL;
 :func:`fit_project_out` takes it only to allocate each fit's work arrays
 and each level's view (:func:`~aam.fitting.views.make_view`), once per
-level. The update's product is one BLAS ``sgemv`` (SciPy's, as numpy's
-``dot`` would call it). The levels and regression a fitter keeps are read
+level. The update's product is a plain loop the compiler vectorises (a BLAS
+``sgemv`` from SciPy would cost every process the import of scipy.linalg). The levels and regression a fitter keeps are read
 once into extension types and remembered (by identity).
 """
 
 from libc.math cimport INFINITY, sqrt
 from libc.stdint cimport int64_t
 from numpy cimport npy_bool
-from scipy.linalg.cython_blas cimport sgemv
 
 import numpy as np
 
@@ -110,9 +109,11 @@ cdef Py_ssize_t c_project_out_level(const float[:, :, ::1] view, LevelArrays lev
                                     float[::1] appearance, double* final_cost) noexcept nogil:
     """Every iteration of a project-out fit of one hypothesis on one level (:func:`project_out_level`);
     the rows of `trail` written, the final cost into `final_cost`."""
-    cdef int n_p = level.pull.shape[0], dim = level.template.shape[0], n_rows = level.update.shape[0], one = 1
+    cdef Py_ssize_t n_p = level.pull.shape[0], dim = level.template.shape[0], n_rows = level.update.shape[0]
     cdef Py_ssize_t n_app = n_rows - n_p, n_trail = 0, it, i, k, j, n_points = point.shapes.shape[1]
-    cdef float alpha = 1.0, beta = 0.0
+    cdef const float* row
+    cdef const float* e = &s.e[0]
+    cdef float acc
     cdef double sq, ae, total
     for i in range(n_app):
         s.best_appearance[i] = 0.0
@@ -135,9 +136,13 @@ cdef Py_ssize_t c_project_out_level(const float[:, :, ::1] view, LevelArrays lev
         for i in range(dim):
             s.e[i] = s.raw[0, i] - level.template[i]
             sq += <double> s.e[i] * s.e[i]
-        # out = update e: update is (n_rows, dim) C-ordered, i.e. (dim, n_rows) column-major
-        sgemv("T", &dim, &n_rows, &alpha, <float*> &level.update[0, 0], &dim, &s.e[0], &one, &beta, &s.out[0],
-              &one)
+        # out = update e, update (n_rows, dim): one dot product per row
+        for k in range(n_rows):
+            row = &level.update[k, 0]
+            acc = 0.0
+            for i in range(dim):
+                acc += row[i] * e[i]
+            s.out[k] = acc
         ae = 0.0
         for i in range(n_p, n_rows):
             ae += <double> s.out[i] * s.out[i]
