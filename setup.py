@@ -10,8 +10,11 @@ Compiler flags (GCC and Clang):
   (``-fassociative-math -fno-signed-zeros -freciprocal-math -ffp-contract=fast``,
   so sums vectorise), but not ``-ffinite-math-only``: a diverging fit must
   still show itself by NaN and infinity;
+- ``-fno-wrapv``: Python's own flags make signed overflow wrap, which
+  keeps the compiler from vectorising loops indexed by signed integers
+  (every memoryview loop);
 - ``-march=native`` when the compiler takes it, as the loops are built on the
-  machine that runs them; ``AAM_PORTABLE=1`` leaves it out (for wheels built
+  machine that runs them, without vector gathers (:data:`NO_GATHER`, GCC); ``AAM_PORTABLE=1`` leaves it out (for wheels built
   to be copied elsewhere).
 """
 
@@ -26,6 +29,9 @@ import numpy as np
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
+#: GCC: no vector gathers (on several x86 CPUs, and under the GDS microcode
+#: fix, a gather is slower than its scalar loads: warp_maps ran 4x slower).
+NO_GATHER = "-mtune-ctrl=^use_gather_2parts,^use_gather_4parts,^use_gather"
 FAST_MATH = ["-fassociative-math", "-fno-signed-zeros", "-freciprocal-math", "-ffp-contract=fast",
              "-fno-math-errno", "-fno-trapping-math"]
 
@@ -47,9 +53,11 @@ def accepts(flag):
 def compile_flags():
     if sys.platform == "win32":
         return ["/O2", "/fp:fast"]
-    flags = ["-O3"] + FAST_MATH
+    flags = ["-O3", "-fno-wrapv"] + FAST_MATH
     if os.environ.get("AAM_PORTABLE", "") in ("", "0") and accepts("-march=native"):
         flags.append("-march=native")
+        if accepts(NO_GATHER):
+            flags.append(NO_GATHER)
     return flags
 
 

@@ -37,14 +37,29 @@ cdef void c_channel_products(const float[:, ::1] gradients, const float[:, ::1] 
             out[k, 2 * p + 1] = gy
 
 
+DEF LANES = 16      # partial sums: independent chains, so the float64 sum runs at full width
+
+
 cdef void c_row_rms(const real[:, ::1] a, double[::1] out) noexcept nogil:
-    cdef Py_ssize_t k, i
-    cdef double total
+    cdef Py_ssize_t dim = a.shape[1], n_full = dim - dim % LANES, k, i, j
+    cdef double total, v
+    cdef double part[LANES]
+    cdef const real* row
     for k in range(a.shape[0]):
+        row = &a[k, 0]
+        for j in range(LANES):
+            part[j] = 0.0
+        for i in range(0, n_full, LANES):
+            for j in range(LANES):
+                v = row[i + j]
+                part[j] += v * v
         total = 0.0
-        for i in range(a.shape[1]):
-            total += <double> a[k, i] * a[k, i]
-        out[k] = sqrt(total / a.shape[1])
+        for j in range(LANES):
+            total += part[j]
+        for i in range(n_full, dim):
+            v = row[i]
+            total += v * v
+        out[k] = sqrt(total / dim)
 
 
 cdef void c_schur_steps(const double[:, :, ::1] sdtsd, const double[:, :, ::1] asd, const double[::1] weights,

@@ -104,6 +104,28 @@ cdef FitArrays fit_arrays(levels, regression):
     return f
 
 
+DEF LANES = 16      # partial sums: independent chains, so the float64 sum runs at full width
+
+
+cdef inline double _square_sum(const float* x, Py_ssize_t n) noexcept nogil:
+    """``sum(x ** 2)`` in float64, in LANES partial sums."""
+    cdef Py_ssize_t n_full = n - n % LANES, i, j
+    cdef double total = 0.0, v
+    cdef double part[LANES]
+    for j in range(LANES):
+        part[j] = 0.0
+    for i in range(0, n_full, LANES):
+        for j in range(LANES):
+            v = x[i + j]
+            part[j] += v * v
+    for j in range(LANES):
+        total += part[j]
+    for i in range(n_full, n):
+        v = x[i]
+        total += v * v
+    return total
+
+
 cdef Py_ssize_t c_project_out_level(const float[:, :, ::1] view, LevelArrays level, PointArrays point,
                                     PointArrays best, PointArrays base, ProgressArrays progress,
                                     StepScratch step, LevelScratch s, double[:, :, ::1] trail,
@@ -131,10 +153,9 @@ cdef Py_ssize_t c_project_out_level(const float[:, :, ::1] view, LevelArrays lev
                 n_trail += 1
         c_sample_texture(view, level.vertices, level.weights, point.shapes[0], s.raw[0])
         c_normalise_rows(s.raw, s.raw)
-        sq = 0.0
         for i in range(dim):
             s.e[i] = s.raw[0, i] - level.template[i]
-            sq += <double> s.e[i] * s.e[i]
+        sq = _square_sum(&s.e[0], dim)
         # out = update e: update is (n_rows, dim) C-ordered, i.e. (dim, n_rows) column-major
         sgemv("T", &dim, &n_rows, &alpha, <float*> &level.update[0, 0], &dim, &s.e[0], &one, &beta, &s.out[0],
               &one)
