@@ -115,12 +115,13 @@ def fitting(base, name, train, test, boxes, workdir, train_both, asm=True):
     out = {}
     files = {"new": workdir / f"{name}_new.npz", "base": workdir / f"{name}_base.npz"}
     t0 = time.perf_counter()
-    model = aam.AAM.train(train.images, train.shapes, contours=train.contours)
+    # no detector relation: the fits start from boxes, and an older base may not read a newer detector's entry
+    model = aam.AAM.train(train.images, train.shapes, contours=train.contours, detector=False)
     model.save(files["new"])
     print(f"{name}: new trained in {time.perf_counter() - t0:.0f} s")
     if train_both:
         t0 = time.perf_counter()
-        base.AAM.train(train.images, train.shapes, contours=train.contours).save(files["base"])
+        base.AAM.train(train.images, train.shapes, contours=train.contours, detector=False).save(files["base"])
         print(f"{name}: base trained in {time.perf_counter() - t0:.0f} s")
         out["model_arrays_that_differ"] = compare_files(files["new"], files["base"])
         print(f"{name}: model file arrays that differ: {out['model_arrays_that_differ'] or 'none'}")
