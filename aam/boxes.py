@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .detection import DEFAULT_DETECTOR, DETECTORS, best_match, detect_faces
+from .detection import DEFAULT_DETECTOR, best_match, detect_faces
 from .errors import FitError, ParameterError, ShapeError
 from .evaluation import bounding_box
 from .geometry import fit_similarity
@@ -127,12 +127,12 @@ def detector_relation(mean: np.ndarray, images, shapes, min_matches: int = 5,
 
 def detector_name(meta: dict) -> str | None:
     """The detector a model's detector relation is for (models from before the name was
-    recorded learnt it for Haar's boxes), or None when it has none."""
+    recorded learnt it for Haar's boxes), or None when it has none. The name is one of
+    :data:`~aam.detection.DETECTORS`: models check it when they are built or loaded."""
     relations = meta.get("box_init") or {}
     if relations.get("detector") is None:
         return None
-    name = relations.get("detector_name", "haar")
-    return name if name in DETECTORS else None
+    return relations.get("detector_name") or "haar"
 
 
 def detected_faces(model, image: np.ndarray) -> tuple[np.ndarray, str]:
