@@ -8,32 +8,50 @@ OpenCV loads them.
 
 __version__ = "0.1.0"
 
+import importlib
+
 from .errors import (AAMError, DatasetError, FitError, ImageError, LandmarkFileError, ModelFileError,
                      ParameterError, ParameterIndexError, ParameterTypeError, ShapeError, VideoError)
-from .landmarks import (Dataset, load_dataset, read_asf, read_landmarks, read_ljson, read_pts,
-                        write_asf, write_ljson, write_pts)
-from . import geometry, procrustes
-from .pca import PCA
-from .shape_model import ShapeModel
-from .warp import PiecewiseAffineWarp
-from .texture_model import TextureModel
-from .appearance import AppearanceModel
-from .model import AAM
-from .asm import ASM
-from .loading import bundled_models, load_model
-from .fitting import FitResult, Fitter
-from .validation import read_image
-from .detection import detect_faces
-from .facemark import createFacemarkAAM
-from . import synthetic
-from .tracking import Tracker, TrackResult, calibrate_tracking, open_video, track_video
+
+# Everything else is imported on first use (PEP 562), so that a script which only loads a model and
+# fits it imports only what fitting needs: ``import aam`` costs the exceptions above, nothing more.
+_LAZY = {
+    "landmarks": ("Dataset", "load_dataset", "read_asf", "read_landmarks", "read_ljson", "read_pts",
+                  "write_asf", "write_ljson", "write_pts"),
+    "pca": ("PCA",),
+    "shape_model": ("ShapeModel",),
+    "warp": ("PiecewiseAffineWarp",),
+    "texture_model": ("TextureModel",),
+    "appearance": ("AppearanceModel",),
+    "model": ("AAM",),
+    "asm": ("ASM",),
+    "loading": ("bundled_models", "load_model"),
+    "fitting": ("FitResult", "Fitter"),
+    "validation": ("read_image",),
+    "detection": ("detect_faces",),
+    "facemark": ("createFacemarkAAM",),
+    "tracking": ("Tracker", "TrackResult", "calibrate_tracking", "open_video", "track_video"),
+}
+_HOME = {name: module for module, names in _LAZY.items() for name in names}
+_SUBMODULES = ("geometry", "procrustes", "synthetic")
 
 __all__ = [
     "AAMError", "DatasetError", "FitError", "ImageError", "LandmarkFileError", "ModelFileError",
-    "ParameterError", "ParameterIndexError", "ParameterTypeError", "ShapeError", "Dataset", "load_dataset", "read_asf", "read_landmarks", "read_ljson", "read_pts",
-    "write_asf", "write_ljson", "write_pts", "geometry", "procrustes", "PCA", "ShapeModel",
-    "PiecewiseAffineWarp", "TextureModel", "AppearanceModel", "AAM", "ASM", "load_model", "bundled_models", "Fitter", "FitResult",
-    "read_image",
-    "synthetic", "detect_faces", "createFacemarkAAM", "Tracker", "TrackResult", "VideoError",
-    "calibrate_tracking", "open_video", "track_video",
+    "ParameterError", "ParameterIndexError", "ParameterTypeError", "ShapeError", "VideoError",
+    *_HOME, *_SUBMODULES,
 ]
+
+
+def __getattr__(name: str):
+    if name in _HOME:
+        value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module 'aam' has no attribute {name!r}")
+    globals()[name] = value          # the next access is a plain attribute
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

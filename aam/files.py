@@ -42,7 +42,6 @@ import contextlib
 import io
 import os
 import reprlib
-import secrets
 import stat
 from collections.abc import Callable, Iterator
 from typing import Any, BinaryIO
@@ -207,7 +206,7 @@ def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], object]) -
     """
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
-    tmp = os.path.join(folder, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
+    tmp = os.path.join(folder, f".{os.path.basename(path)}.{os.urandom(6).hex()}.tmp")
     # os.open with mode 0o666 lets the umask decide the permissions, as open() would.
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:

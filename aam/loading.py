@@ -20,18 +20,17 @@ True
 
 from __future__ import annotations
 
+import importlib
 import os
 from pathlib import Path
 
-from .asm import ASM
 from .errors import ModelFileError
-from .model import AAM
 from .model_file import read_model_file
 
-__all__ = ["load_model", "bundled_models", "bundled_model_path", "MODEL_CLASSES", "MODELS_DIR"]
+__all__ = ["load_model", "bundled_models", "bundled_model_path", "model_class", "MODEL_KINDS", "MODELS_DIR"]
 
-#: The class of each kind of model a model file can hold.
-MODEL_CLASSES = {AAM.kind: AAM, ASM.kind: ASM}
+#: The module and class of each kind of model a model file can hold (imported when a file of that kind is read).
+MODEL_KINDS = {"AAM": ("aam.model", "AAM"), "ASM": ("aam.asm.model", "ASM")}
 
 #: Where the bundled models are, inside the package.
 MODELS_DIR = Path(__file__).resolve().parent / "models"
@@ -48,7 +47,13 @@ def bundled_model_path(name: str) -> Path | None:
     return path if name in bundled_models() else None
 
 
-def load_model(path: str | os.PathLike) -> AAM | ASM:
+def model_class(kind: str) -> type:
+    """The class of models of `kind` (a key of :data:`MODEL_KINDS`)."""
+    module, name = MODEL_KINDS[kind]
+    return getattr(importlib.import_module(module), name)
+
+
+def load_model(path: str | os.PathLike):
     """Load a model: a bundled one by name (:func:`bundled_models`), or a file written by ``save``.
 
     Parameters
@@ -71,6 +76,6 @@ def load_model(path: str | os.PathLike) -> AAM | ASM:
         raise ModelFileError(f"{path}: no such model file, and not the name of a bundled model ({names})")
     meta, arrays = read_model_file(path)
     kind = meta.get("kind")
-    if kind not in MODEL_CLASSES:
+    if not isinstance(kind, str) or kind not in MODEL_KINDS:
         raise ModelFileError(f"{path}: unknown model kind {kind!r}")
-    return MODEL_CLASSES[kind].from_model_file(os.fspath(path), meta, arrays)
+    return model_class(kind).from_model_file(os.fspath(path), meta, arrays)

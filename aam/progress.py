@@ -13,8 +13,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 
-from tqdm import tqdm
-
 __all__ = ["progress"]
 
 
@@ -38,7 +36,7 @@ class _Silent:
 
 
 def progress(iterable: Iterable | None = None, *, total: int | None = None, desc: str | None = None,
-             enabled: bool = True, unit: str = "img") -> tqdm | _Silent:
+             enabled: bool = True, unit: str = "img"):
     """A tqdm progress bar over `iterable` (or a manual one of `total`), or a silent stand-in.
 
     Parameters
@@ -57,4 +55,5 @@ def progress(iterable: Iterable | None = None, *, total: int | None = None, desc
     """
     if not enabled:
         return _Silent(iterable if iterable is not None else ())
+    from tqdm import tqdm               # on first use: its import (0.1 s) is a tenth of a first fit's time
     return tqdm(iterable, total=total, desc=desc, unit=unit)
