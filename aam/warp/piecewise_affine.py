@@ -29,6 +29,7 @@ __all__ = ["PiecewiseAffineWarp", "triangulate", "check_triangles", "check_frame
 INTERPOLATIONS = (cv2.INTER_NEAREST, cv2.INTER_LINEAR, cv2.INTER_CUBIC, cv2.INTER_LANCZOS4)
 
 _REMAP_WIDTH = 1024  # samples are laid out as rows of this width for cv2.remap
+_RASTER_CHUNK = 1 << 21  # candidate (triangle, pixel) pairs rasterised at a time
 
 
 def triangulate(points: ArrayLike) -> np.ndarray:
@@ -197,27 +198,39 @@ class PiecewiseAffineWarp:
     def _rasterise(self):
         width, height = self.frame_size
         ref, tris = self.reference_shape, self.triangles
-        owner = np.full((height, width), -1, dtype=np.int32)
-        bary = np.zeros((height, width, 3))
+        owner = np.full(height * width, -1, dtype=np.int64)
+        bary = np.zeros((height * width, 3))
         corners = ref[tris]                                   # (T, 3, 2)
-        for t, p in enumerate(corners):
-            x0, y0 = np.floor(p.min(axis=0)).astype(int)
-            x1, y1 = np.ceil(p.max(axis=0)).astype(int)
-            x0, y0 = max(x0, 0), max(y0, 0)
-            x1, y1 = min(x1, width - 1), min(y1, height - 1)
-            if x1 < x0 or y1 < y0:
-                continue
-            m = np.array([[p[1, 0] - p[0, 0], p[2, 0] - p[0, 0]],
-                          [p[1, 1] - p[0, 1], p[2, 1] - p[0, 1]]])
-            det = np.linalg.det(m)
-            if abs(det) < 1e-12:
-                continue                                     # degenerate triangle covers nothing
-            ys, xs = np.mgrid[y0:y1 + 1, x0:x1 + 1]
-            d = np.stack([xs - p[0, 0], ys - p[0, 1]], axis=-1) @ np.linalg.inv(m).T
-            b = np.concatenate([1 - d.sum(axis=-1, keepdims=True), d], axis=-1)
-            inside = (b >= -1e-9).all(axis=-1) & (owner[y0:y1 + 1, x0:x1 + 1] < 0)
-            owner[y0:y1 + 1, x0:x1 + 1][inside] = t
-            bary[y0:y1 + 1, x0:x1 + 1][inside] = b[inside]
+        lo = np.maximum(np.floor(corners.min(axis=1)).astype(np.int64), 0)
+        hi = np.minimum(np.ceil(corners.max(axis=1)).astype(np.int64), [width - 1, height - 1])
+        edges = np.stack([corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]], axis=2)  # (T, 2, 2)
+        det = edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]
+        # a degenerate triangle, or one whose box is off the frame, covers nothing
+        live = np.flatnonzero((np.abs(det) >= 1e-12) & np.all(hi >= lo, axis=1))
+        inverse = np.zeros_like(edges)
+        inverse[live] = np.linalg.inv(edges[live])
+        # every triangle's box pixels at once, in triangle order, a bounded number of candidates at a time
+        counts = np.prod(hi[live] - lo[live] + 1, axis=1)
+        for chunk in np.split(live, np.flatnonzero(np.diff(np.cumsum(counts) // _RASTER_CHUNK)) + 1):
+            n = np.prod(hi[chunk] - lo[chunk] + 1, axis=1)
+            t = np.repeat(chunk, n)
+            k = np.arange(len(t)) - np.repeat(np.cumsum(n) - n, n)       # index within its triangle's box
+            box_w = (hi[t, 0] - lo[t, 0] + 1)
+            xs, ys = lo[t, 0] + k % box_w, lo[t, 1] + k // box_w
+            dx, dy = xs - corners[t, 0, 0], ys - corners[t, 0, 1]
+            inv = inverse[t]
+            d1 = dx * inv[:, 0, 0] + dy * inv[:, 0, 1]
+            d2 = dx * inv[:, 1, 0] + dy * inv[:, 1, 1]
+            b = np.stack([1 - (d1 + d2), d1, d2], axis=1)
+            inside = np.flatnonzero((b >= -1e-9).all(axis=1))
+            pixel = ys[inside] * width + xs[inside]
+            # the first triangle (in order) that holds a pixel owns it
+            pixel, first = np.unique(pixel, return_index=True)
+            free = owner[pixel] < 0
+            owner[pixel[free]] = t[inside[first[free]]]
+            bary[pixel[free]] = b[inside[first[free]]]
+        owner = owner.reshape(height, width)
+        bary = bary.reshape(height, width, 3)
         self.mask = owner >= 0
         if not self.mask.any():
             raise ShapeError("reference_shape: the triangulation covers no pixel of the frame")
