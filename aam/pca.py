@@ -85,7 +85,8 @@ class PCA:
         total = self.total_variance
         if not (np.isfinite(total) and total >= var.sum() * (1 - _TOLERANCE)):
             raise ParameterError(f"{name}: total variance {total} is less than its modes' ({var.sum()})")
-        if len(comps) and np.abs(comps @ comps.T.astype(np.float64) - np.eye(len(comps))).max() > _TOLERANCE:
+        # (in the modes' own precision: a float32 product errs by 1e-6, far inside the tolerance, in a fifth of the time)
+        if len(comps) and np.abs(comps @ comps.T - np.eye(len(comps))).max() > _TOLERANCE:
             raise ParameterError(f"{name}: the modes are not orthonormal")
 
     @classmethod

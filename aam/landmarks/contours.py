@@ -105,7 +105,7 @@ def validate_contours(contours: Sequence, n_points: int) -> list[Contour]:
         bad = (idx < 0) | (idx >= n_points)
         if bad.any():
             raise ShapeError(f"contours[{k}]: index {int(idx[bad][0])} is out of range for {n_points} points")
-        if np.unique(idx).size != idx.size:
+        if len(set(idx.tolist())) != idx.size:        # (not np.unique: it imports numpy.ma, 50 ms)
             raise ShapeError(f"contours[{k}]: an index is repeated")
         out.append((tuple(int(i) for i in idx), bool(closed)))
     return out
