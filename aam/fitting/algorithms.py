@@ -95,7 +95,9 @@ class LevelData:
         self.noise_var = max((tex.pca.total_variance - kept) / max(dim - self.n_appearance, 1), 1e-12)
         # gradients of template and modes over the frame: (m+1, P, C, 2)
         textures = np.vstack([tex.pca.mean[None], tex.pca.components[: self.n_appearance]])
-        self.gradients = np.stack([warp.gradient(t) for t in textures.reshape(-1, P, self.channels)])
+        per_pixel = textures.reshape(-1, P, self.channels).transpose(1, 0, 2).reshape(P, -1)   # all at once
+        self.gradients = np.ascontiguousarray(
+            warp.gradient(per_pixel).reshape(P, -1, self.channels, 2).transpose(1, 0, 2, 3))
         # Matthews-Baker composition: every vertex's average of its triangles'
         # affine maps is linear in the shape, so it is one precomputed matrix
         self.vertex_affine_map = vertex_affine_map(s0, warp.triangles)                 # (2N, 4N)
@@ -218,12 +220,13 @@ class _AppearanceAware:
         m, n_p = data.n_appearance, data.n_params
         # steepest-descent images of the template and every mode at once: per pixel and channel,
         # (m+1, 2) gradients times the (2, n_p) Jacobian (the same sums as steepest_descent's)
-        grads = np.ascontiguousarray(data.gradients.transpose(1, 2, 0, 3))              # (P, C, m+1, 2)
-        sds = np.matmul(grads, data.jacobian[:, None])                                 # (P, C, m+1, n_p)
+        # (in float32, as the gram is kept: half the time of the largest product of building a fitter)
+        grads = np.ascontiguousarray(data.gradients.transpose(1, 2, 0, 3), dtype=np.float32)  # (P, C, m+1, 2)
+        sds = np.matmul(grads, data.jacobian[:, None].astype(np.float32))              # (P, C, m+1, n_p)
         flat = sds.reshape(-1, (m + 1) * n_p)                                          # (D, (m+1) n_p)
         gram = (flat.T @ flat).reshape(m + 1, n_p, m + 1, n_p)                         # G_ij[a, b]
-        self.gram = gram.transpose(0, 2, 1, 3).reshape((m + 1) ** 2, n_p * n_p).astype(np.float32)
-        cross = data.A.astype(np.float64) @ flat
+        self.gram = np.ascontiguousarray(gram.transpose(0, 2, 1, 3).reshape((m + 1) ** 2, n_p * n_p))
+        cross = (data.A.astype(np.float32) @ flat).astype(np.float64)
         self.cross = cross.reshape(m, m + 1, n_p).transpose(1, 0, 2).reshape(m + 1, m * n_p)
         P = data.warp.n_pixels
         self.grad_template = data.gradients[0].reshape(1, -1).astype(np.float32)      # (1, P*C*2)
