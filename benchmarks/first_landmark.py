@@ -15,7 +15,12 @@ detector and ``shape_predictor_68_face_landmarks.dat`` (95 MB).
 - *warm*: a later process.
 
 Cold and warm trials of both libraries alternate in each round, so they see
-the same machine load; the table gives medians over the rounds.
+the same machine load; the table gives medians over the rounds. ``--compare
+TREE`` adds the same trials of another source tree of aam (a built checkout of
+an earlier commit, put first on ``PYTHONPATH``), for a paired A/B.
+
+The children run with bytecode writing on (``PYTHONDONTWRITEBYTECODE`` removed),
+as on a user's machine: with it set, every process compiles every module again.
 """
 
 import argparse
@@ -81,15 +86,23 @@ def main():
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--python", default=sys.executable, help="the interpreter with aam installed")
     parser.add_argument("--dlib-python", help="an interpreter with dlib-bin and face_recognition_models")
+    parser.add_argument("--compare", help="another built source tree of aam to time in the same rounds")
     args = parser.parse_args()
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    package = Path(subprocess.run([args.python, "-c", "import aam, os; print(os.path.dirname(aam.__file__))"],
-                                  capture_output=True, text=True, check=True, env=env, cwd="/").stdout.strip())
-    rows = {"aam, cold": [], "aam, warm": [], "dlib, first": [], "dlib, warm": []}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    trees = {"aam": env}
+    if args.compare:
+        trees[f"aam {args.compare}"] = dict(env, PYTHONPATH=os.path.abspath(args.compare))
+    packages = {name: Path(subprocess.run([args.python, "-c", "import aam, os; print(os.path.dirname(aam.__file__))"],
+                                          capture_output=True, text=True, check=True, env=tree_env,
+                                          cwd="/").stdout.strip()) for name, tree_env in trees.items()}
+    rows = {f"{name}, {kind}": [] for name in trees for kind in ("cold", "warm")}
+    rows.update({"dlib, first": [], "dlib, warm": []})
     for r in range(args.rounds):
-        clear_caches(package)
-        rows["aam, cold"].append(trial(args.python, AAM_CHILD, args.photo, env))
-        rows["aam, warm"].append(trial(args.python, AAM_CHILD, args.photo, env))
+        for name, tree_env in trees.items():
+            clear_caches(packages[name])
+            rows[f"{name}, cold"].append(trial(args.python, AAM_CHILD, args.photo, tree_env))
+            rows[f"{name}, warm"].append(trial(args.python, AAM_CHILD, args.photo, tree_env))
         if args.dlib_python:
             if r == 0:
                 rows["dlib, first"].append(trial(args.dlib_python, DLIB_CHILD, args.photo, env))
