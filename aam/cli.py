@@ -205,6 +205,8 @@ def _fit_options(args, model=None):
     opts = {"method": args.method, "prior": not args.no_prior}
     if args.starts is not None:
         opts["n_starts"] = args.starts
+    if args.finalists is not None:
+        opts["n_finalists"] = args.finalists
     return opts
 
 
@@ -396,6 +398,9 @@ def _add_fit_options(p):
                    help="AAM fitter (an ASM model file always uses asm)")
     p.add_argument("--starts", type=_integer(1, MAX_STARTS), default=None,
                    help="starts tried at the coarsest level")
+    p.add_argument("--finalists", type=_integer(1, MAX_STARTS), default=None,
+                   help="best coarse-level starts each fitted to the end, the least residual kept "
+                        "(slower; face68 from LFPW test boxes: 3 gives 0.0304 against 0.0316 at 2.7x the time)")
     p.add_argument("--no-prior", action="store_true", help="switch the shape/appearance prior off")
 
 

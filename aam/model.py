@@ -378,7 +378,7 @@ class AAM:
 
     def fit(self, image: np.ndarray, *, box=None, initial_shape=None, method: str = "aic", criteria=None,
             prior: bool = True, n_shape=None, n_appearance=None, n_starts: int | None = None,
-            regress: bool | None = None, keep_history: bool = True) -> FitResult:
+            regress: bool | None = None, keep_history: bool = True, n_finalists: int | None = None) -> FitResult:
         """Fit the model to an image, coarse to fine.
 
         Parameters
@@ -417,6 +417,9 @@ class AAM:
             the model has one (models trained before it existed do not).
         keep_history : bool
             Record the landmarks after every iteration.
+        n_finalists : int, optional
+            Hypotheses of the coarsest level fitted on the finer levels, the
+            fit being the one with the least residual on the finest.
 
         Returns
         -------
@@ -429,7 +432,7 @@ class AAM:
         """
         return self.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance).fit(
             image, box=box, initial_shape=initial_shape, criteria=criteria, n_starts=n_starts, regress=regress,
-            keep_history=keep_history)
+            keep_history=keep_history, n_finalists=n_finalists)
 
     # -- analysis / synthesis ---------------------------------------------
     def default_pose(self, image_size: tuple[int, int] | None = None) -> tuple[np.ndarray, tuple[int, int]]:

@@ -244,3 +244,18 @@ def test_convergence_experiment(model, test_set):
     near, far = result["converged"][0.05]["one"]
     assert near == 1.0 and far < near                      # a start 40% of a face off is out of reach
     assert len(result["errors"]["one"][0]) == 4
+
+
+@pytest.mark.parametrize("method", ["aic", "poic"])
+def test_finalists_keep_the_least_residual(model, test_set, method):
+    # the best coarse hypothesis is among the finalists and is fitted on as with one: the pick can only be better
+    for image, truth in list(test_set)[:4]:
+        box = perturbed_box(truth, np.random.default_rng(3), 0.15, 0.08)
+        one = model.fit(image, box=box, method=method, n_starts=5, keep_history=False)
+        three = model.fit(image, box=box, method=method, n_starts=5, n_finalists=3, keep_history=False)
+        assert three.residual <= one.residual + 1e-6
+    assert model.fit(image, box=box, n_finalists=1).points.tolist() == model.fit(image, box=box).points.tolist()
+    with pytest.raises(aam.ParameterError, match="n_finalists"):
+        model.fit(image, box=box, n_finalists=0)
+    with pytest.raises(aam.ParameterTypeError, match="n_finalists"):
+        model.fit(image, box=box, n_finalists="3")

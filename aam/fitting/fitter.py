@@ -47,7 +47,7 @@ from .result import FitResult
 from .views import fit_region, level_view
 
 __all__ = ["Fitter", "FitterSettings", "fitter_settings", "fit", "fit_levels", "run_level", "start_offsets",
-           "REGRESSED_STARTS", "SEARCH_STARTS", "DEFAULT_FIT_SHAPE_MODES", "DEFAULT_FIT_APPEARANCE_MODES"]
+           "REGRESSED_STARTS", "SEARCH_STARTS", "FINALISTS", "DEFAULT_FIT_SHAPE_MODES", "DEFAULT_FIT_APPEARANCE_MODES"]
 
 #: Shape modes fitted by default: (coarsest level, the others).
 DEFAULT_FIT_SHAPE_MODES = (3, 15)
@@ -73,6 +73,9 @@ DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)
 #: poic 0.0292 / 0.0291, 0.0472 / 0.0430. The 45-start search without the
 #: regression: aic 0.0375 and 0.0381, poic 0.0438 and 0.0501.
 REGRESSED_STARTS = {"aic": 5, "sic": 5, "poic": 1}
+#: Hypotheses of the coarsest level fitted on the finer levels, the fit being the one with the least
+#: residual on the finest (``Fitter.fit(n_finalists=...)``).
+FINALISTS = {"aic": 1, "sic": 1, "poic": 1}
 SEARCH_STARTS = 45
 
 
@@ -208,7 +211,7 @@ class Fitter:
         return float(np.sqrt(d.noise_var)), float(np.sqrt(1.0 + np.mean(d.template.astype(np.float64) ** 2)))
 
     def fit(self, image: np.ndarray, *, box=None, initial_shape=None, criteria=None, n_starts: int | None = None,
-            regress: bool | None = None, keep_history: bool = True) -> FitResult:
+            regress: bool | None = None, keep_history: bool = True, n_finalists: int | None = None) -> FitResult:
         """Fit the model to `image`, coarse to fine.
 
         Parameters
@@ -238,6 +241,11 @@ class Fitter:
             the fitter has one (:attr:`has_start_regression`).
         keep_history : bool
             Record the landmarks after every iteration.
+        n_finalists : int, optional
+            The best this many hypotheses of the coarsest level are each
+            fitted on the finer levels, and the one with the least texture
+            residual on the finest level is the fit (at most `n_starts`). By
+            default :data:`FINALISTS` of the method.
 
         Returns
         -------
@@ -268,6 +276,9 @@ class Fitter:
                                  "regress=False")
         n_starts = (REGRESSED_STARTS[method] if regress else SEARCH_STARTS) if n_starts is None \
             else as_count(n_starts, "n_starts", 1, MAX_STARTS, "aam.limits.MAX_STARTS")
+        n_finalists = FINALISTS[method] if n_finalists is None else \
+            as_count(n_finalists, "n_finalists", 1, MAX_STARTS, "aam.limits.MAX_STARTS")
+        n_finalists = min(n_finalists, n_starts)
         check_image(image)
         if initial_shape is not None:
             start = as_points(initial_shape, n_points=model.n_points, name="initial_shape", spread=True)
@@ -292,7 +303,7 @@ class Fitter:
             refine = self._refine_start if regress else None
             shape, history, costs, n_iter, status, c, settled = fit_levels(
                 algos, self.reference_scales, refine, model.features, gray, origin, block, start, max_iter, eps,
-                n_starts, keep_history)
+                n_starts, keep_history, n_finalists)
 
         # plausibility: texture residual after the best appearance at the finest level
         algo = algos[-1]
@@ -369,30 +380,32 @@ def start_offsets(n_starts: int) -> list[tuple[float, float, float, float]]:
 
 
 def run_level(algo, feat: np.ndarray, shapes: np.ndarray, c: np.ndarray, max_iter: int, eps: float,
-              to_image=None) -> Hypotheses:
+              to_image=None, keep: int = 1, prune: bool = True) -> Hypotheses:
     """Fit K hypotheses on one level; with several, keep the best third by
-    texture residual every few iterations until one is left."""
+    texture residual every few iterations (`prune`) until `keep` are left,
+    and the best `keep` at the end, best first."""
     hyp = Hypotheses(algo, feat, shapes, c, max_iter)
     it = 0
     round_len = max(2, max_iter // 6)
     while it < max_iter and hyp.active.any():
         hyp.step(eps, to_image)
         it += 1
-        if len(hyp.c) > 1 and (it % round_len == 0 or not hyp.active.any()):
+        if prune and len(hyp.c) > keep and (it % round_len == 0 or not hyp.active.any()):
             res, _ = hyp.residuals()
             res[hyp.is_diverged()] = np.inf
             order = np.argsort(res, kind="stable")
-            n = 1 if not hyp.active.any() else max(1, len(order) // 3)
+            n = keep if not hyp.active.any() else max(keep, len(order) // 3)
             hyp.keep(order[:n])
     res = hyp.settle()
     if len(hyp.c) > 1:
         res[hyp.is_diverged()] = np.inf
-        hyp.keep([int(np.argmin(res))])
+        hyp.keep(np.argsort(res, kind="stable")[:keep])
     return hyp
 
 
 def fit_levels(algos, ref_scales, refine, features: str, gray: np.ndarray, origin: np.ndarray, block: int,
-               start: np.ndarray, max_iter: int, eps: float, n_starts: int, keep_history: bool):
+               start: np.ndarray, max_iter: int, eps: float, n_starts: int, keep_history: bool,
+               n_finalists: int = 1):
     """The levels of a fit, coarse to fine, from `start` (image coordinates), for any update rule.
 
     Parameters
@@ -412,6 +425,10 @@ def fit_levels(algos, ref_scales, refine, features: str, gray: np.ndarray, origi
     n_starts : int
         Starts at the coarsest level (:func:`start_offsets`).
     keep_history : bool
+    n_finalists : int
+        The best this many hypotheses of the coarsest level are each fitted
+        on the finer levels, and the one with the least residual on the
+        finest is the fit.
 
     Returns
     -------
@@ -446,10 +463,18 @@ def fit_levels(algos, ref_scales, refine, features: str, gray: np.ndarray, origi
             if d.n_shape:
                 c0[:, 0] += offsets[:, 3]
                 starts = d.shape_of(c0, pose0)
-            hyp = run_level(algo, feat, starts, c0, max_iter, eps, to_image)
+            hyp = run_level(algo, feat, starts, c0, max_iter, eps, to_image, keep=n_finalists)
+        elif i > 0 and len(c) > 1:
+            # the finalists: each fitted on this level (in the view around the best), pruned only on the
+            # last level's final residuals
+            finer = np.stack([(s - offset + 0.5) * f - 0.5 for s in finalists])
+            last = i == len(algos) - 1
+            hyp = run_level(algo, feat, finer, c, max_iter, eps, to_image, keep=1 if last else len(c),
+                            prune=not last)
         else:
             hyp = run_level(algo, feat, s0[None], c, max_iter, eps, to_image)
         c = hyp.c
+        finalists = (hyp.shapes + 0.5) / f - 0.5 + offset
         costs += hyp.costs[0]
         history += hyp.history[0]
         n_iter.append(int(hyp.n_iter[0]))
