@@ -1,4 +1,4 @@
-"""The ``aam`` command: train, info, synth, fit, eval, track, demo, figures, annotate.
+"""The ``aam`` command: train, info, synth, fit, eval, track, demo, figures, annotate, morph, edit, direction.
 
 Every error a user can cause -- a bad file, a bad option, a model of the
 wrong kind -- ends as one line on stderr and exit status 2, never a
@@ -21,7 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from . import annotate_cli
+from . import annotate_cli, space_cli
 from .asm import ASM
 from .boxes import detected_faces
 from .drawing import draw_fit
@@ -483,6 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_figures)
 
     annotate_cli.add_parser(sub)
+    space_cli.add_parsers(sub)
     return parser
 
 

@@ -39,7 +39,13 @@ from ..errors import ParameterError, ShapeError
 from ..pca import PCA
 from ..validation import as_count, as_fraction
 
-__all__ = ["IdentityModel"]
+__all__ = ["IdentityModel", "EXPRESSION_RATIO"]
+
+#: A within-person mode is an expression mode when the person means vary along it by less than this
+#: share of the within-person variance. On IMM (model and bases on persons 01-30, test persons fitted;
+#: benchmarks/identity_imm.py) rank-1 identification in shape coordinates was 0.66 / 0.68 / 0.68 at
+#: 1.0 / 0.5 / 0.25 (24 / 21 / 18 expression modes of 37): a smaller basis leaves identity more room.
+EXPRESSION_RATIO = 0.25
 
 
 class IdentityModel:
@@ -81,8 +87,12 @@ class IdentityModel:
             One image per row.
         persons : sequence of M labels
             Who is in each image.
-        n_identity, n_expression : int, optional
-            Modes to keep (override the variance fractions).
+        n_identity : int, optional
+            Identity modes to keep (overrides `identity_variance`).
+        n_expression : int, optional
+            Expression modes to keep; by default those (of the modes holding `expression_variance`
+            of the within-person variance) along which images of one person vary more than the
+            person means do.
         identity_variance, expression_variance : float
             Fractions of the between-person and within-person variance to keep.
 
@@ -118,10 +128,14 @@ class IdentityModel:
         means /= counts[:, None]
         within = (x - means[owner])[counts[owner] > 1]
         # the deviations and their negatives: PCA centres its data, and these are deviations from 0
-        expression = PCA.fit(np.vstack([within, -within]), n_modes=n_expression, variance=expression_variance,
+        expression = PCA.fit(np.vstack([within, -within]), variance=expression_variance,
                              name="within-person deviations")
         e = expression.components.astype(np.float64)
         between = means - means.mean(axis=0)
+        if n_expression is None:        # the modes along which images of one person differ more than persons do
+            ratio = np.var(between @ e.T, axis=0, ddof=1) / expression.variances
+            n_expression = max(1, int(np.sum(ratio < EXPRESSION_RATIO)))
+        e, expression_sigmas = e[:n_expression], expression.sigmas[:n_expression]
         between -= (between @ e.T) @ e
         identity = PCA.fit(between, n_modes=n_identity, variance=identity_variance,
                            name="person means (outside the expression basis)")
@@ -132,7 +146,7 @@ class IdentityModel:
         mean = x.mean(axis=0)
         sigmas = np.sqrt(np.maximum(np.var((means - mean) @ ident.T, axis=0, ddof=1), 1e-300))
         within_sigmas = np.sqrt(np.maximum(np.mean((within @ ident.T) ** 2, axis=0), 1e-12 * sigmas ** 2))
-        return cls(mean, ident, sigmas, e, expression.sigmas, within_sigmas)
+        return cls(mean, ident, sigmas, e, expression_sigmas, within_sigmas)
 
     @property
     def n_identity(self) -> int:

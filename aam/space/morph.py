@@ -39,7 +39,8 @@ from ..validation import as_image_size, as_number, as_points, as_vector, check_i
 from ..warp import triangulate
 from .render import RING, face_ring, warp_face
 
-__all__ = ["FacePoint", "face_point", "morph_point", "morph_points", "morph_frames", "into_canvas"]
+__all__ = ["FacePoint", "face_point", "morph_point", "morph_points", "morph_frames", "into_canvas", "shape_model_of",
+           "triangles_of"]
 
 
 @dataclass
@@ -71,7 +72,8 @@ class FacePoint:
         return apply_similarity(shape_model.instance(c) + self.residual, pose)
 
 
-def _shape_model(model):
+def shape_model_of(model) -> ShapeModel:
+    """The shape model of an AAM, an ASM or a ShapeModel."""
     sm = getattr(model, "shape_model", model)
     if not isinstance(sm, ShapeModel):
         raise ParameterTypeError(f"model: expected an AAM, an ASM or a ShapeModel, got {type(model).__name__}")
@@ -94,7 +96,7 @@ def face_point(model, points: ArrayLike, image: np.ndarray | None = None, *, lev
     ShapeError
         When `points` does not have the model's number of landmarks.
     """
-    sm = _shape_model(model)
+    sm = shape_model_of(model)
     points = as_points(points, n_points=sm.n_points, name="points", spread=True)
     if image is not None and hasattr(model, "levels"):
         c, b, pose = model.project(image, points, level=level)
@@ -134,7 +136,7 @@ def morph_point(start: FacePoint, end: FacePoint, t: float) -> FacePoint:
 
 def morph_points(model, start: FacePoint, end: FacePoint, ts: ArrayLike) -> np.ndarray:
     """The landmarks ``(len(ts), N, 2)`` of the morph from `start` to `end` at each fraction of `ts`."""
-    sm = _shape_model(model)
+    sm = shape_model_of(model)
     ts = as_vector(ts, "ts")
     return np.array([morph_point(start, end, t).points(sm) for t in ts])
 
@@ -183,11 +185,11 @@ def morph_frames(model, image_a: np.ndarray, start: FacePoint, image_b: np.ndarr
     ParameterError
         When an in-between face leaves the image or its outline passes the ring (:func:`warp_face`).
     """
-    sm = _shape_model(model)
+    sm = shape_model_of(model)
     if check_image(image_a, "image_a") != check_image(image_b, "image_b") or image_a.ndim != image_b.ndim:
         raise ShapeError(f"image_a, image_b: photos of different sizes ({image_a.shape} and {image_b.shape}); "
                          f"lay the second on the first's canvas with into_canvas")
-    triangles = _triangles(model)
+    triangles = triangles_of(model)
     pa, pb = start.points(sm), end.points(sm)
     shared = face_ring(0.5 * (pa + pb), triangles, ring=ring)
     frames = []
@@ -200,8 +202,9 @@ def morph_frames(model, image_a: np.ndarray, start: FacePoint, image_b: np.ndarr
     return frames
 
 
-def _triangles(model):
+def triangles_of(model) -> np.ndarray:
+    """The triangles of an AAM's frames; the Delaunay triangles of the mean shape for other models."""
     levels = getattr(model, "levels", None)
     if levels and hasattr(levels[0], "warp"):
         return levels[0].warp.triangles
-    return triangulate(_shape_model(model).mean)
+    return triangulate(shape_model_of(model).mean)
