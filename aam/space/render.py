@@ -178,7 +178,7 @@ def warp_face(image: np.ndarray, points: ArrayLike, new_points: ArrayLike, trian
     src = np.vstack([points, ring_points])[mesh]
     dst = np.vstack([new_points, ring_points])[mesh]
     a_src, a_dst = _signed_areas(src), _signed_areas(dst)
-    folded = (np.sign(a_src) != np.sign(a_dst)) | (np.abs(a_dst) < 1e-9)
+    folded = a_src * a_dst < 0                # turned over (collapsed ones, as a closed mouth's, are not)
     if folded[len(tris):].any():
         raise ParameterError("new_points: the edit moves the face's outline past its ring (the mesh would fold); "
                              "use a wider ring or a smaller edit")
@@ -194,10 +194,13 @@ def warp_face(image: np.ndarray, points: ArrayLike, new_points: ArrayLike, trian
     labels = np.zeros((y1 - y0 + 1, x1 - x0 + 1), dtype=np.uint16)
     shift = 8
     fixed = np.round((dst - [x0, y0]) * (1 << shift)).astype(np.int32)
-    for t in np.flatnonzero(np.abs(a_dst) > 1e-9):
+    for t in np.flatnonzero(np.abs(a_dst) > 1e-9):         # the collapsed ones cover nothing
         cv2.fillConvexPoly(labels, fixed[t], int(t) + 1, lineType=cv2.LINE_8, shift=shift)
     ys, xs = np.nonzero(labels)
-    a = _triangle_maps(src, dst)[labels[ys, xs].astype(np.int64) - 1]                # (n, 2, 3)
+    drawn = np.abs(a_dst) > 1e-9
+    affines = np.zeros((len(mesh), 2, 3))
+    affines[drawn] = _triangle_maps(src[drawn], dst[drawn])
+    a = affines[labels[ys, xs].astype(np.int64) - 1]                                 # (n, 2, 3)
     px, py = xs + float(x0), ys + float(y0)
     n = len(px)
     rows = -(-n // _REMAP_WIDTH)

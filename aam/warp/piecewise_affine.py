@@ -474,7 +474,9 @@ class PiecewiseAffineWarp:
             return image, painted
         ys, xs = np.nonzero(inside)
         tri = labels[ys, xs] - 1
-        inv = _affines(shape[self.triangles], self.reference_shape[self.triangles])   # image -> frame
+        inv = np.zeros((len(areas), 2, 3))              # image -> frame, of the triangles drawn (a closed
+        drawn = np.abs(areas) > 1e-9                     # mouth's collapsed ones have no inverse)
+        inv[drawn] = _affines(shape[self.triangles][drawn], self.reference_shape[self.triangles][drawn])
         px, py = xs + x0, ys + y0
         a = inv[tri]
         fx = a[:, 0, 0] * px + a[:, 0, 1] * py + a[:, 0, 2]
