@@ -14,7 +14,7 @@ Examples
 >>> with tempfile.TemporaryDirectory() as folder:
 ...     paths = write_figures(folder, data_dir="data/synthetic")
 ...     [os.path.basename(p) for p in paths]
-['modes.png', 'shape_space.png', 'basis.png', 'fit.png']
+['modes.png', 'shape_space.png', 'basis.png', 'fit.png', 'morph.png', 'edit.png']
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from .landmarks import load_dataset
 from .model import AAM
 from .plots import pyplot
 from .shape_model import ShapeModel
+from .space.figures import edit_figure, morph_figure
 from .validation import as_points
 
 __all__ = [
@@ -602,7 +603,9 @@ def write_figures(out_dir: str | os.PathLike, *, data_dir: str | os.PathLike = "
     Returns
     -------
     list of str
-        Paths of ``modes.png``, ``shape_space.png``, ``basis.png``, ``fit.png``.
+        Paths of ``modes.png``, ``shape_space.png``, ``basis.png``, ``fit.png``, and with two faces
+        to fit or more, ``morph.png`` (between the first two) and ``edit.png`` (two sigmas along
+        the first shape mode).
 
     Raises
     ------
@@ -630,4 +633,7 @@ def write_figures(out_dir: str | os.PathLike, *, data_dir: str | os.PathLike = "
     fit_set = test if test is not None and len(test.shapes) else train
     image, points = fit_set[0]
     paths.append(fit_figure(model, image, points, out / "fit.png", seed=seed))
+    if len(fit_set.shapes) > 1:                      # moves in the space (aam.space.figures)
+        paths.append(morph_figure(model, image, points, *fit_set[1], out / "morph.png"))
+        paths.append(edit_figure(model, image, points, out / "edit.png"))
     return paths

@@ -13,7 +13,11 @@ everything below is measured on the fitted landmarks.
   happy view's (ground truth), after a similarity alignment of all points, in face sizes; for the
   flat shape direction and for its part in the expression basis.
 
-Run: python benchmarks/identity_imm.py [--model cache.npz] [--json out.json]
+With --figures DIR it also draws, on the test persons' fitted faces: the identity and expression
+modes swept over +-2 sd, a morph strip between two persons, an expression transfer and a smile edit
+(the README's pictures).
+
+Run: python benchmarks/identity_imm.py [--model cache.npz] [--json out.json] [--figures DIR]
 """
 
 import argparse
@@ -27,7 +31,8 @@ sys.path.insert(0, os.path.dirname(__file__))
 import aam  # noqa: E402
 from aam.evaluation import face_size, normalised_error  # noqa: E402
 from aam.geometry import apply_similarity, fit_similarity, invert_similarity  # noqa: E402
-from aam.space import IdentityModel, face_point, learn_direction  # noqa: E402
+from aam.space import IdentityModel, edit_photo, face_point, learn_direction, morph_frames  # noqa: E402
+from aam.space.figures import sweep_figure, tile_row, write_rows  # noqa: E402
 
 from _common import dump, imm_split  # noqa: E402
 
@@ -56,10 +61,51 @@ def mouth_error(points, target):
     return float(np.mean(np.linalg.norm(aligned[MOUTH] - target[MOUTH], axis=1)) / face_size(target))
 
 
+def crop(image, points, margin=0.35):
+    """The face and a margin around it."""
+    x0, y0 = points.min(axis=0)
+    x1, y1 = points.max(axis=0)
+    m = margin * max(x1 - x0, y1 - y0)
+    h, w = image.shape[:2]
+    return image[max(0, int(y0 - m)):min(h, int(y1 + m)), max(0, int(x0 - m)):min(w, int(x1 + m))]
+
+
+def draw(folder, model, test, fitted, test_pts, joint, flat_train, train_views, train_names):
+    """The README's pictures, from the test persons' fitted faces."""
+    os.makedirs(folder, exist_ok=True)
+    ks = model.shape_model.n_modes
+    index = {n: i for i, n in enumerate(test.names)}
+    paths = [sweep_figure(model, joint, os.path.join(folder, "identity_expression.jpg"))]
+    a, b = index["31-1m"], index["33-1m"]
+    frames = morph_frames(model, test.images[a], test_pts[a], test.images[b], test_pts[b], np.linspace(0, 1, 7))
+    box = np.vstack([fitted[a], fitted[b]])
+    paths.append(write_rows(os.path.join(folder, "morph.jpg"), [tile_row(
+        [crop(f, box) for f in frames], [f"t = {t:.2f}" for t in np.linspace(0, 1, 7)], height=220)]))
+    # expression transfer: 36's identity with 33's happy expression, rendered into 36's photo
+    who, how = index["36-1m"], index["33-2m"]
+    x = joint.transfer(np.concatenate([test_pts[who].c, test_pts[who].b]),
+                       np.concatenate([test_pts[how].c, test_pts[how].b]))
+    moved, points = edit_photo(model, test.images[who], test_pts[who], c=x[:ks], b=x[ks:], ring=0.8)
+    paths.append(write_rows(os.path.join(folder, "transfer.jpg"), [tile_row(
+        [crop(test.images[who], fitted[who]), crop(test.images[how], fitted[how]), crop(moved, points)],
+        ["identity of", "expression of", "transferred"], height=220)]))
+    # a smile (shape and texture, views 1 -> 2 of persons 01-30) added to a test person's neutral face
+    pair = np.isin(train_views, (1, 2))
+    smile = learn_direction(flat_train[pair], (train_views[pair] == 2).tolist(), space="joint", n_shape=ks)
+    face, happy = index["36-1m"], index["36-2m"]
+    c, bb = smile.apply(test_pts[face].c, test_pts[face].b, 1.0)
+    edited, points = edit_photo(model, test.images[face], test_pts[face], c=c, b=bb, ring=0.8)
+    paths.append(write_rows(os.path.join(folder, "smile.jpg"), [tile_row(
+        [crop(test.images[face], fitted[face]), crop(edited, points), crop(test.images[happy], fitted[happy])],
+        ["neutral (photo)", "+1 smile (edited)", "own happy view (photo)"], height=220)]))
+    print("\nfigures: " + ", ".join(paths))
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", help="model file to reuse or to write (trained when missing)")
     parser.add_argument("--json", help="write the numbers here")
+    parser.add_argument("--figures", help="folder for the pictures")
     args = parser.parse_args()
     train, test, boxes = imm_split()
     t0 = time.perf_counter()
@@ -139,6 +185,8 @@ def main():
         print(f"| {label} | {np.mean(before):.4f} | {np.mean(after):.4f} | "
               f"{100 * (np.mean(after) / np.mean(before) - 1):+.0f}% |")
     print(f"({len(before)} test persons)")
+    if args.figures:
+        draw(args.figures, model, test, fitted, test_pts, joint, flat_train, train_views, train.names)
     dump(args.json, {"rank1": results, "smile": {"before": before, "flat": after_flat, "expression": after_expr},
                      "fit_errors": errors})
 

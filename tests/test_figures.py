@@ -36,10 +36,10 @@ def _check_png(path, min_size=(300, 200)):
     assert img.std() > 5          # not a blank page
 
 
-def test_write_figures_writes_four_pngs(tmp_path, model):
+def test_write_figures_writes_the_pngs(tmp_path, model):
     paths = figures.write_figures(tmp_path / "out", model=model)
     names = [p.rsplit("/", 1)[-1] for p in map(str, paths)]
-    assert names == ["modes.png", "shape_space.png", "basis.png", "fit.png"]
+    assert names == ["modes.png", "shape_space.png", "basis.png", "fit.png", "morph.png", "edit.png"]
     for p in paths:
         assert (tmp_path / "out" / p.split("/")[-1]).stat().st_size > 10_000
         _check_png(p)
@@ -60,7 +60,7 @@ def test_write_figures_trains_on_the_train_folder(tmp_path, model, data, monkeyp
     n_images, n_shapes, kwargs = calls[0]
     assert n_images == n_shapes == len(data[0].shapes)
     assert kwargs["contours"] == data[0].contours
-    assert len(paths) == 4
+    assert len(paths) == 6
     for p in paths:
         _check_png(p)
 

@@ -178,13 +178,11 @@ def warp_face(image: np.ndarray, points: ArrayLike, new_points: ArrayLike, trian
     src = np.vstack([points, ring_points])[mesh]
     dst = np.vstack([new_points, ring_points])[mesh]
     a_src, a_dst = _signed_areas(src), _signed_areas(dst)
-    folded = a_src * a_dst < 0                # turned over (collapsed ones, as a closed mouth's, are not)
+    tiny = 1e-6 * np.abs(a_src).mean()        # turned over; collapsed ones (a closed mouth's) are not
+    folded = (a_src * a_dst < 0) & (np.abs(a_src) > tiny) & (np.abs(a_dst) > tiny)
     if folded[len(tris):].any():
         raise ParameterError("new_points: the edit moves the face's outline past its ring (the mesh would fold); "
                              "use a wider ring or a smaller edit")
-    if folded.any():
-        raise ParameterError(f"new_points: the edit folds {int(folded.sum())} of the model's triangles over "
-                             f"each other (a shape the photo cannot be warped to)")
     corners = np.vstack([new_points, ring_points])
     x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int), 0)
     x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int), [width - 1, height - 1])
@@ -194,7 +192,10 @@ def warp_face(image: np.ndarray, points: ArrayLike, new_points: ArrayLike, trian
     labels = np.zeros((y1 - y0 + 1, x1 - x0 + 1), dtype=np.uint16)
     shift = 8
     fixed = np.round((dst - [x0, y0]) * (1 << shift)).astype(np.int32)
-    for t in np.flatnonzero(np.abs(a_dst) > 1e-9):         # the collapsed ones cover nothing
+    # the collapsed triangles cover nothing; the model's triangles the edit turns over (thin ones at
+    # the mouth, between an open and a closed one) are drawn first, so that the others cover them
+    order = np.flatnonzero(np.abs(a_dst) > 1e-9)
+    for t in order[np.argsort(~folded[order], kind="stable")]:
         cv2.fillConvexPoly(labels, fixed[t], int(t) + 1, lineType=cv2.LINE_8, shift=shift)
     ys, xs = np.nonzero(labels)
     drawn = np.abs(a_dst) > 1e-9
