@@ -31,7 +31,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import aam  # noqa: E402
 from aam.evaluation import face_size, normalised_error  # noqa: E402
 from aam.geometry import apply_similarity, fit_similarity, invert_similarity  # noqa: E402
-from aam.space import IdentityModel, edit_photo, face_point, learn_direction, morph_frames  # noqa: E402
+from aam.space import IdentityModel, edit_photo, face_point, learn_direction, morph_frames, morph_points  # noqa: E402
 from aam.space.figures import sweep_figure, tile_row, write_rows  # noqa: E402
 
 from _common import dump, imm_split  # noqa: E402
@@ -157,6 +157,18 @@ def main():
         results[name] = rates
         print(f"| {name} | {rates[0]:.2f} | {rates[1]:.2f} | {rates[2]:.2f} |")
     print(f"(chance: {1 / gallery.sum():.2f}; {int((~gallery).sum())} probes)")
+
+    # morphs between every two fitted test faces of view 1: ends given back, in-betweens inside the family
+    ends, excess, ts = [], [], np.linspace(0, 1, 11)
+    firsts = np.flatnonzero(views == 1)
+    for i in firsts:
+        for j in firsts[firsts > i]:
+            line = morph_points(sm, test_pts[i], test_pts[j], ts)
+            ends.append(max(np.abs(line[0] - fitted[i]).max(), np.abs(line[-1] - fitted[j]).max()))
+            maha = [sm.mahalanobis(p) for p in line]
+            excess.append(max(maha[1:-1]) - max(maha[0], maha[-1]))
+    print(f"\nmorphs between {len(ends)} pairs of fitted test faces, 11 steps: ends within {max(ends):.1e} px of "
+          f"the fits; largest in-between Mahalanobis minus the larger end's: {max(excess):+.2e}")
 
     # the smile: views 1 -> 2 of persons 01-30 (ground truth), shape coordinates
     train_views = np.array([view(n) for n in train.names])

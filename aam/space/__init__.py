@@ -12,6 +12,7 @@ rendered back into the photograph.
 | an edited point rendered into its photo | ``edit.py`` |
 | edits along a mode or a learnt attribute direction; direction files | ``directions.py`` |
 | identity and expression bases from several images per person | ``identity.py`` |
+| pictures of moves: morph strips, edits, mode sweeps | ``figures.py`` |
 | comparing and identifying faces in identity coordinates | ``recognition.py`` |
 """
 

@@ -42,7 +42,7 @@ from ..jsonfile import read_json_file
 from ..landmarks.text import write_text_atomic
 from ..validation import as_choice, as_count, as_number, as_vector
 
-__all__ = ["Direction", "SPACES", "mode_direction", "learn_direction", "load_direction", "parse_mode_edit",
+__all__ = ["Direction", "SPACES", "mode_direction", "learn_direction", "load_direction", "parse_mode_edit", "parse_step",
            "DIRECTION_FORMAT"]
 
 #: What a direction moves.
@@ -91,7 +91,7 @@ class Direction:
         """
         c, b = as_vector(c, "c"), as_vector(b, "b")
         k = as_number(k, "k")
-        if len(c) != self.n_shape or (self.space != "shape" and len(b) != self.n_texture):
+        if (self.space != "texture" and len(c) != self.n_shape) or (self.space != "shape" and len(b) != self.n_texture):
             raise ShapeError(f"{self.name or 'direction'}: made for {self.n_shape} shape and {self.n_texture} "
                              f"texture coordinates; the face has {len(c)} and {len(b)}")
         step = k * self.vector

@@ -154,8 +154,9 @@ def warp_face(image: np.ndarray, points: ArrayLike, new_points: ArrayLike, trian
     ShapeError
         For point sets of other sizes than each other or the triangles.
     ParameterError
-        When a new point leaves the image, or the edit would fold the mesh (an outline point moved
-        past the ring: use a wider `ring`).
+        When a new point leaves the image, or an outline point moves past the ring (the band would
+        fold: use a wider `ring`). The model's own triangles may turn over (thin ones at a mouth
+        that opens); the others are drawn over them.
     """
     height, width = check_image(image)
     if image.ndim == 3 and image.shape[2] > 4:
@@ -194,11 +195,11 @@ def warp_face(image: np.ndarray, points: ArrayLike, new_points: ArrayLike, trian
     fixed = np.round((dst - [x0, y0]) * (1 << shift)).astype(np.int32)
     # the collapsed triangles cover nothing; the model's triangles the edit turns over (thin ones at
     # the mouth, between an open and a closed one) are drawn first, so that the others cover them
-    order = np.flatnonzero(np.abs(a_dst) > 1e-9)
+    drawn = np.abs(a_dst) > 1e-9
+    order = np.flatnonzero(drawn)
     for t in order[np.argsort(~folded[order], kind="stable")]:
         cv2.fillConvexPoly(labels, fixed[t], int(t) + 1, lineType=cv2.LINE_8, shift=shift)
     ys, xs = np.nonzero(labels)
-    drawn = np.abs(a_dst) > 1e-9
     affines = np.zeros((len(mesh), 2, 3))
     affines[drawn] = _triangle_maps(src[drawn], dst[drawn])
     a = affines[labels[ys, xs].astype(np.int64) - 1]                                 # (n, 2, 3)
