@@ -262,13 +262,19 @@ def blend_texture_edit(model, image: np.ndarray, points: ArrayLike, b_from: Arra
     _, (gain, _) = lv.texture.project(raw, return_photometric=True)
     delta = gain * (lv.texture.instance(b_to) - lv.texture.instance(b_from))
     change, painted = lv.warp.render(delta.astype(np.float32), points, image_size=(width, height))
+    out = np.array(image, copy=True)
+    ys, xs = np.nonzero(painted)
+    if not len(ys):
+        return out
+    box = np.s_[ys.min():ys.max() + 1, xs.min():xs.max() + 1]            # only the face's box is touched
     size = float(np.mean(points.max(axis=0) - points.min(axis=0)))
-    ramp = cv2.distanceTransform(painted.astype(np.uint8), cv2.DIST_L2, 3) / max(feather * size, 1.0)
-    weight = np.clip(ramp, 0.0, 1.0).astype(np.float32) * change
+    ramp = cv2.distanceTransform(np.pad(painted[box], 1).astype(np.uint8), cv2.DIST_L2, 3)[1:-1, 1:-1]
+    weight = np.clip(ramp / max(feather * size, 1.0), 0.0, 1.0).astype(np.float32) * change[box]
     if image.ndim == 3:
         weight = weight[..., None]
-    out = image.astype(np.float32) + weight
+    region = out[box].astype(np.float32) + weight
     if np.issubdtype(image.dtype, np.integer):
         info = np.iinfo(image.dtype)
-        return np.clip(np.round(out), info.min, info.max).astype(image.dtype)
-    return out.astype(image.dtype)
+        region = np.clip(np.round(region), info.min, info.max)
+    out[box] = region.astype(image.dtype)
+    return out
