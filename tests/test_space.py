@@ -219,6 +219,10 @@ def test_identity_factorisation_recognises_people():
     mixed = model.transfer(one[0], one[1])
     assert np.allclose(model.identity_coordinates(mixed), model.identity_coordinates(one[0]))
     assert np.allclose(model.expression_coordinates(mixed), model.expression_coordinates(one[1]))
+    film = model.animate(one[0], coords[persons == 31])
+    assert film.shape == (6, coords.shape[1])
+    assert np.allclose(model.identity_coordinates(film), model.identity_coordinates(one[0]))
+    assert np.allclose(model.expression_coordinates(film), model.expression_coordinates(coords[persons == 31]))
 
 
 def test_identity_bad_inputs():

@@ -199,6 +199,12 @@ class IdentityModel:
         return self.compose(self.identity_coordinates(who), self.expression_coordinates(
             self._check(expression_of, "expression_of")), self.rest(who))
 
+    def animate(self, identity_of: ArrayLike, expressions_of: ArrayLike) -> np.ndarray:
+        """The face `identity_of` through the expressions of each row of `expressions_of` ``(K, D)``:
+        ``(K, D)`` coordinates, one :meth:`transfer` each."""
+        rows = np.atleast_2d(self._check(expressions_of, "expressions_of"))
+        return np.array([self.transfer(identity_of, row) for row in rows])
+
     def distance(self, x1: ArrayLike, x2: ArrayLike) -> np.ndarray:
         """How far apart two faces (or rows of faces, broadcast) are in identity: the difference of
         their identity coordinates in units of the within-person spread along each mode."""
