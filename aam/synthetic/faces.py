@@ -36,6 +36,7 @@ __all__ = [
     "sample_pose",
     "face_half_extent",
     "face_shape",
+    "turn_points",
 ]
 
 
@@ -143,10 +144,10 @@ class Expression:
 
 @dataclasses.dataclass(frozen=True)
 class Pose:
-    """A similarity placing the canonical face in the image.
+    """A similarity placing the canonical face in the image, after an optional head turn.
 
-    ``p_image = scale * R(angle) @ p_canonical + (tx, ty)``, where the
-    canonical face is 1 unit wide and centred near the origin.
+    ``p_image = scale * R(angle) @ turn(p_canonical, yaw) + (tx, ty)``, where
+    the canonical face is 1 unit wide and centred near the origin.
 
     Attributes
     ----------
@@ -157,12 +158,16 @@ class Pose:
         Face width in pixels.
     tx, ty : float
         Image position of the canonical origin (roughly the face centre).
+    yaw : float
+        Head turn about the vertical axis, degrees (positive: the face turns
+        towards the image's right); see :func:`turn_points`.
     """
 
     angle: float = 0.0
     scale: float = 1.0
     tx: float = 0.0
     ty: float = 0.0
+    yaw: float = 0.0
 
 
 def sample_identity(rng: int | np.random.Generator | None = None) -> Identity:
@@ -413,6 +418,37 @@ def _canonical(ident, expr):
     return pts
 
 
+#: Depth of the nose points (27-35) in front of the head's cylinder, in face widths: bridge to tip, then base.
+_NOSE_DEPTH = np.array([0.04, 0.08, 0.12, 0.16, 0.10, 0.12, 0.14, 0.12, 0.10])
+
+
+def turn_points(canonical: np.ndarray, yaw: float) -> np.ndarray:
+    """Canonical landmarks of a head turned by `yaw` degrees, seen from the front (orthographic).
+
+    The head is a vertical cylinder one face width across (depth
+    ``sqrt(0.25 - x**2)``) with the nose in front of it; each point is
+    rotated about the vertical axis and projected: ``x' = x cos(yaw) + z
+    sin(yaw)``. The far side of the face narrows and its jaw outline moves
+    in, as in a real head turn (a 2-D picture, not a 3-D render).
+
+    Examples
+    --------
+    >>> p = face_shape()
+    >>> q = turn_points(p, 30.0)
+    >>> bool(q[16, 0] - q[8, 0] < p[16, 0] - p[8, 0]), bool(q[30, 0] > p[30, 0])
+    (True, True)
+    """
+    pts = np.array(canonical, dtype=np.float64)
+    if yaw == 0.0:
+        return pts
+    z = 0.9 * np.sqrt(np.clip(0.25 - pts[:, 0] ** 2, 0.0, None))
+    if len(pts) == 68:
+        z[27:36] += _NOSE_DEPTH
+    th = math.radians(yaw)
+    pts[:, 0] = pts[:, 0] * math.cos(th) + z * math.sin(th)
+    return pts
+
+
 def face_shape(identity: Identity | dict | None = None, expression: Expression | dict | None = None,
                pose: Pose | dict | None = None) -> np.ndarray:
     """The 68 landmarks of a face: pure geometry, no randomness.
@@ -443,7 +479,7 @@ def face_shape(identity: Identity | dict | None = None, expression: Expression |
     ident = as_parameters(identity, Identity, "identity")
     expr = as_parameters(expression, Expression, "expression")
     pose = as_parameters(pose, Pose, "pose")
-    pts = _canonical(ident, expr)
+    pts = turn_points(_canonical(ident, expr), pose.yaw)
     th = math.radians(pose.angle)
     c, s = pose.scale * math.cos(th), pose.scale * math.sin(th)
     out = np.stack([c * pts[:, 0] + s * pts[:, 1] + pose.tx,

@@ -263,17 +263,20 @@ def _finish(img, light, noise_sigma, noise_rng, blur_sigma):
 
 def render_scene(points: np.ndarray | None, ident: Identity, background: np.ndarray,
                  light: tuple[np.ndarray, np.float32] | None, noise_sigma: float, noise_rng: np.random.Generator,
-                 blur_sigma: float, head: bool, clothes: ArrayLike) -> np.ndarray:
+                 blur_sigma: float, head: bool, clothes: ArrayLike, occluders=None) -> np.ndarray:
     """Paint the face of `points` (None: no face) over a copy of `background`, then blur, light, add noise.
 
     The arguments are checked already (see :func:`render_face`): `background`
     a float32 ``(H, W, 3)`` image (:func:`make_background`), `light` from
-    :func:`make_lighting`, `clothes` the BGR colour of the shirt.  Returns
+    :func:`make_lighting`, `clothes` the BGR colour of the shirt; `occluders`
+    ``[(polygon, BGR colour), ...]`` painted in front of the face.  Returns
     the ``(H, W, 3)`` uint8 image.
     """
     canvas = Canvas(background.copy())
     if points is not None:
         _paint_face(canvas, points, ident, head=head, clothes=clothes)
+    for polygon, colour in occluders or ():
+        canvas.paint([polygon], colour, soft=1.0)
     return _finish(canvas.img, light, noise_sigma, noise_rng, blur_sigma)
 
 

@@ -56,6 +56,11 @@ class SyntheticVideo:
     fps : float
     image_size : (width, height)
     seed : int
+    occluded : (T, 68) bool ndarray
+        Landmarks hidden behind the occluding hand (all False without `occlusion`).
+    occlusion, fast_motion : tuple of (start, stop)
+        Ranges where a hand passes in front of the face, and where the face
+        sweeps fast across the image and back.
     """
 
     frames: Sequence
@@ -69,6 +74,9 @@ class SyntheticVideo:
     fps: float
     image_size: tuple
     seed: int
+    occluded: np.ndarray = None
+    occlusion: tuple = ()
+    fast_motion: tuple = ()
 
     def __len__(self) -> int:
         return len(self.face_present)
@@ -78,7 +86,8 @@ class _VideoFrames(Sequence):
     """Frames rendered on demand, identical to the eager ones."""
 
     def __init__(self, canvas, offsets, points, present, ident, light, noise_sigma, noise_seed,
-                 blur_sigma, size, clothes):
+                 blur_sigma, size, clothes, occluders=None):
+        self._occluders = occluders or {}
         self._canvas, self._offsets = canvas, offsets
         self._points, self._present = points, present
         self._ident, self._light = ident, light
@@ -103,7 +112,7 @@ class _VideoFrames(Sequence):
         pts = self._points[t] if self._present[t] else None
         rng = np.random.default_rng([self._noise_seed, t])
         return render_scene(pts, self._ident, bg, self._light, self._noise_sigma, rng, self._blur, True,
-                            self._clothes)
+                            self._clothes, self._occluders.get(t))
 
 
 def _events(value, default, n_frames, name, pairs):
@@ -144,7 +153,8 @@ def make_video(n_frames: int = 300, *, seed: int = 0, image_size: Sequence[int] 
                jump_at: int | Sequence[int] | None = None, no_face: Sequence | None = None, fps: float = 25.0,
                face_size: float = 0.42, clutter: bool = True, lighting: bool = True, noise_sigma: float = 3.0,
                blur_sigma: float = 0.8, background_motion: float = 6.0, identity: Identity | dict | None = None,
-               lazy: bool = False) -> SyntheticVideo:
+               lazy: bool = False, head_turn: float = 0.0, occlusion: Sequence = (),
+               fast_motion: Sequence = ()) -> SyntheticVideo:
     """A synthetic talking-face video with exact per-frame landmarks.
 
     One identity throughout.  Pose and expression follow smooth seeded
@@ -180,6 +190,17 @@ def make_video(n_frames: int = 300, *, seed: int = 0, image_size: Sequence[int] 
         Default: drawn from the seed.
     lazy : bool
         Render frames on access instead of now (same pixels).
+    head_turn : float
+        Amplitude in degrees of a head turn left and right (yaw, period 80
+        frames; :func:`~aam.synthetic.faces.turn_points`); 0: none.
+    occlusion : (start, stop) or sequence of them
+        Ranges of frames in which a hand (a skin-coloured ellipse) sweeps
+        across the lower face from left to right; the landmarks it covers
+        are marked in ``occluded``.
+    fast_motion : (start, stop) or sequence of them
+        Ranges in which the face sweeps a quarter of the image width
+        sideways and back (up to about ``0.8 * width / (stop - start)``
+        pixels a frame).
 
     Returns
     -------
@@ -197,6 +218,11 @@ def make_video(n_frames: int = 300, *, seed: int = 0, image_size: Sequence[int] 
     jumps = _events(jump_at, (n // 2,) if n > 1 else (), n, "jump_at", False)
     hidden = _events(no_face, ((n * 11 // 15, n * 11 // 15 + max(n // 30, 1)),) if n >= 4 else (),
                      n, "no_face", True)
+    hands = _events(occlusion, (), n, "occlusion", True)
+    sweeps = _events(fast_motion, (), n, "fast_motion", True)
+    head_turn = as_nonnegative(head_turn, "head_turn")
+    if head_turn > 60:
+        raise SyntheticError(f"head_turn: at most 60 degrees, got {head_turn!r}")
     noise_sigma = as_nonnegative(noise_sigma, "noise_sigma")
     blur_sigma = as_nonnegative(blur_sigma, "blur_sigma")
     motion = as_nonnegative(background_motion, "background_motion")
@@ -250,14 +276,20 @@ def make_video(n_frames: int = 300, *, seed: int = 0, image_size: Sequence[int] 
     segment = np.searchsorted(np.array(jumps, dtype=np.int64), np.arange(n), side="right")
     cx = np.array([centres[s][0] for s in segment]) + drift_x
     cy = np.array([centres[s][1] for s in segment]) + drift_y
+    for a, b in sweeps:            # out and back, towards the side with more room
+        u = (t[a:b] - a) / max(b - a - 1, 1)
+        towards = 1.0 if cx[a] < 0.5 * (w - 1) else -1.0
+        cx[a:b] = np.clip(cx[a:b] + towards * 0.25 * w * np.sin(np.pi * u), mx, max(w - 1 - mx, mx))
+    yaw = head_turn * np.sin(2.0 * np.pi * t / 80.0) if head_turn > 0 else np.zeros(n)
 
-    poses = [Pose(float(angle[i]), float(scale[i]), float(cx[i]), float(cy[i])) for i in range(n)]
+    poses = [Pose(float(angle[i]), float(scale[i]), float(cx[i]), float(cy[i]), float(yaw[i])) for i in range(n)]
     exprs = [Expression(float(mouth[i]), float(smile[i]), float(brows[i]), float(eyes[i])) for i in range(n)]
     present = np.ones(n, dtype=bool)
     for a, b in hidden:
         present[a:b] = False
     points = np.stack([face_shape(ident, e, p) for e, p in zip(exprs, poses)]) if n else np.zeros((0, 68, 2))
     points[~present] = np.nan
+    occluded, occluders = _hand(hands, poses, points, present, ident, n)
 
     # background: a larger clutter canvas panning slowly
     pad = int(math.ceil(motion)) + 1 if motion > 0 else 0
@@ -269,12 +301,40 @@ def make_video(n_frames: int = 300, *, seed: int = 0, image_size: Sequence[int] 
     light = make_lighting(light_rng, w, h, enabled=lighting)
     noise_seed = int(noise_rng.integers(0, 2 ** 63))
     frames = _VideoFrames(canvas, offsets, points, present, ident, light, noise_sigma, noise_seed,
-                          blur_sigma, (w, h), muted_colour(extra_rng, lo=30.0, hi=200.0, chroma=60.0))
+                          blur_sigma, (w, h), muted_colour(extra_rng, lo=30.0, hi=200.0, chroma=60.0), occluders)
     if not lazy:
         frames = [frames[i] for i in range(n)]
     return SyntheticVideo(frames=frames, points=points, face_present=present, identity=ident,
                           poses=poses, expressions=exprs, jump_at=jumps, no_face=hidden, fps=float(fps),
-                          image_size=(w, h), seed=seed)
+                          image_size=(w, h), seed=seed, occluded=occluded, occlusion=hands, fast_motion=sweeps)
+
+
+def _hand(ranges, poses, points, present, ident, n):
+    """The occluding hand of each frame in `ranges`: ``occluded`` (n, 68) and ``{frame: [(polygon, colour)]}``.
+
+    An ellipse 0.56 x 0.84 face widths, skin-coloured but clearly lighter
+    (on a dark face) or darker than the face, sweeping from one face width left of the face centre to one right
+    at the height of the mouth.
+    """
+    occluded = np.zeros((n, 68), dtype=bool)
+    occluders = {}
+    skin = np.asarray(ident.skin, dtype=np.float64)
+    colour = np.clip(skin * 1.4 + 50.0 if skin.mean() < 120 else skin * 0.55, 0.0, 255.0)
+    for a, b in ranges:
+        for t in range(a, b):
+            pose = poses[t]
+            u = (t - a) / max(b - a - 1, 1)
+            th = math.radians(pose.angle)
+            right, down = np.array([math.cos(th), -math.sin(th)]), np.array([math.sin(th), math.cos(th)])
+            centre = np.array([pose.tx, pose.ty]) + pose.scale * ((-1.0 + 2.0 * u) * right + 0.3 * down)
+            ax, ay = 0.28 * pose.scale, 0.42 * pose.scale
+            k = 2.0 * np.pi * np.arange(48) / 48
+            polygon = centre + np.cos(k)[:, None] * ax * right + np.sin(k)[:, None] * ay * down
+            occluders[t] = [(polygon, colour)]
+            if present[t]:
+                d = points[t] - centre
+                occluded[t] = (d @ right / ax) ** 2 + (d @ down / ay) ** 2 <= 1.0
+    return occluded, occluders
 
 
 def write_video(path: str | os.PathLike, video: SyntheticVideo, *, fps: float | None = None) -> tuple[str, str]:
