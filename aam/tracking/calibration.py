@@ -1,4 +1,4 @@
-"""Calibrating a tracker's loss thresholds on landmarked images.
+"""Calibrating a tracker's loss and doubt thresholds on landmarked images.
 
 Examples
 --------
@@ -7,6 +7,8 @@ Examples
 >>> entry = calibrate_tracking(model, images, shapes, n_images=10)
 >>> bool(entry["residual_typical"] < entry["residual"]), model.meta["tracking"]["calibrations"][0] is entry
 (True, True)
+>>> bool(0.0 < entry["quality_doubt"] < 1.0), len(entry["point_typical"])
+(True, 68)
 """
 
 from __future__ import annotations
@@ -16,10 +18,18 @@ import inspect
 import numpy as np
 
 from ..errors import ParameterError, ParameterTypeError
-from ..evaluation import face_size
+from scipy.stats import spearmanr
+
+from ..errors import FitError
+from ..evaluation import face_size, normalised_error
 from ..geometry import apply_similarity
 from ..validation import as_bool, as_count, as_gray, as_number, as_points
-from .tracker import Tracker
+from .confidence import PointConfidence
+from .tracker import Tracker, quality_score
+
+#: A calibration fit with an error (in face sizes) of at most this is good, above BAD_ERROR wrong.
+GOOD_ERROR = 0.05
+BAD_ERROR = 0.08
 
 __all__ = ["calibrate_tracking", "TRACKER_OPTIONS"]
 
@@ -29,19 +39,32 @@ TRACKER_OPTIONS = tuple(list(inspect.signature(Tracker).parameters)[1:])
 
 def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None, n_images: int = 200,
                        perturbation: float = 0.03, seed: int = 0, quantile: float = 99.0, margin: float = 0.5,
-                       store: bool = True, **tracker_options) -> dict:
-    """Measure the plausibility thresholds of a tracker's frame-to-frame fit.
+                       store: bool = True, n_displaced: int = 2, displacement: float = 0.15,
+                       false_alarm: float = 0.02, **tracker_options) -> dict:
+    """Measure the plausibility and doubt thresholds of a tracker's frame-to-frame fit.
 
-    Each image is fitted twice with the tracker's settings: from its
-    landmarks perturbed as between two frames (shift and scale of about
+    Each image is fitted with the tracker's settings: from its landmarks
+    perturbed as between two frames (shift and scale of about
     `perturbation` of the face size, a few degrees of rotation) -- the
-    positives -- and from the same start on the image rolled by half its
-    size, so that the start lies on background -- the negatives. The
+    positives --, from the same start on the image rolled by half its
+    size, so that the start lies on background -- the negatives --, and
+    `n_displaced` times from starts displaced by about `displacement` face
+    sizes (and as much scale, ten times as many degrees of rotation), which
+    end either on the face or in a wrong place -- the displaced fits. The
     residual threshold lies `margin` of the way from the positives'
     `quantile` to the negatives' ``100 - quantile`` percentile (1.1 times
     the former if they overlap); the Mahalanobis threshold is 1.5 times the
-    positives' `quantile`. Images the model was not trained on give
-    thresholds closer to what a video of a new person needs.
+    positives' `quantile`, its typical value their median.
+
+    The doubt level ``quality_doubt`` is the quality
+    (:func:`~aam.tracking.tracker.quality_score`) below which only
+    `false_alarm` of the good fits (positives and displaced fits with an
+    error of at most :data:`GOOD_ERROR` face sizes) fall; the entry records
+    the share of wrong fits (error above :data:`BAD_ERROR`) below it
+    (``bad_caught``) and the rank correlation of quality and error. The
+    per-point confidence levels (:mod:`.confidence`) are the per-point
+    residuals' medians over the positives (``point_typical``) and the
+    negatives (``point_unrelated``).
 
     Parameters
     ----------
@@ -56,6 +79,9 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
     seed : int
     quantile : float
     margin : float
+    n_displaced : int
+    displacement : float
+    false_alarm : float
     store : bool
         Record the result in ``model.meta["tracking"]`` (saved with the
         model), replacing an earlier one with the same settings.
@@ -64,7 +90,8 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
     -------
     dict
         ``residual``, ``mahalanobis``, ``residual_typical`` (the positives'
-        median) and the percentiles measured, with ``config``.
+        median), ``mahalanobis_typical``, ``quality_doubt``, ``point_typical``,
+        ``point_unrelated``, the percentiles and rates measured, with ``config``.
     """
     try:
         images, shapes = list(images), list(shapes)
@@ -78,6 +105,9 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
         seed = as_count(seed, "seed")
     quantile = as_number(quantile, "quantile", 0.0, 100.0, open_minimum=True)
     margin = as_number(margin, "margin", 0.0, 1.0)
+    n_displaced = as_count(n_displaced, "n_displaced")
+    displacement = as_number(displacement, "displacement", 0.0)
+    false_alarm = as_number(false_alarm, "false_alarm", 0.0, 0.5, open_minimum=True)
     store = as_bool(store, "store")
     unknown = sorted(set(tracker_options) - set(TRACKER_OPTIONS))
     if unknown:
@@ -92,19 +122,36 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
         raise ParameterError("tracker: it tracks another model")
     rng = np.random.default_rng(seed)
     pick = np.unique(np.linspace(0, len(images) - 1, min(n_images, len(images))).round().astype(int))
-    pos_r, pos_m, neg_r = [], [], []
+    pos_r, pos_m, neg_r, pos_pts, neg_pts = [], [], [], [], []
+    fits = []                   # (residual, mahalanobis, error) of the positives and the displaced fits
+    scorer = PointConfidence(tracker.track_fitter) if tracker.is_aam else None
+
+    def perturbed(truth, amount):
+        c, size = truth.mean(axis=0), face_size(truth)
+        a = np.exp(rng.normal(0.0, amount)) * np.exp(1j * np.deg2rad(rng.normal(0.0, 100 * amount)))
+        shift = rng.normal(0.0, amount, 2) * size
+        return apply_similarity(truth - c, (a.real, a.imag, 0.0, 0.0)) + c + shift
+
     for i in pick:
         gray = as_gray(images[i], name=f"images[{i}]")
         truth = as_points(shapes[i], n_points=model.n_points, name=f"shapes[{i}]")
-        c, size = truth.mean(axis=0), face_size(truth)
-        a = np.exp(rng.normal(0.0, perturbation)) * np.exp(1j * np.deg2rad(rng.normal(0.0, 100 * perturbation)))
-        shift = rng.normal(0.0, perturbation, 2) * size
-        start = apply_similarity(truth - c, (a.real, a.imag, 0.0, 0.0)) + c + shift
+        start = perturbed(truth, perturbation)
         r = tracker.fit_frame(gray, start)
         pos_r.append(r.residual)
         pos_m.append(r.mahalanobis)
+        fits.append((r.residual, r.mahalanobis, normalised_error(r.points, truth)))
         rolled = np.roll(gray, (gray.shape[0] // 2, gray.shape[1] // 2), axis=(0, 1))
-        neg_r.append(tracker.fit_frame(rolled, start).residual)
+        neg = tracker.fit_frame(rolled, start)
+        neg_r.append(neg.residual)
+        if scorer is not None:
+            pos_pts.append(_point_residuals(scorer, gray, r.points))
+            neg_pts.append(_point_residuals(scorer, rolled, neg.points))
+        for _ in range(n_displaced):
+            try:
+                d = tracker.fit_frame(gray, perturbed(truth, displacement))
+            except FitError:            # the start left the image
+                continue
+            fits.append((d.residual, d.mahalanobis, normalised_error(d.points, truth)))
     pos_r, pos_m, neg_r = np.array(pos_r), np.array(pos_m), np.array(neg_r)
     p_hi = float(np.percentile(pos_r, quantile))
     n_lo = float(np.percentile(neg_r, 100.0 - quantile))
@@ -114,12 +161,29 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
         "residual": float(thr),
         "mahalanobis": float(1.5 * np.percentile(pos_m, quantile)),
         "residual_typical": float(np.median(pos_r)),
+        "mahalanobis_typical": float(np.median(pos_m)),
         "positive_residual_percentile": p_hi,
         "negative_residual_percentile": n_lo,
         "positive_mahalanobis_percentile": float(np.percentile(pos_m, quantile)),
         "quantile": float(quantile),
         "n_images": int(len(pick)),
     }
+    fits = np.array(fits, dtype=np.float64).reshape(-1, 3)
+    quality = np.array([quality_score(r, m, entry) for r, m, _ in fits])
+    error = fits[:, 2]
+    good, bad = quality[error <= GOOD_ERROR], quality[error > BAD_ERROR]
+    doubt = float(np.percentile(good, 100.0 * false_alarm)) if len(good) else 0.5
+    entry.update({
+        "quality_doubt": doubt,
+        "false_alarm": float(false_alarm),
+        "bad_caught": float(np.mean(bad < doubt)) if len(bad) else float("nan"),
+        "n_good_fits": int(len(good)),
+        "n_bad_fits": int(len(bad)),
+        "quality_error_spearman": float(spearmanr(quality, error)[0]) if len(fits) > 2 else float("nan"),
+    })
+    if pos_pts:
+        entry["point_typical"] = np.nanmedian(np.array(pos_pts), axis=0).tolist()
+        entry["point_unrelated"] = np.nanmedian(np.array(neg_pts), axis=0).tolist()
     if store:
         block = model.meta.get("tracking")
         if not isinstance(block, dict):
@@ -128,3 +192,11 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
         model.meta["tracking"] = {**block, "calibrations": calibrations + [entry]}
         tracker.thresholds = tracker._thresholds(None)
     return entry
+
+
+def _point_residuals(scorer, image, points):
+    """Per-point residuals of `points` on `image`, NaN where they cannot be sampled."""
+    try:
+        return scorer.residuals(image, points)
+    except FitError:
+        return np.full(len(points), np.nan)

@@ -29,22 +29,22 @@ from ..errors import ParameterError, ParameterTypeError
 from ..landmarks import write_pts
 from ..outputs import output_file, output_folder
 from ..progress import progress as progress_bar
-from ..validation import as_count
+from ..validation import as_bool, as_count
 from ..video import VideoReader, VideoWriter, open_video
 from .tracker import STATES, Tracker
 
 __all__ = ["track_video", "draw_track", "csv_header"]
 
 
-_STATE_COLOURS = {"tracking": (60, 220, 60), "reacquired": (0, 220, 255), "lost": (60, 60, 235),
-                  "missing": (160, 160, 160)}
+_STATE_COLOURS = {"tracking": (60, 220, 60), "uncertain": (0, 140, 255), "reacquired": (0, 220, 255),
+                  "lost": (60, 60, 235), "missing": (160, 160, 160)}
 
 
 def draw_track(frame: np.ndarray | None, result, contours=None) -> np.ndarray | None:
     """A BGR copy of `frame` with the tracked landmarks and the state written on it.
 
-    Green: tracking, yellow: re-acquired, red text: lost. A missing frame
-    (None) gives None.
+    Green: tracking, orange: uncertain, yellow: re-acquired, red text: lost.
+    A missing frame (None) gives None.
     """
     if frame is None:
         return None
@@ -70,25 +70,30 @@ class _Overlay(VideoWriter):
             self.write(img)
 
 
-def csv_header(n_points: int) -> list[str]:
-    """The CSV header of :func:`track_video`: ``frame,state,quality,x0,y0,...``."""
-    return ["frame", "state", "quality"] + [f"{a}{i}" for i in range(n_points) for a in ("x", "y")]
+def csv_header(n_points: int, confidence: bool = False) -> list[str]:
+    """The CSV header of :func:`track_video`: ``frame,state,quality,x0,y0,...`` (then ``c0,...`` with `confidence`)."""
+    head = ["frame", "state", "quality"] + [f"{a}{i}" for i in range(n_points) for a in ("x", "y")]
+    return head + ([f"c{i}" for i in range(n_points)] if confidence else [])
 
 
-def _csv_row(result, n_points: int) -> list:
+def _csv_row(result, n_points: int, confidence: bool = False) -> list:
     """One CSV row of :func:`track_video` (see :func:`csv_header`)."""
     if result.points is not None:
         coords = [f"{v:.3f}" for v in np.asarray(result.points).ravel().tolist()]
     else:
         coords = [""] * (2 * n_points)
     q = f"{result.quality:.4f}" if np.isfinite(result.quality) and result.state != "missing" else ""
-    return [result.frame_index, result.state, q] + coords
+    row = [result.frame_index, result.state, q] + coords
+    if confidence:
+        conf = getattr(result, "confidence", None) if result.points is not None else None
+        row += [f"{v:.3f}" for v in conf.tolist()] if conf is not None else [""] * n_points
+    return row
 
 
 def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_dir: str | os.PathLike | None = None,
                 overlay: str | os.PathLike | None = None, box=None, progress: bool = True,
                 tracker: Tracker | None = None, max_frames: int | None = None, on_frame=None,
-                **tracker_options) -> dict:
+                confidence: bool = False, **tracker_options) -> dict:
     """Track a face through a video file, camera or image folder.
 
     Parameters
@@ -99,7 +104,10 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
     out_csv : path, optional
         One row per frame: ``frame,state,quality,x0,y0,...,x{N-1},y{N-1}``
         (0-based pixels; coordinates and quality empty where the frame is
-        lost, state ``missing`` and all empty where it could not be decoded).
+        lost, state ``missing`` and all empty where it could not be decoded);
+        with `confidence`, then ``c0,...,c{N-1}``, each point's confidence
+        (:attr:`TrackResult.confidence`, empty without points).
+        :func:`~aam.tracking.read_track_csv` reads it back.
     pts_dir : path, optional
         Write ``<frame:06d>.pts`` (1-based, as :func:`aam.write_pts`) for
         each frame with landmarks.
@@ -116,12 +124,15 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
         Stop after this many frames.
     on_frame : callable, optional
         Called as ``on_frame(frame, result)`` after each frame.
+    confidence : bool
+        Add the per-point confidence column group to the CSV (it costs a
+        texture sample per frame, about as much as a frame-to-frame fit).
 
     Returns
     -------
     dict
         ``frames`` (rows: one per frame position, decoded or missing),
-        ``tracking``, ``reacquired``, ``lost``, ``missing`` (counts),
+        ``tracking``, ``uncertain``, ``reacquired``, ``lost``, ``missing`` (counts),
         ``lost_fraction`` (of decoded frames), ``expected_frames`` (the
         count a file's header declares, else None), ``ended_early`` (the
         file ended before it: truncated or damaged, see
@@ -145,6 +156,7 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
         raise ParameterTypeError(f"model: expected an aam.AAM or aam.ASM, got {type(model).__name__}")
     if max_frames is not None:
         max_frames = as_count(max_frames, "max_frames")
+    confidence = as_bool(confidence, "confidence")
     if out_csv is not None:
         output_file(out_csv, name="out_csv")
     if pts_dir is not None:
@@ -171,7 +183,7 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
         if out_csv is not None:
             csv_file = open(out_csv, "w", newline="", encoding="utf-8")
             writer = csv.writer(csv_file)
-            writer.writerow(csv_header(n_points))
+            writer.writerow(csv_header(n_points, confidence))
         total = reader.frame_count if max_frames is None else min(max_frames, reader.frame_count or max_frames)
         bar = progress_bar(total=total, desc="tracking", enabled=progress, unit="frame")
         t_start = time.perf_counter()
@@ -183,7 +195,7 @@ def track_video(model, source, *, out_csv: str | os.PathLike | None = None, pts_
             counts[result.state] += 1
             update_ms.append(result.time_ms)
             if writer is not None:
-                writer.writerow(_csv_row(result, n_points))
+                writer.writerow(_csv_row(result, n_points, confidence))
             if pts_dir is not None and result.points is not None:
                 write_pts(os.path.join(pts_dir, f"{result.frame_index:06d}.pts"), result.points)
             if ov is not None:
@@ -218,6 +230,7 @@ def _summary(reader: VideoReader, counts: dict, n: int, seconds: float, update_m
         "source": reader.source,
         "frames": n,
         "tracking": counts["tracking"],
+        "uncertain": counts["uncertain"],
         "reacquired": counts["reacquired"],
         "lost": counts["lost"],
         "missing": counts["missing"],

@@ -7,15 +7,33 @@ prediction of its similarity pose, :mod:`.motion`), with one start, one
 resolution level and a couple of iterations -- a fraction of the cost of a
 fit from a box.
 
-Loss is detected from the plausibility of each fit: the RMS texture
-residual (``FitResult.residual``, large where the image is unlike a face)
-and the shape's Mahalanobis distance are compared with thresholds that
+Every fit is judged by its plausibility: the RMS texture residual
+(``FitResult.residual``, large where the image is unlike a face) and the
+shape's Mahalanobis distance are compared with thresholds that
 :func:`~aam.tracking.calibrate_tracking` measures on training images
 (stored in ``model.meta["tracking"]`` and saved with the model) or, without
-them, derived from the model's own texture statistics. A lost face is
-re-acquired with the detector and a full fit, which must itself pass the
-plausibility test before the tracker reports ``"reacquired"``; meanwhile it
-reports ``"lost"`` and no points rather than fitting garbage.
+them, derived from the model's own texture statistics; the two give the
+frame's quality score (1 for a typical good fit, 0.5 at the loss threshold).
+
+A frame is *doubtful* when its quality is below the calibrated doubt level
+(``thresholds["quality_doubt"]``, where few good fits and most wrong ones
+fall on training images), or the face moved far from the motion
+prediction. Only then does the tracker spend more (``recover=True``): a
+fit from the last good frame, a wider search (the full fitter's multi-start
+search with the learnt start regression at the coarse level) and, if still
+doubtful, a fresh detection with full fits -- and keeps the candidate of
+best quality. A good frame costs one frame-to-frame fit, as before.
+
+The state says what the tracker knows: ``"tracking"`` for a good fit,
+``"uncertain"`` (points given, not to be trusted) for a plausible fit below
+the doubt level, ``"lost"`` (no points) for none; after `max_uncertain`
+uncertain frames in a row the face is declared lost and looked for with
+the detector, so a doubtful segment ends within a few frames. A lost face
+is re-acquired with the detector and a full fit, which must itself pass the
+plausibility test before the tracker reports ``"reacquired"``.
+
+Each result also carries a per-point confidence (:mod:`.confidence`: the
+local appearance residual around each landmark), computed when first read.
 
 The tracker works with any :class:`~aam.fitting.protocol.LandmarkModel`
 (an AAM or an ASM) through its fitters.
@@ -35,6 +53,7 @@ Examples
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -49,15 +68,16 @@ from ..fitting.fitter import fitter_settings
 from ..fitting.protocol import MODEL_KINDS, LandmarkModel, check_calibration
 from ..limits import MAX_STARTS
 from ..shape_model import chi_bound
-from ..validation import as_choice, as_count, as_number, as_points, as_positive, check_image
+from ..validation import as_bool, as_choice, as_count, as_number, as_points, as_positive, check_image
+from .confidence import PointConfidence
 from .motion import predict_shape
 from .smoothing import make_smoother
 
 __all__ = ["Tracker", "TrackResult", "STATES", "DEFAULT_TRACK_CRITERIA", "TRACKING_FRAME_PIXELS",
-           "default_track_levels"]
+           "default_track_levels", "quality_score", "DEFAULT_QUALITY_DOUBT"]
 
 #: The states of :class:`TrackResult` (``"missing"``: the frame could not be decoded).
-STATES = ("tracking", "lost", "reacquired", "missing")
+STATES = ("tracking", "uncertain", "lost", "reacquired", "missing")
 
 #: Frame-to-frame fit: iterations per level and the stop threshold (reference-frame pixels).
 DEFAULT_TRACK_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 3, 0.2)
@@ -72,15 +92,18 @@ class TrackResult:
     frame_index : int
         0-based index of the frame since :meth:`Tracker.start` / :meth:`Tracker.reset`.
     state : str
-        ``"tracking"`` (fitted from the previous frame), ``"reacquired"``
+        ``"tracking"`` (a good fit from the previous frame), ``"uncertain"``
+        (a plausible fit whose quality is below the doubt level even after
+        the recovery: points given, not to be trusted), ``"reacquired"``
         (found again by the detector after a loss, or at the start),
         ``"lost"`` (no plausible face: `points` is None) or ``"missing"``
         (the frame could not be decoded).
     points : (N, 2) ndarray or None
         Landmarks (smoothed when the tracker smooths), 0-based pixels.
     quality : float
-        Plausibility score in [0, 1]: 1 at the calibrated typical residual,
-        0.5 at the loss threshold, 0 well beyond it; NaN when nothing was fitted.
+        Plausibility score in (0, 1) (:meth:`Tracker.quality`): about 0.98
+        at the calibrated typical residual and Mahalanobis distance, 0.5 at
+        the loss threshold, near 0 well beyond it; NaN when nothing was fitted.
     residual, mahalanobis : float
         Of the last fit on this frame (NaN when none).
     time_ms : float
@@ -89,6 +112,13 @@ class TrackResult:
         Of which in model fits and detection.
     raw_points : (N, 2) ndarray or None
         The fit before smoothing.
+    recovered : str
+        What gave the points: ``""`` (the frame-to-frame fit), ``"previous"``
+        (a fit from the last good frame), ``"search"`` (the wider search) or
+        ``"detection"`` (a fresh detection).
+    confidence : (N,) ndarray or None
+        Per-point confidence in [0, 1] of the raw points (:mod:`.confidence`;
+        computed when first read; None without points or for an ASM).
     """
 
     frame_index: int
@@ -100,11 +130,20 @@ class TrackResult:
     time_ms: float = 0.0
     fit_ms: float = 0.0
     raw_points: object = field(default=None, repr=False)
+    recovered: str = ""
+    _confidence: object = field(default=None, repr=False)
 
     @property
     def ok(self) -> bool:
         """True when the frame has landmarks."""
         return self.points is not None
+
+    @property
+    def confidence(self):
+        """Per-point confidence (N,) in [0, 1], or None (see the class)."""
+        if callable(self._confidence):
+            self._confidence = self._confidence()
+        return self._confidence
 
 
 #: The frame-to-frame fit of an AAM uses, by default, its finest level of at
@@ -127,18 +166,61 @@ def _config_key(levels, method, n_shape, n_appearance, criteria):
             "max_iter": int(criteria[1])}
 
 
+#: Good frames a track's typical residual and Mahalanobis distance average over (see :meth:`Tracker.quality`).
+BASELINE_FRAMES = 50
+
+#: The quality below which a frame is doubtful when no calibration says otherwise.
+DEFAULT_QUALITY_DOUBT = 0.7
+
+#: The optional calibrated levels a calibration entry may hold besides :data:`~aam.fitting.protocol.CALIBRATION_KEYS`.
+OPTIONAL_LEVELS = ("quality_doubt", "mahalanobis_typical")
+
+
 def _default_thresholds(model, fitter):
     """Thresholds from the model alone, when no calibration is stored.
 
     Residual: 60 % of the way from a good fit's typical residual to that of
     a texture unrelated to the model (:meth:`aam.fitting.Fitter.residual_range`;
     infinite for an ASM, whose residual has no such scale). Mahalanobis: 1.5
-    times the 99.9 % chi bound.
+    times the 99.9 % chi bound, typically 0.6 times that (fits of real
+    frames lie well beyond the chi distribution's median). Doubt:
+    :data:`DEFAULT_QUALITY_DOUBT`.
     """
-    maha = 1.5 * chi_bound(0.999, int(model.shape_model.n_modes))
+    n = int(model.shape_model.n_modes)
+    maha = 1.5 * chi_bound(0.999, n)
     good, bad = fitter.residual_range()
     threshold = good + 0.6 * (bad - good) if np.isfinite(bad) else float("inf")
-    return {"residual": threshold, "residual_typical": good, "mahalanobis": maha, "source": "default"}
+    return {"residual": threshold, "residual_typical": good, "mahalanobis": maha,
+            "mahalanobis_typical": 0.6 * maha, "quality_doubt": DEFAULT_QUALITY_DOUBT,
+            "source": "default"}
+
+
+def quality_score(residual: float, mahalanobis: float, thresholds: dict, typical=None) -> float:
+    """A fit's plausibility as a score in (0, 1): ``1 / (1 + exp(4 (x - 1)))``.
+
+    ``x`` is the larger of the residual's and the Mahalanobis distance's
+    position between their typical value (0) and their loss threshold (1)
+    in `thresholds` (``residual``, ``residual_typical``, ``mahalanobis``,
+    ``mahalanobis_typical``; an infinite residual threshold leaves the
+    Mahalanobis distance alone), so the score is about 0.98 for a typical fit
+    and 0.5 at the threshold, and keeps ranking fits on both sides (it does
+    not saturate). `typical`, ``(residual, mahalanobis)``, replaces the
+    typical values (a track's own, see :class:`Tracker`). NaN for a NaN residual.
+
+    Examples
+    --------
+    >>> t = {"residual": 1.0, "residual_typical": 0.5, "mahalanobis": 10.0, "mahalanobis_typical": 4.0}
+    >>> round(quality_score(0.5, 4.0, t), 3), quality_score(1.0, 4.0, t), quality_score(0.5, 10.0, t)
+    (0.982, 0.5, 0.5)
+    """
+    if not np.isfinite(residual):
+        return float("nan")
+    t = thresholds
+    r_typ, m_typ = (t["residual_typical"], t["mahalanobis_typical"]) if typical is None else typical
+    x = (mahalanobis - m_typ) / max(t["mahalanobis"] - m_typ, 1e-9)
+    if t["residual"] < math.inf:
+        x = max(x, (residual - r_typ) / max(t["residual"] - r_typ, 1e-9))
+    return 1.0 / (1.0 + math.exp(min(4.0 * (x - 1.0), 50.0)))
 
 
 class Tracker:
@@ -188,6 +270,18 @@ class Tracker:
         Frame rate, for the smoothing filter.
     max_candidates : int
         Detector boxes tried per re-acquisition.
+    recover : bool
+        Spend more on doubtful frames (a fit from the last good frame, a wider
+        search, a fresh detection) and keep the best; False: report them as
+        they are (``"uncertain"``).
+    recover_starts : int
+        Starts of the wider search's coarse level (with the start regression).
+    max_uncertain : int
+        After this many ``"uncertain"`` frames in a row the face is declared
+        lost (and looked for again by the detector).
+    max_motion : float
+        A fit that ended more than this many face sizes away from the motion
+        prediction (or changed its size by more than this fraction) is doubtful.
 
     See the example of :mod:`aam.tracking.tracker`.
     """
@@ -195,11 +289,13 @@ class Tracker:
     def __init__(self, model, *, method="poic", detector=None, smoothing=None, criteria=DEFAULT_TRACK_CRITERIA,
                  levels=None, n_shape=15, n_appearance=10, thresholds=None, motion=1.0,
                  reacquire_method="aic", reacquire_starts=45, redetect_every=1, box_kind="detector",
-                 fps=25.0, max_candidates=3):
+                 fps=25.0, max_candidates=3, recover=True, recover_starts=9, max_uncertain=3, max_motion=0.25):
         if not isinstance(model, LandmarkModel) or getattr(model, "kind", None) not in MODEL_KINDS:
             raise ParameterTypeError(f"model: expected an aam.AAM or aam.ASM, got {type(model).__name__}")
         parse_criteria(criteria)
         self.model = model
+        self._point_levels = (None, None)
+        self._scorer = None
         self.is_aam = model.kind == "AAM"
         self.criteria = tuple(criteria)
         fps = as_positive(fps, "fps")
@@ -230,6 +326,10 @@ class Tracker:
         relations = getattr(model, "meta", {}).get("box_init", {}) or {}
         self.box_kind = box_kind if relations.get(box_kind) is not None else "landmarks"
         self.max_candidates = as_count(max_candidates, "max_candidates", minimum=1)
+        self.recover = as_bool(recover, "recover")
+        self.recover_starts = as_count(recover_starts, "recover_starts", 1, MAX_STARTS, "aam.limits.MAX_STARTS")
+        self.max_uncertain = as_count(max_uncertain, "max_uncertain", minimum=1)
+        self.max_motion = as_number(max_motion, "max_motion", 0.0, open_minimum=True)
         self.thresholds = self._thresholds(thresholds)
         self.reset()
 
@@ -241,6 +341,7 @@ class Tracker:
         return _config_key(self.levels, self.method, n_shape, n_app, self.criteria)
 
     def _thresholds(self, given):
+        self._scorer, self._point_levels = None, (None, None)     # the per-point levels follow the thresholds
         if given is not None:
             if not isinstance(given, dict) or "residual" not in given or "mahalanobis" not in given:
                 raise ParameterError("thresholds: expected a dict with 'residual' and 'mahalanobis'")
@@ -248,16 +349,27 @@ class Tracker:
                    for key in ("residual", "mahalanobis")}
             typical = given.get("residual_typical", 0.5 * out["residual"])
             out["residual_typical"] = as_number(typical, "thresholds: residual_typical", 0.0, infinite=True)
+            out["mahalanobis_typical"] = as_number(given.get("mahalanobis_typical", 0.6 * out["mahalanobis"]),
+                                                   "thresholds: mahalanobis_typical", 0.0, infinite=True)
+            out["quality_doubt"] = as_number(given.get("quality_doubt", DEFAULT_QUALITY_DOUBT),
+                                             "thresholds: quality_doubt", 0.0, 1.0)
             out["source"] = "given"
             return out
+        defaults = _default_thresholds(self.model, self.track_fitter)
         stored = getattr(self.model, "meta", {}).get("tracking")
         if isinstance(stored, dict):
             for i, entry in enumerate(stored.get("calibrations", [])):
                 if isinstance(entry, dict) and entry.get("config") == self.config():
-                    entry = check_calibration(entry, f"model.meta['tracking'] calibration {i}")
-                    return {"residual": float(entry["residual"]), "mahalanobis": float(entry["mahalanobis"]),
-                            "residual_typical": float(entry["residual_typical"]), "source": "calibrated"}
-        return _default_thresholds(self.model, self.track_fitter)
+                    name = f"model.meta['tracking'] calibration {i}"
+                    entry = check_calibration(entry, name)
+                    out = {key: float(entry[key]) for key in ("residual", "mahalanobis", "residual_typical")}
+                    for key in OPTIONAL_LEVELS:
+                        out[key] = (as_number(entry[key], f"{name}: {key}", 0.0, 1.0 if key == "quality_doubt"
+                                              else None) if key in entry else defaults[key])
+                    out["source"] = "calibrated"
+                    self._point_levels = entry.get("point_typical"), entry.get("point_unrelated")
+                    return out
+        return defaults
 
     # -- state ------------------------------------------------------------
     def reset(self) -> None:
@@ -268,6 +380,9 @@ class Tracker:
         self._lost = False
         self._pending = None
         self._since_detect = None
+        self._good = None            # raw points of the last good frame
+        self._uncertain = 0          # "uncertain" frames in a row
+        self._baseline = None        # the track's typical (residual, mahalanobis)
         if self.smoother is not None:
             self.smoother.reset()
 
@@ -344,26 +459,89 @@ class Tracker:
         return bool(inside >= 0.5)
 
     def quality(self, result) -> float:
-        """0..1 score of a fit's residual: 1 at the typical residual, 0.5 at the loss threshold."""
-        if result is None or not np.isfinite(result.residual):
-            return float("nan")
-        thr, typ = self.thresholds["residual"], self.thresholds["residual_typical"]
-        if not np.isfinite(thr):
-            return float(np.clip(1.0 - 0.5 * result.mahalanobis / self.thresholds["mahalanobis"], 0.0, 1.0))
-        span = max(thr - typ, 1e-9)
-        return float(np.clip(1.0 - 0.5 * (result.residual - typ) / span, 0.0, 1.0))
+        """Score in (0, 1) of a fit's plausibility (:func:`quality_score` with the tracker's thresholds
+        and the track's typical residual and Mahalanobis distance); NaN for no fit.
 
-    def _acquire(self, frame, starts):
-        """Full fits from the candidate starts, each verified by a tracking fit; the best plausible one."""
-        best = None
+        The track's typical values follow its good frames (an exponential average over about
+        :data:`BASELINE_FRAMES` of them), never above the calibrated ones: a person the model fits
+        better than its calibration faces has a lower baseline, and a fit drifting off that person's
+        face is doubtful sooner.
+        """
+        if result is None:
+            return float("nan")
+        return quality_score(result.residual, result.mahalanobis, self.thresholds, self._baseline)
+
+    def good(self, result, quality: float, image_shape: tuple, start=None) -> bool:
+        """Whether a fit needs nothing more: plausible, quality at least the doubt level and, given the
+        `start` it was fitted from, not far from it (see `max_motion`)."""
+        if not (quality >= self.thresholds["quality_doubt"] and self.plausible(result, image_shape)):
+            return False
+        if start is None:
+            return True
+        pts = result.points
+        size = max(0.5 * float(np.sum(start.max(axis=0) - start.min(axis=0))), 1e-9)
+        moved = float(np.hypot(*(pts.mean(axis=0) - start.mean(axis=0)))) / size
+        grown = 0.5 * float(np.sum(pts.max(axis=0) - pts.min(axis=0))) / size
+        return moved <= self.max_motion and abs(np.log(grown)) <= np.log1p(self.max_motion)
+
+    def point_confidence(self, image: np.ndarray, points: np.ndarray):
+        """Per-point confidence (N,) of `points` on `image` (:class:`~aam.tracking.confidence.PointConfidence`
+        at the tracker's level, with the calibrated per-point levels when stored); None for an ASM or
+        points off the image."""
+        if not self.is_aam:
+            return None
+        if self._scorer is None:
+            typical, unrelated = self._point_levels
+            self._scorer = PointConfidence(self.track_fitter, typical, unrelated)
+        try:
+            return self._scorer(image, points)
+        except FitError:
+            return None
+
+    def _acquire(self, frame, starts, n_starts=None):
+        """Full fits from the candidate starts, each verified by a tracking fit; the plausible one of
+        best quality (None if none is)."""
+        best, best_q = None, -1.0
         for start in starts[: self.max_candidates]:
-            full = self._fit_full(frame, start, self.reacquire_starts)
+            full = self._fit_full(frame, start, self.reacquire_starts if n_starts is None else n_starts)
             if full is None or full.status == "diverged":
                 continue
             check = self._fit_or_none(frame, full.points)
-            if self.plausible(check, frame.shape[:2]) and (best is None or check.residual < best.residual):
-                best = check
+            q = self.quality(check)
+            if self.plausible(check, frame.shape[:2]) and q > best_q:
+                best, best_q = check, q
         return best
+
+    def _recover(self, frame, first, start):
+        """Spend more on a doubtful frame: a fit from the last good frame, then a wider search from the
+        best so far, then a fresh detection; stop at the first good candidate. Returns
+        ``(result or None, how)`` of the plausible candidate of best quality."""
+        shape = frame.shape[:2]
+        cands = [(first, "")] if self.plausible(first, shape) else []
+
+        def done(r):
+            return r is not None and self.good(r, self.quality(r), shape)
+
+        if self._good is not None:
+            r = self._fit_or_none(frame, self._good)
+            if self.plausible(r, shape):
+                cands.append((r, "previous"))
+                if done(r):
+                    return r, "previous"
+        base = max(cands, key=lambda c: self.quality(c[0]))[0].points if cands else             (self._good if self._good is not None else start)
+        r = self._acquire(frame, [base], self.recover_starts)
+        if r is not None:
+            cands.append((r, "search"))
+            if done(r):
+                return r, "search"
+        starts = self._detect_starts(frame)
+        if starts:
+            r = self._acquire(frame, starts)
+            if r is not None:
+                cands.append((r, "detection"))
+        if not cands:
+            return None, ""
+        return max(cands, key=lambda c: self.quality(c[0]))
 
     def _detect_starts(self, frame):
         found = self.detector(frame)
@@ -401,64 +579,90 @@ class Tracker:
             self._gap += 1
             return TrackResult(index, "missing", time_ms=1e3 * (time.perf_counter() - t0))
         check_image(frame, name="frame")    # each fit converts only the part of the frame it reads
-        fit_ms = 0.0
-        result, state, last = None, "lost", None
+        shape = frame.shape[:2]
+        result, state, last, how, verdict = None, "lost", None, "", None
         pending, self._pending = self._pending, None
+        tf = time.perf_counter()
 
         if pending is not None:
             kind, start = pending
-            tf = time.perf_counter()
             if kind == "box":
                 result = self._acquire(frame, [start])
             else:
                 r = self._fit_or_none(frame, start)
-                result = r if self.plausible(r, frame.shape[:2]) else self._acquire(frame, [start])
-            fit_ms += 1e3 * (time.perf_counter() - tf)
-            state = "reacquired" if result is not None else "lost"
+                result = r if self.plausible(r, shape) else self._acquire(frame, [start])
+            state = "reacquired"
         elif self._history and not self._lost:
             prev = self._history[-1]
             if len(self._history) >= 2 and self._gap == 1 and self.motion > 0:
                 start = predict_shape(prev, self._history[-2], self.motion)
             else:
                 start = prev
-            tf = time.perf_counter()
             r = self._fit_or_none(frame, start)
-            fit_ms += 1e3 * (time.perf_counter() - tf)
-            if self.plausible(r, frame.shape[:2]):
+            if r is not None and self.good(r, self.quality(r), shape, start):
+                result, state, verdict = r, "tracking", True      # the fast path: one frame-to-frame fit
+            elif self.recover:
+                result, how = self._recover(frame, r, start)
+                state, last = "tracking", r
+            elif self.plausible(r, shape):
                 result, state = r, "tracking"
             else:
                 # lost: try to find the face again on this very frame
                 self._history = []
-                tf = time.perf_counter()
                 result = self._reacquire(frame, force=True)
-                fit_ms += 1e3 * (time.perf_counter() - tf)
-                state = "reacquired" if result is not None else "lost"
-                last = r
+                state, last = "reacquired", r
         else:
-            tf = time.perf_counter()
             result = self._reacquire(frame, force=False)
-            fit_ms += 1e3 * (time.perf_counter() - tf)
-            state = "reacquired" if result is not None else "lost"
+            state = "reacquired"
+        fit_ms = 1e3 * (time.perf_counter() - tf)
 
+        quality = self.quality(result)
+        if verdict is None and result is not None:
+            verdict = self.good(result, quality, shape)
+        if result is not None and not verdict:
+            state = "uncertain"
+            self._uncertain += 1
+            if self._uncertain > self.max_uncertain:         # a doubtful segment ends here: look afresh
+                result, last = None, result
+        else:
+            self._uncertain = 0
         if result is None:
             self._lost = True
             self._history = []
+            self._uncertain = 0
             if self.smoother is not None:
                 self.smoother.reset()
             return TrackResult(index, "lost", quality=self.quality(last),
                                residual=getattr(last, "residual", float("nan")),
                                mahalanobis=getattr(last, "mahalanobis", float("nan")),
                                time_ms=1e3 * (time.perf_counter() - t0), fit_ms=fit_ms)
-        if state == "reacquired" and self.smoother is not None:
+        if (state == "reacquired" or how) and self.smoother is not None:
             self.smoother.reset()
         self._lost = False
         raw = np.array(result.points, dtype=np.float64)
-        self._history = (self._history + [raw])[-2:] if state == "tracking" else [raw]
+        if state == "tracking" and not how:
+            self._history = (self._history + [raw])[-2:]
+        else:
+            self._history = [raw]
+        if state != "uncertain":
+            self._good = raw
+            self._update_baseline(result)
         gap, self._gap = self._gap, 1
         points = self.smoother(raw, gap=gap) if self.smoother is not None else raw.copy()
-        return TrackResult(index, state, points=points, quality=self.quality(result), residual=result.residual,
+        confidence = functools.partial(self.point_confidence, frame, raw) if self.is_aam else None
+        return TrackResult(index, state, points=points, quality=quality, residual=result.residual,
                            mahalanobis=result.mahalanobis, time_ms=1e3 * (time.perf_counter() - t0),
-                           fit_ms=fit_ms, raw_points=raw)
+                           fit_ms=fit_ms, raw_points=raw, recovered=how, _confidence=confidence)
+
+    def _update_baseline(self, result):
+        """Follow the track's typical residual and Mahalanobis distance on a good frame."""
+        t = self.thresholds
+        now = (min(result.residual, t["residual_typical"]), min(result.mahalanobis, t["mahalanobis_typical"]))
+        if self._baseline is None:
+            self._baseline = now
+        else:
+            a = 1.0 / BASELINE_FRAMES
+            self._baseline = tuple((1.0 - a) * b + a * x for b, x in zip(self._baseline, now))
 
     def _reacquire(self, frame, force):
         if not force and self._since_detect is not None and self._since_detect + 1 < self.redetect_every:
