@@ -144,7 +144,7 @@ def franck(repeats, n_frames, recalibrate=False):
             runs[name].append(summary["fps"])
             if rep == 0:
                 rows[name] = summarise(points, states, quality, reference, found, summary["fps"])
-                rows[name]["recovered"] = {k: recovered.count(k) for k in ("previous", "search", "detection")}
+                rows[name]["recovered"] = {k: recovered.count(k) for k in ("previous", "refine", "search", "detection")}
     for name in configs:
         rows[name]["fps"] = max(runs[name])
     return rows

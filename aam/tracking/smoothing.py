@@ -112,6 +112,10 @@ class LandmarkSmoother:
         Of the shape filter (pixels of the reference shape).
     pose_min_cutoff, pose_beta : float
         Of the pose filter (the scale and rotation in pixels at the face's size).
+        ``pose_beta=3``: on a synthetic sweep of up to 38 pixels a frame the
+        smoothed face lags 0.2 pixels behind (0.55 with 1, 1.6 with 0.3)
+        and leaves the same jitter on still frames as 1 does
+        (``benchmarks/tracking_recovery.py``, part c).
     d_cutoff : float
 
     Examples
@@ -122,7 +126,7 @@ class LandmarkSmoother:
     """
 
     def __init__(self, freq: float = 25.0, min_cutoff: float = 1.0, beta: float = 0.2, pose_min_cutoff: float = 1.0,
-                 pose_beta: float = 1.0, d_cutoff: float = 1.0):
+                 pose_beta: float = 3.0, d_cutoff: float = 1.0):
         self.shape_filter = OneEuroFilter(freq, min_cutoff, beta, d_cutoff)
         self.pose_filter = OneEuroFilter(freq, pose_min_cutoff, pose_beta, d_cutoff)
         self.reset()

@@ -114,8 +114,9 @@ class TrackResult:
         The fit before smoothing.
     recovered : str
         What gave the points: ``""`` (the frame-to-frame fit), ``"previous"``
-        (a fit from the last good frame), ``"search"`` (the wider search) or
-        ``"detection"`` (a fresh detection).
+        (a fit from the last good frame), ``"refine"`` (the full fitter from
+        the best so far), ``"search"`` (the wider search) or ``"detection"``
+        (a fresh detection).
     confidence : (N,) ndarray or None
         Per-point confidence in [0, 1] of the raw points (:mod:`.confidence`;
         computed when first read; None without points or for an ASM).
@@ -168,6 +169,10 @@ def _config_key(levels, method, n_shape, n_appearance, criteria):
 
 #: Good frames a track's typical residual and Mahalanobis distance average over (see :meth:`Tracker.quality`).
 BASELINE_FRAMES = 50
+
+#: A fit whose residual or Mahalanobis distance lies more than this many of the track's typical
+#: absolute deviations above its baseline is doubtful (the fit may be drifting off this person's face).
+USUAL_DEVIATIONS = 6.0
 
 #: The quality below which a frame is doubtful when no calibration says otherwise.
 DEFAULT_QUALITY_DOUBT = 0.7
@@ -383,6 +388,7 @@ class Tracker:
         self._good = None            # raw points of the last good frame
         self._uncertain = 0          # "uncertain" frames in a row
         self._baseline = None        # the track's typical (residual, mahalanobis)
+        self._spread = None          # and their typical absolute deviations
         if self.smoother is not None:
             self.smoother.reset()
 
@@ -431,11 +437,13 @@ class Tracker:
         except FitError:
             return None
 
-    def _fit_full(self, image, start, n_starts):
-        """The full fit from `start`, or None when it lies off the image."""
+    def _fit_full(self, image, start, n_starts, regress=None):
+        """The full fit from `start` (`regress`: None for the fitter's default), or None when it lies off
+        the image."""
         try:
             if self.is_aam:
-                return self.full_fitter.fit(image, initial_shape=start, n_starts=n_starts, keep_history=False)
+                return self.full_fitter.fit(image, initial_shape=start, n_starts=n_starts, keep_history=False,
+                                            regress=regress)
             return self.full_fitter.fit(image, initial_shape=start, keep_history=False)
         except FitError:
             return None
@@ -443,20 +451,28 @@ class Tracker:
     def plausible(self, result, image_shape: tuple) -> bool:
         """Whether a fit looks like a face: residual and Mahalanobis within the thresholds,
         not diverged, finite, of a sensible size and mostly inside the image."""
+        return self._box_check(result, image_shape) is not None
+
+    def _box_check(self, result, image_shape):
+        """The points' bounding box ``(low, high)`` when the fit is plausible (:meth:`plausible`), else None
+        (the box serves the motion test of :meth:`good`: a few reductions a frame, no more)."""
         if result is None or result.status == "diverged":
-            return False
-        pts = result.points
-        if not np.isfinite(pts).all():
-            return False
+            return None
         if not (result.residual <= self.thresholds["residual"]
                 and result.mahalanobis <= self.thresholds["mahalanobis"]):
-            return False
+            return None
+        pts = result.points
+        low, high = pts.min(axis=0), pts.max(axis=0)
+        if not (np.isfinite(low).all() and np.isfinite(high).all()):
+            return None
         h, w = image_shape[:2]
-        size = 0.5 * float(np.sum(pts.max(axis=0) - pts.min(axis=0)))     # the face size, as evaluation has it
+        size = 0.5 * float(high[0] - low[0] + high[1] - low[1])     # the face size, as evaluation has it
         if size < 8 or size > 4 * max(h, w):
-            return False
+            return None
+        if low[0] >= -1 and low[1] >= -1 and high[0] <= w and high[1] <= h:
+            return low, high
         inside = np.mean((pts[:, 0] >= -1) & (pts[:, 0] <= w) & (pts[:, 1] >= -1) & (pts[:, 1] <= h))
-        return bool(inside >= 0.5)
+        return (low, high) if inside >= 0.5 else None
 
     def quality(self, result) -> float:
         """Score in (0, 1) of a fit's plausibility (:func:`quality_score` with the tracker's thresholds
@@ -471,18 +487,30 @@ class Tracker:
             return float("nan")
         return quality_score(result.residual, result.mahalanobis, self.thresholds, self._baseline)
 
-    def good(self, result, quality: float, image_shape: tuple, start=None) -> bool:
-        """Whether a fit needs nothing more: plausible, quality at least the doubt level and, given the
-        `start` it was fitted from, not far from it (see `max_motion`)."""
-        if not (quality >= self.thresholds["quality_doubt"] and self.plausible(result, image_shape)):
+    def good(self, result, quality: float, image_shape: tuple, start=None, usual: bool = False) -> bool:
+        """Whether a fit needs nothing more: plausible, quality at least the doubt level; with `usual`,
+        residual and Mahalanobis distance within :data:`USUAL_DEVIATIONS` of the track's typical
+        deviations from its baseline; and, given the `start` it was fitted from, not far from it: its
+        box's centre moved at most `max_motion` face sizes and its size changed by at most that fraction."""
+        if not quality >= self.thresholds["quality_doubt"]:
+            return False
+        if usual and self._spread is not None:
+            (r0, m0), (dr, dm) = self._baseline, self._spread
+            if result.residual > r0 + USUAL_DEVIATIONS * dr or result.mahalanobis > m0 + USUAL_DEVIATIONS * dm:
+                return False
+        box = self._box_check(result, image_shape)
+        if box is None:
             return False
         if start is None:
             return True
-        pts = result.points
-        size = max(0.5 * float(np.sum(start.max(axis=0) - start.min(axis=0))), 1e-9)
-        moved = float(np.hypot(*(pts.mean(axis=0) - start.mean(axis=0)))) / size
-        grown = 0.5 * float(np.sum(pts.max(axis=0) - pts.min(axis=0))) / size
-        return moved <= self.max_motion and abs(np.log(grown)) <= np.log1p(self.max_motion)
+        low, high = box
+        s_low, s_high = start.min(axis=0), start.max(axis=0)
+        size = max(0.5 * float(s_high[0] - s_low[0] + s_high[1] - s_low[1]), 1e-9)
+        dx = 0.5 * float(low[0] + high[0] - s_low[0] - s_high[0])
+        dy = 0.5 * float(low[1] + high[1] - s_low[1] - s_high[1])
+        grown = 0.5 * float(high[0] - low[0] + high[1] - low[1]) / size
+        limit = self.max_motion
+        return math.hypot(dx, dy) <= limit * size and 1.0 / (1.0 + limit) <= grown <= 1.0 + limit
 
     def point_confidence(self, image: np.ndarray, points: np.ndarray):
         """Per-point confidence (N,) of `points` on `image` (:class:`~aam.tracking.confidence.PointConfidence`
@@ -498,12 +526,12 @@ class Tracker:
         except FitError:
             return None
 
-    def _acquire(self, frame, starts, n_starts=None):
+    def _acquire(self, frame, starts, n_starts=None, regress=None):
         """Full fits from the candidate starts, each verified by a tracking fit; the plausible one of
         best quality (None if none is)."""
         best, best_q = None, -1.0
         for start in starts[: self.max_candidates]:
-            full = self._fit_full(frame, start, self.reacquire_starts if n_starts is None else n_starts)
+            full = self._fit_full(frame, start, self.reacquire_starts if n_starts is None else n_starts, regress)
             if full is None or full.status == "diverged":
                 continue
             check = self._fit_or_none(frame, full.points)
@@ -512,15 +540,16 @@ class Tracker:
                 best, best_q = check, q
         return best
 
-    def _recover(self, frame, first, start):
-        """Spend more on a doubtful frame: a fit from the last good frame, then a wider search from the
-        best so far, then a fresh detection; stop at the first good candidate. Returns
-        ``(result or None, how)`` of the plausible candidate of best quality."""
+    def _recover(self, frame, first, start, severe=True):
+        """Spend more on a doubtful frame: a fit from the last good frame, then the full fitter from the
+        best so far, then a wider search from there, then (when `severe`: the first fit is below the doubt level, not merely unusual for
+        the track or far from the prediction) a fresh detection; stop at the first good and usual
+        candidate. Returns ``(result or None, how)`` of the plausible candidate of best quality."""
         shape = frame.shape[:2]
         cands = [(first, "")] if self.plausible(first, shape) else []
 
         def done(r):
-            return r is not None and self.good(r, self.quality(r), shape)
+            return r is not None and self.good(r, self.quality(r), shape, usual=True)
 
         if self._good is not None:
             r = self._fit_or_none(frame, self._good)
@@ -528,13 +557,22 @@ class Tracker:
                 cands.append((r, "previous"))
                 if done(r):
                     return r, "previous"
-        base = max(cands, key=lambda c: self.quality(c[0]))[0].points if cands else             (self._good if self._good is not None else start)
+        if cands:
+            base = max(cands, key=lambda c: self.quality(c[0]))[0].points
+        else:
+            base = self._good if self._good is not None else start
+        if self.is_aam:          # the full fitter (all levels, its own update rule) from the best so far
+            r = self._acquire(frame, [base], 1, regress=False)
+            if r is not None:
+                cands.append((r, "refine"))
+                if done(r):
+                    return r, "refine"
         r = self._acquire(frame, [base], self.recover_starts)
         if r is not None:
             cands.append((r, "search"))
             if done(r):
                 return r, "search"
-        starts = self._detect_starts(frame)
+        starts = self._detect_starts(frame) if severe else []
         if starts:
             r = self._acquire(frame, starts)
             if r is not None:
@@ -599,10 +637,12 @@ class Tracker:
             else:
                 start = prev
             r = self._fit_or_none(frame, start)
-            if r is not None and self.good(r, self.quality(r), shape, start):
+            quality = self.quality(r)
+            if r is not None and self.good(r, quality, shape, start, usual=True):
                 result, state, verdict = r, "tracking", True      # the fast path: one frame-to-frame fit
             elif self.recover:
-                result, how = self._recover(frame, r, start)
+                severe = not (r is not None and self.good(r, quality, shape))
+                result, how = self._recover(frame, r, start, severe)
                 state, last = "tracking", r
             elif self.plausible(r, shape):
                 result, state = r, "tracking"
@@ -616,7 +656,8 @@ class Tracker:
             state = "reacquired"
         fit_ms = 1e3 * (time.perf_counter() - tf)
 
-        quality = self.quality(result)
+        if verdict is None:
+            quality = self.quality(result)
         if verdict is None and result is not None:
             verdict = self.good(result, quality, shape)
         if result is not None and not verdict:
@@ -646,7 +687,8 @@ class Tracker:
             self._history = [raw]
         if state != "uncertain":
             self._good = raw
-            self._update_baseline(result)
+            if verdict is True or how:            # a usual frame (or a recovered one): the track's baseline
+                self._update_baseline(result)
         gap, self._gap = self._gap, 1
         points = self.smoother(raw, gap=gap) if self.smoother is not None else raw.copy()
         confidence = functools.partial(self.point_confidence, frame, raw) if self.is_aam else None
@@ -657,12 +699,16 @@ class Tracker:
     def _update_baseline(self, result):
         """Follow the track's typical residual and Mahalanobis distance on a good frame."""
         t = self.thresholds
-        now = (min(result.residual, t["residual_typical"]), min(result.mahalanobis, t["mahalanobis_typical"]))
+        r, m = min(result.residual, t["residual_typical"]), min(result.mahalanobis, t["mahalanobis_typical"])
         if self._baseline is None:
-            self._baseline = now
+            self._baseline = (r, m)
+            self._spread = (0.1 * (t["residual"] - t["residual_typical"]),
+                            0.1 * (t["mahalanobis"] - t["mahalanobis_typical"]))
         else:
             a = 1.0 / BASELINE_FRAMES
-            self._baseline = tuple((1.0 - a) * b + a * x for b, x in zip(self._baseline, now))
+            (r0, m0), (dr, dm) = self._baseline, self._spread
+            self._baseline = (r0 + a * (r - r0), m0 + a * (m - m0))
+            self._spread = (dr + a * (abs(result.residual - r0) - dr), dm + a * (abs(result.mahalanobis - m0) - dm))
 
     def _reacquire(self, frame, force):
         if not force and self._since_detect is not None and self._since_detect + 1 < self.redetect_every:

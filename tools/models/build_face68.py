@@ -30,6 +30,9 @@ import aam  # noqa: E402
 from aam.evaluation import interocular_error, normalised_error, read_boxes, summarise_errors  # noqa: E402
 from aam.mirroring import mirrored  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from calibrate_face68 import calibrate_face68  # noqa: E402
+
 #: The terms under which the model may be used, recorded in its metadata (and the README).
 TERMS = ("Trained from the iBUG 300-W annotations of LFPW and HELEN, which are provided for non-commercial "
          "research only (as dlib's 68-point model states); the images are web photographs. Use the model for "
@@ -121,10 +124,9 @@ def main():
         "terms": TERMS,
         "test_set": "lfpw/testset (224 faces), disjoint from the training set",
     }
-    # the tracker's plausibility thresholds, measured on faces the model was not trained on
+    # the tracker's loss / doubt thresholds and per-point levels, on the training faces (never the test set)
+    calibrate_face68(model, *training_set(None, False)[:2])
     test = aam.load_dataset(SHARED / "lfpw" / "testset")
-    aam.calibrate_tracking(model, test.images, test.shapes)
-    model.meta["bundled"]["tracking_calibrated_on"] = "lfpw/testset (the tracker's thresholds only)"
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     model.save(args.out)
     size_mb = os.path.getsize(args.out) / 2 ** 20
