@@ -371,8 +371,9 @@ def cmd_track(args: argparse.Namespace) -> int:
         options["method"] = args.method
     source = int(args.video) if args.video.isdigit() else args.video
     summary = track_video(model, source, out_csv=args.out, pts_dir=args.pts_dir, overlay=args.overlay,
-                          box=args.box, progress=not args.quiet, **options)
-    print(f"{summary['frames']} frames: {summary['lost']} lost, {summary['missing']} missing; "
+                          box=args.box, progress=not args.quiet, confidence=args.confidence, **options)
+    print(f"{summary['frames']} frames: {summary['lost']} lost, {summary['uncertain']} uncertain, "
+          f"{summary['missing']} missing; "
           f"{summary['fps']:.0f} frames/s end to end, {summary['fps_tracking']:.0f} frames/s tracking; "
           f"landmarks in {args.out}")
     if summary["ended_early"]:
@@ -473,6 +474,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--box", type=_box, help="face box x,y,w,h in the first frame (default: detector)")
     p.add_argument("--method", choices=("poic", "sic", "aic"), help="tracking update rule (default poic)")
     p.add_argument("--smooth", action="store_true", help="One-Euro smoothing of the landmarks")
+    p.add_argument("--confidence", action="store_true", help="add each point's confidence (c0,c1,...) to the CSV")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_track)
 

@@ -5,7 +5,8 @@
     LFPW testset or the video), against dlib's track franck_dlib68.npz (a reference, not ground truth):
     median / 95th percentile / max error in face sizes, frames above 0.08 reported as "tracking", frames
     per state, end-to-end frames/s (decoding, tracking, CSV; each configuration's runs alternate in one
-    process and the best of --repeats is kept), and how well the quality predicts the error: Spearman's
+    process and the best of --repeats is kept; by wall clock and by the process's CPU time, which a
+    machine shared with other jobs disturbs less), and how well the quality predicts the error: Spearman's
     rank correlation and the share of frames above 0.05 / 0.08 caught at a 2 % / 5 % false-alarm rate
     (the quality threshold below which that share of frames under 0.04 falls).
 (b) synthetic videos with exact landmarks (aam.synthetic.make_video): head turns, an occluding hand,
@@ -139,14 +140,17 @@ def franck(repeats, n_frames, recalibrate=False):
                 quality.append(r.quality)
                 recovered.append(getattr(r, "recovered", ""))
 
+            cpu = time.process_time()
             summary = track_video(model, video, out_csv=f"/tmp/aam_recovery_{rep}.csv", tracker=tracker,
                                   box=start_box, progress=False, max_frames=n_frames, on_frame=on_frame)
-            runs[name].append(summary["fps"])
+            cpu = time.process_time() - cpu
+            runs[name].append((summary["fps"], summary["frames"] / cpu))
             if rep == 0:
                 rows[name] = summarise(points, states, quality, reference, found, summary["fps"])
                 rows[name]["recovered"] = {k: recovered.count(k) for k in ("previous", "refine", "search", "detection")}
     for name in configs:
-        rows[name]["fps"] = max(runs[name])
+        rows[name]["fps"] = max(f for f, _ in runs[name])
+        rows[name]["fps_cpu"] = max(c for _, c in runs[name])
     return rows
 
 
@@ -271,16 +275,17 @@ def main(argv=None):
         rows = report["franck"] = franck(args.repeats, args.frames, args.recalibrate)
         print("\n(a) franck.mp4 against dlib's track (face sizes)\n")
         print("| config | median | p95 | max | >0.06 | >0.08 | >0.08 as tracking | states | recovered "
-              "| fps end to end | spearman(q, err) | >0.05 caught at 2% / 5% FA | >0.08 caught at 2% / 5% FA |")
+              "| fps end to end (wall / CPU) | spearman(q, err) | >0.05 caught at 2% / 5% FA | >0.08 caught at 2% / 5% FA |")
         print("| --- " * 13 + "|")
         names = list(rows)
         for name, r in rows.items():
             print(f"| {name} | {r['median']:.4f} | {r['p95']:.4f} | {r['max']:.3f} | {r['above_006']} | "
                   f"{r['above_008']} | {r['above_008_tracking']} | {r['states']} | {r['recovered']} | "
-                  f"{r['fps']:.0f} | {r['spearman']:.2f} | {r['caught_005'][0]:.2f} / {r['caught_005'][1]:.2f} | "
+                  f"{r['fps']:.0f} / {r['fps_cpu']:.0f} | {r['spearman']:.2f} | {r['caught_005'][0]:.2f} / {r['caught_005'][1]:.2f} | "
                   f"{r['caught_008'][0]:.2f} / {r['caught_008'][1]:.2f} |")
         for a, b in ((names[0], names[1]), (names[2], names[3])):
-            print(f"fps ratio {b} / {a}: {rows[b]['fps'] / rows[a]['fps']:.2f}")
+            print(f"fps ratio {b} / {a}: {rows[b]['fps'] / rows[a]['fps']:.2f} wall, "
+                  f"{rows[b]['fps_cpu'] / rows[a]['fps_cpu']:.2f} CPU time")
     if not args.skip_synthetic:
         report["synthetic"] = syn = synthetic()
         print("\n(b) synthetic videos, 300 frames 320x240, exact landmarks (bad frame: no face or error > 0.08)\n")

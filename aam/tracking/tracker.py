@@ -17,12 +17,15 @@ frame's quality score (1 for a typical good fit, 0.5 at the loss threshold).
 
 A frame is *doubtful* when its quality is below the calibrated doubt level
 (``thresholds["quality_doubt"]``, where few good fits and most wrong ones
-fall on training images), or the face moved far from the motion
-prediction. Only then does the tracker spend more (``recover=True``): a
-fit from the last good frame, a wider search (the full fitter's multi-start
-search with the learnt start regression at the coarse level) and, if still
-doubtful, a fresh detection with full fits -- and keeps the candidate of
-best quality. A good frame costs one frame-to-frame fit, as before.
+fall on training images), when its residual or Mahalanobis distance lies
+far above this track's own baseline (:data:`USUAL_DEVIATIONS` of its typical
+deviations: a fit sliding off a face the model knows well), or when the
+face moved far from the motion prediction. Only then does the tracker spend more (``recover=True``): a
+fit from the last good frame, the full fitter (all levels) from the best
+candidate so far, a wider search (its multi-start search with the learnt
+start regression at the coarse level) and, if the quality is still below
+the doubt level, a fresh detection with full fits -- stopping at the first
+good candidate, else keeping the one of best quality. A good frame costs one frame-to-frame fit, as before.
 
 The state says what the tracker knows: ``"tracking"`` for a good fit,
 ``"uncertain"`` (points given, not to be trusted) for a plausible fit below
