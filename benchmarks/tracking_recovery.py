@@ -195,6 +195,8 @@ def synthetic(size=(320, 240), n=300):
             err = np.array([normalised_error(r.points, video.points[i]) if r.points is not None
                             and video.face_present[i] else np.nan for i, r in enumerate(results)])
             flagged = np.array([r.state != "tracking" for r in results])
+            q = np.array([r.quality for r in results], dtype=float)
+            ok = np.isfinite(q) & np.isfinite(err)
             truth = ~video.face_present | (err > BAD)
             tp = int(np.sum(flagged & truth))
             delays = []
@@ -206,6 +208,8 @@ def synthetic(size=(320, 240), n=300):
                    "max": float(np.nanmax(err)), "bad_frames": int(truth.sum()),
                    "precision": tp / max(int(flagged.sum()), 1), "recall": tp / max(int(truth.sum()), 1),
                    "bad_tracking": int(np.sum(truth & ~flagged)), "delays": delays, "fps": fps,
+                   "spearman": float(spearmanr(q[ok], err[ok])[0]) if ok.sum() > 2 else float("nan"),
+                   "caught_008": caught(q, err, BAD),
                    "states": {s: int(sum(r.state == s for r in results))
                               for s in ("tracking", "uncertain", "lost", "reacquired")}}
             if video.occluded.any() and hasattr(results[0], "confidence"):
@@ -290,15 +294,17 @@ def main(argv=None):
         report["synthetic"] = syn = synthetic()
         print("\n(b) synthetic videos, 300 frames 320x240, exact landmarks (bad frame: no face or error > 0.08)\n")
         print("| video | config | median | p95 | max | bad frames | bad as tracking | precision | recall "
-              "| states | delays after events | conf. occluded / visible | fps |")
-        print("| --- " * 13 + "|")
+              "| states | delays after events | conf. occluded / visible | spearman(q, err) "
+              "| >0.08 caught at 2% / 5% FA | fps |")
+        print("| --- " * 15 + "|")
         for vname, rows in syn.items():
             for cname, r in rows.items():
                 conf = r.get("confidence_occluded_visible")
                 conf = f"{conf[0]:.2f} / {conf[1]:.2f}" if conf else ""
                 print(f"| {vname} | {cname} | {r['median']:.4f} | {r['p95']:.4f} | {r['max']:.3f} | "
                       f"{r['bad_frames']} | {r['bad_tracking']} | {r['precision']:.2f} | {r['recall']:.2f} | "
-                      f"{r['states']} | {r['delays']} | {conf} | {r['fps']:.0f} |")
+                      f"{r['states']} | {r['delays']} | {conf} | {r['spearman']:.2f} | "
+                      f"{r['caught_008'][0]:.2f} / {r['caught_008'][1]:.2f} | {r['fps']:.0f} |")
         report["one_euro"] = lag = one_euro_lag()
         print("\n(c) One-Euro smoothing of exact landmarks (+0.5 px noise) on fast sweeps\n")
         print("| smoother | lag (frames) | lag px | error fast px | error still px | jitter still px | peak speed px/frame |")

@@ -276,10 +276,7 @@ def make_video(n_frames: int = 300, *, seed: int = 0, image_size: Sequence[int] 
     segment = np.searchsorted(np.array(jumps, dtype=np.int64), np.arange(n), side="right")
     cx = np.array([centres[s][0] for s in segment]) + drift_x
     cy = np.array([centres[s][1] for s in segment]) + drift_y
-    for a, b in sweeps:            # out and back, towards the side with more room
-        u = (t[a:b] - a) / max(b - a - 1, 1)
-        towards = 1.0 if cx[a] < 0.5 * (w - 1) else -1.0
-        cx[a:b] = np.clip(cx[a:b] + towards * 0.25 * w * np.sin(np.pi * u), mx, max(w - 1 - mx, mx))
+    _sweep(cx, sweeps, w, mx)
     yaw = head_turn * np.sin(2.0 * np.pi * t / 80.0) if head_turn > 0 else np.zeros(n)
 
     poses = [Pose(float(angle[i]), float(scale[i]), float(cx[i]), float(cy[i]), float(yaw[i])) for i in range(n)]
@@ -307,6 +304,15 @@ def make_video(n_frames: int = 300, *, seed: int = 0, image_size: Sequence[int] 
     return SyntheticVideo(frames=frames, points=points, face_present=present, identity=ident,
                           poses=poses, expressions=exprs, jump_at=jumps, no_face=hidden, fps=float(fps),
                           image_size=(w, h), seed=seed, occluded=occluded, occlusion=hands, fast_motion=sweeps)
+
+
+def _sweep(cx, ranges, w, margin):
+    """Move the face centres `cx` (in place) a quarter of the width `w` out and back in each range,
+    towards the side with more room, keeping `margin` from the borders."""
+    for a, b in ranges:
+        u = np.arange(b - a) / max(b - a - 1, 1)
+        towards = 1.0 if cx[a] < 0.5 * (w - 1) else -1.0
+        cx[a:b] = np.clip(cx[a:b] + towards * 0.25 * w * np.sin(np.pi * u), margin, max(w - 1 - margin, margin))
 
 
 def _hand(ranges, poses, points, present, ident, n):
