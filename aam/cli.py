@@ -21,11 +21,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from . import annotate_cli
+from . import annotate_cli, batch
 from .asm import ASM
-from .boxes import detected_faces
 from .drawing import draw_fit
-from .errors import AAMError, DatasetError, FitError, ParameterError
+from .errors import AAMError, ParameterError
+from .errors import one_line as _one_line
 from .evaluation import bounding_box, normalised_error, perturbed_box, read_boxes, summarise_errors
 from .figures import write_figures
 from .fitting.result import FitResult
@@ -208,6 +208,11 @@ def _fit_options(args, model=None):
     return opts
 
 
+def _batch_options(args) -> dict:
+    """``jobs`` and ``client`` of map_model from --jobs and --scheduler."""
+    return {"jobs": args.jobs, "client": batch.connect(args.scheduler) if args.scheduler else None}
+
+
 def cmd_fit(args: argparse.Namespace) -> int:
     output_folder(args.out, name="--out")
     if not os.path.exists(args.image):
@@ -216,54 +221,47 @@ def cmd_fit(args: argparse.Namespace) -> int:
     if not files:
         raise AAMError(f"{args.image}: the folder holds no image files ({', '.join(IMAGE_EXTENSIONS)})")
     model = load_model(args.model)
-    boxes = read_boxes(args.boxes) if args.boxes else None
+    if args.box is not None:
+        boxes = [[args.box]] * len(files)
+    elif args.boxes:
+        table = read_boxes(args.boxes)                 # an image without a box fails
+        keys = [(os.path.basename(p), os.path.splitext(os.path.basename(p))[0]) for p in files]
+        boxes = [[table[k] for k in pair if k in table][:1] for pair in keys]
+    else:                                  # every face the model's detector finds, largest first
+        boxes = None
+    report = args.report or (os.path.join(args.out, "report.jsonl") if os.path.isdir(args.image) else None)
+    outcomes = batch.fit_images(model, files, args.out, boxes=boxes,
+                                resume=args.resume, report=report, progress=not args.quiet and len(files) > 1,
+                                **_batch_options(args), **_fit_options(args, model))
     failures = 0
-    for path in progress(files, desc="fitting", enabled=not args.quiet and len(files) > 1):
-        name = os.path.basename(path)
-        stem = os.path.splitext(name)[0]
-        try:
-            image = read_image(path)
-            if args.box is not None:
-                boxes_here, kind = [args.box], "landmarks"
-            elif boxes is not None:
-                if name not in boxes and stem not in boxes:
-                    raise AAMError(f"{path}: no box for this image in {args.boxes}")
-                boxes_here, kind = [boxes.get(name, boxes.get(stem))], "landmarks"
-            else:
-                try:                              # every face the model's detector finds, largest first
-                    boxes_here, kind = detected_faces(model, image)
-                except FitError:
-                    raise AAMError(f"{path}: no face detected (give --box or --boxes)") from None
-            results = [model.fit(image, initial_shape=model.shape_from_box(box, kind=kind), **_fit_options(args, model))
-                       for box in boxes_here]
-            # one .pts per face: NAME.pts for a given box, NAME_1.pts, NAME_2.pts, ... for detected faces
-            numbered = args.box is None and boxes is None
-            for k, result in enumerate(results, start=1):
-                pts = os.path.join(args.out, f"{stem}_{k}.pts" if numbered else f"{stem}.pts")
-                with _writing(pts):
-                    write_pts(pts, result.points)
-            overlay_image = image
-            for result in results:
-                overlay_image = draw_fit(overlay_image, result, model.contours)
-            overlay = os.path.join(args.out, stem + "_fit.png")
-            if not cv2.imwrite(overlay, overlay_image):
-                raise AAMError(f"{overlay}: OpenCV could not write the overlay")
-            result = results[0]
-        except (AAMError, OSError) as exc:
+    for o in outcomes:
+        if not o.ok:
             failures += 1
-            print(f"aam fit: {_one_line(exc)}", file=sys.stderr)
-            continue
-        if args.quiet or len(files) == 1:
-            faces = f" ({len(results)} faces; the largest:)" if len(results) > 1 else ""
-            print(f"{name}:{faces} {result.status} in {result.time_ms:.1f} ms, residual {result.residual:.3f}, "
-                  f"mahalanobis {result.mahalanobis:.2f}")
-    print(f"fitted {len(files) - failures} of {len(files)} images; results in {args.out}")
+            print(f"aam fit: {o.error}", file=sys.stderr)
+        elif o.value != "skipped" and (args.quiet or len(files) == 1):
+            v, n = o.value, len(o.value["fit_status"])
+            faces = f" ({n} faces; the largest:)" if n > 1 else ""
+            print(f"{os.path.basename(o.item[0])}:{faces} {v['fit_status'][0]} in {v['time_ms'][0]:.1f} ms, "
+                  f"residual {v['residual'][0]:.3f}, mahalanobis {v['mahalanobis'][0]:.2f}")
+    print(f"fitted {len(files) - failures} of {len(files)} images" + (f" ({failures} failed)" if failures else "")
+          + f"; results in {args.out}" + (f", report in {report}" if report else ""))
     return 0 if failures == 0 else 1
 
 
 def evaluate(model: AAM | ASM, dataset: Dataset, boxes: Sequence[np.ndarray], fit_options: dict, *,
-             show_progress: bool = False) -> tuple[list[float], list[float], list[float], list[FitResult]]:
-    """Fit every image of `dataset` from its box; per-image errors, times and results."""
+             show_progress: bool = False, jobs: int = 1, client=None
+             ) -> tuple[list[float], list[float], list[float], list[FitResult] | None]:
+    """Fit every image of `dataset` from its box; per-image errors, times and results (None when the
+    fits ran on other processes: `jobs` > 1 or a Dask `client`)."""
+    if jobs != 1 or client is not None:
+        outcomes = batch.fit_boxes(model, dataset.image_paths, boxes, jobs=jobs, client=client,
+                                   progress=show_progress, **fit_options)
+        for o in outcomes:
+            if not o.ok:
+                raise AAMError(o.error)
+        return ([normalised_error(o.value["points"], gt) for o, gt in zip(outcomes, dataset.shapes)],
+                [normalised_error(o.value["initial_points"], gt) for o, gt in zip(outcomes, dataset.shapes)],
+                [o.value["time_ms"] for o in outcomes], None)
     errors, initial, times, results = [], [], [], []
     items = list(zip(dataset.names, dataset.image_paths, dataset.shapes))
     for i, (name, _, gt) in enumerate(progress(items, desc="evaluating", enabled=show_progress)):
@@ -303,7 +301,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise AAMError(f"{args.test_dir}: landmarks have {data.n_points} points, the model {model.n_points}")
     boxes, how = _eval_boxes(args, data)
     opts = _fit_options(args, model)
-    errors, initial, times, _ = evaluate(model, data, boxes, opts, show_progress=not args.quiet)
+    errors, initial, times, _ = evaluate(model, data, boxes, opts, show_progress=not args.quiet,
+                                         **_batch_options(args))
     s, s0 = summarise_errors(errors), summarise_errors(initial)
     print(f"{len(data)} images from {args.test_dir}, starts: {how}")
     print("| method | mean | median | failure rate (>0.05) | median fit time |")
@@ -360,6 +359,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
+    if len(args.video) > 1:
+        return _track_many(args)
+    args.video = args.video[0]
     output_file(args.out, name="--out")
     if args.pts_dir:
         output_folder(args.pts_dir, name="--pts-dir")
@@ -383,12 +385,42 @@ def cmd_track(args: argparse.Namespace) -> int:
     return 0
 
 
+def _track_many(args: argparse.Namespace) -> int:
+    """``aam track MODEL VIDEO VIDEO ... --out DIR``: one CSV per video, on --jobs processes."""
+    for option, given in (("--pts-dir", args.pts_dir), ("--overlay", args.overlay), ("--box", args.box)):
+        if given:
+            raise ParameterError(f"{option} is for one video; several videos write only DIR/<stem>.csv")
+    output_folder(args.out, name="--out")
+    model = load_model(args.model)
+    options = {"smoothing": "one_euro" if args.smooth else None, **({"method": args.method} if args.method else {})}
+    report = args.report or os.path.join(args.out, "report.jsonl")
+    failures = 0
+    for o in batch.track_videos(model, args.video, args.out, resume=args.resume, report=report,
+                                progress=not args.quiet, **_batch_options(args), **options):
+        if not o.ok:
+            failures += 1
+            print(f"aam track: {o.error}", file=sys.stderr)
+    print(f"tracked {len(args.video) - failures} of {len(args.video)} videos"
+          + (f" ({failures} failed)" if failures else "") + f"; CSVs in {args.out}, report in {report}")
+    return 0 if failures == 0 else 1
+
+
 def cmd_figures(args: argparse.Namespace) -> int:
     output_folder(args.out, name="--out")
     paths = write_figures(args.out, data_dir=args.data, seed=args.seed)
     for path in paths:
         print(path)
     return 0
+
+
+def _add_batch_options(p, resume=True):
+    p.add_argument("--jobs", type=_integer(0, 1024), default=1, help="worker processes (0: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on this dask.distributed scheduler instead (tcp://host:port; pip install aam[distributed])")
+    if resume:
+        p.add_argument("--resume", action="store_true", help="skip the items whose complete outputs exist")
+        p.add_argument("--report", help="JSON-lines file, one line per item: done, skipped or failed "
+                                        "(default OUT/report.jsonl for a folder or several videos)")
 
 
 def _add_fit_options(p):
@@ -439,6 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--detect", action="store_true", help="find the face with the Haar detector (default)")
     p.add_argument("--out", required=True, help="folder for <stem>.pts and <stem>_fit.png")
     _add_fit_options(p)
+    _add_batch_options(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_fit)
 
@@ -453,6 +486,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", help="write the summary and per-image errors here")
     p.add_argument("--ced", default="ced.png", help="CED plot to write (PNG)")
     _add_fit_options(p)
+    _add_batch_options(p, resume=False)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_eval)
 
@@ -466,13 +500,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("track", help="track landmarks through a video, a camera or a folder of frames")
     p.add_argument("model", help=MODEL_HELP)
-    p.add_argument("video", help="a video file OpenCV reads, a camera index, or a folder of images")
-    p.add_argument("--out", required=True, help="CSV: frame,state,quality,x0,y0,x1,y1,...")
+    p.add_argument("video", nargs="+", help="a video file OpenCV reads, a camera index, or a folder of images; "
+                                            "or several videos")
+    p.add_argument("--out", required=True, help="CSV: frame,state,quality,x0,y0,x1,y1,... (several videos: "
+                                                "a folder for <stem>.csv)")
     p.add_argument("--pts-dir", help="also write one .pts file per frame here")
     p.add_argument("--overlay", help="also write a video with the landmarks drawn")
     p.add_argument("--box", type=_box, help="face box x,y,w,h in the first frame (default: detector)")
     p.add_argument("--method", choices=("poic", "sic", "aic"), help="tracking update rule (default poic)")
     p.add_argument("--smooth", action="store_true", help="One-Euro smoothing of the landmarks")
+    _add_batch_options(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_track)
 
@@ -484,17 +521,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     annotate_cli.add_parser(sub)
     return parser
-
-
-def _one_line(exc: BaseException) -> str:
-    """The message of `exc` on one line (a dataset's problems joined, the first few of them)."""
-    if isinstance(exc, DatasetError):
-        shown = "; ".join(" ".join(str(p).split()) for p in exc.problems[:3])
-        more = f"; and {len(exc.problems) - 3} more" if len(exc.problems) > 3 else ""
-        return f"{exc.folder}: {len(exc.problems)} problem(s) in the dataset: {shown}{more}"
-    if isinstance(exc, OSError) and exc.strerror:
-        return f"{exc.filename}: {exc.strerror}" if exc.filename else exc.strerror
-    return " ".join(str(exc).split())
 
 
 def _quiet_opencv() -> None:

@@ -33,6 +33,7 @@ __all__ = [
     "ModelFileError",
     "FitError",
     "SyntheticError",
+    "one_line",
 ]
 
 
@@ -107,3 +108,23 @@ class FitError(AAMError):
 
 class SyntheticError(ParameterError):
     """A bad argument to a function of `aam.synthetic` (the message names it)."""
+
+
+def one_line(exc: BaseException) -> str:
+    """The message of `exc` on one line, as the commands print it (a dataset's first few problems,
+    an OSError's file and reason).
+
+    Examples
+    --------
+    >>> one_line(DatasetError("faces", ["a.pts: no such file", "b.pts:\\n  bad line"]))
+    'faces: 2 problem(s) in the dataset: a.pts: no such file; b.pts: bad line'
+    >>> one_line(FileNotFoundError(2, "No such file or directory", "x.jpg"))
+    'x.jpg: No such file or directory'
+    """
+    if isinstance(exc, DatasetError):
+        shown = "; ".join(" ".join(str(p).split()) for p in exc.problems[:3])
+        more = f"; and {len(exc.problems) - 3} more" if len(exc.problems) > 3 else ""
+        return f"{exc.folder}: {len(exc.problems)} problem(s) in the dataset: {shown}{more}"
+    if isinstance(exc, OSError) and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}" if exc.filename else exc.strerror
+    return " ".join(str(exc).split())

@@ -127,7 +127,8 @@ def test_cli_fit_without_a_box_fits_every_face(model, test_set, tmp_path):
     out = tmp_path / "out"
     assert main(["fit", str(model_path), str(photo), "--out", str(out), "--quiet"]) == 1     # one image failed
     names = sorted(os.listdir(out))
-    assert names == ["two_1.pts", "two_2.pts", "two_fit.png"]
+    assert names == ["report.jsonl", "two_1.pts", "two_2.pts", "two_fit.png"]
+    names = names[1:]
     fitted = [aam.read_pts(out / n) for n in names[:2]]
     truths = [ta + [10, 20], tb + [290, 30]]
     for truth in truths:     # each face fitted once, whichever order the sizes give
