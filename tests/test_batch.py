@@ -1,0 +1,161 @@
+"""aam.batch: the same outputs in this process, on a pool and on a Dask cluster; bad items, resume, dead workers."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import aam
+from aam import batch
+from aam.cli import main
+from aam.evaluation import bounding_box, normalised_error
+
+from conftest import SYNTHETIC
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    """A small model file, 40 synthetic faces (the 20 test faces twice) with their boxes, a bad image."""
+    root = tmp_path_factory.mktemp("batch")
+    data = aam.load_dataset(SYNTHETIC / "train")
+    model = aam.AAM.train(data.images[:20], data.shapes[:20], detector=False, start_regression={"n_samples": 2})
+    model.save(root / "model.npz")
+    images, boxes, truths = root / "images", {}, {}
+    images.mkdir()
+    for copy in "ab":
+        for i in range(20):
+            name = f"{copy}{i:02d}.jpg"
+            shutil.copyfile(SYNTHETIC / "test" / f"face_{i:04d}.jpg", images / name)
+            truths[name] = aam.read_pts(SYNTHETIC / "test" / f"face_{i:04d}.pts")
+            boxes[name] = [float(v) for v in bounding_box(truths[name])]
+    (images / "zz_bad.jpg").write_bytes(b"not a jpeg")
+    boxes["zz_bad.jpg"] = [10.0, 10.0, 100.0, 100.0]
+    (root / "boxes.json").write_text(json.dumps(boxes))
+    return {"root": root, "model": aam.load_model(root / "model.npz"), "images": images, "truths": truths,
+            "paths": sorted(str(p) for p in images.iterdir()), "boxes": boxes}
+
+
+def _fit(setup, out, **options):
+    boxes = [[setup["boxes"][os.path.basename(p)]] for p in setup["paths"]]
+    return list(batch.fit_images(setup["model"], setup["paths"], out, boxes=boxes, report=out / "report.jsonl",
+                                 **options))
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.name != "report.jsonl"}
+
+
+def _report(folder):
+    return [json.loads(line) for line in (folder / "report.jsonl").read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def serial(setup):
+    """The reference: every image fitted in this process, in order."""
+    out = setup["root"] / "serial"
+    return _fit(setup, out, jobs=1), out
+
+
+def test_serial_fits_are_accurate_and_a_bad_image_is_recorded(setup, serial):
+    outcomes, out = serial
+    assert [o.index for o in outcomes] == list(range(41))
+    bad = outcomes[-1]
+    assert not bad.ok and "zz_bad.jpg" in bad.error
+    errors = [normalised_error(o.value["points"][0], setup["truths"][os.path.basename(o.item[0])])
+              for o in outcomes[:-1]]
+    assert np.median(errors) < 0.03
+    assert len(_files(out)) == 80 and not (out / "zz_bad_fit.png").exists()     # the batch went on past it
+    report = _report(out)
+    assert [r["status"] for r in report] == ["done"] * 40 + ["failed"]
+    assert "zz_bad.jpg" in report[-1]["error"] and report[0]["files"] == ["a00.pts", "a00_fit.png"]
+
+
+def test_pool_gives_the_same_bytes_as_one_process(setup, serial, tmp_path):
+    outcomes, out = serial
+    pooled = _fit(setup, tmp_path / "pool", jobs=2)
+    assert sorted(o.index for o in pooled) == list(range(41))
+    assert _files(tmp_path / "pool") == _files(out)
+    failed = [r for r in _report(tmp_path / "pool") if r["status"] == "failed"]
+    assert len(failed) == 1 and failed[0]["item"] == "zz_bad.jpg"
+    # aam eval's fits on a pool: the same points in the order of the images
+    paths, boxes = setup["paths"][:6], [setup["boxes"][os.path.basename(p)] for p in setup["paths"][:6]]
+    here = batch.fit_boxes(setup["model"], paths, boxes, jobs=1)
+    there = batch.fit_boxes(setup["model"], paths, boxes, jobs=2)
+    assert all(np.array_equal(a.value["points"], b.value["points"]) for a, b in zip(here, there))
+
+
+def test_resume_after_sigkill_completes_the_rest_without_partial_files(setup, serial, tmp_path):
+    _, reference = serial
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "aam", "fit", str(setup["root"] / "model.npz"), str(setup["images"]),
+            "--boxes", str(setup["root"] / "boxes.json"), "--out", str(out), "--jobs", "2", "--quiet"]
+    proc = subprocess.Popen(argv, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None and len(list(out.glob("*_fit.png"))) < 4:
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGKILL)                 # the command and its workers, mid-batch
+    proc.wait()
+    done_before = len(list(out.glob("*_fit.png")))
+    assert 4 <= done_before < 40, "the batch was not interrupted mid-way"
+    assert main(["fit", str(setup["root"] / "model.npz"), str(setup["images"]), "--boxes",
+                 str(setup["root"] / "boxes.json"), "--out", str(out), "--resume", "--quiet"]) == 1   # zz_bad
+    assert _files(out) == _files(reference)             # nothing partial or stale left, nothing missing
+    statuses = [r["status"] for r in _report(out)]
+    assert statuses.count("skipped") >= done_before and statuses.count("failed") == 1
+    assert len(statuses) == 41
+
+
+def test_track_videos_on_a_pool_as_in_one_process(setup, tmp_path):
+    videos = []
+    for seed in (0, 1):
+        path, _ = aam.synthetic.write_video(tmp_path / f"v{seed}.avi", aam.synthetic.make_video(6, seed=seed))
+        videos.append(path)
+    (tmp_path / "broken.avi").write_text("not a video")
+    videos.append(tmp_path / "broken.avi")
+    for jobs in (1, 2):
+        outcomes = list(batch.track_videos(setup["model"], videos, tmp_path / f"t{jobs}", jobs=jobs))
+        assert sorted(o.ok for o in outcomes) == [False, True, True]
+        assert "broken.avi" in next(o.error for o in outcomes if not o.ok)
+    for name in ("v0.csv", "v1.csv"):
+        rows = (tmp_path / "t1" / name).read_text().splitlines()
+        assert len(rows) == 7 and (tmp_path / "t2" / name).read_text().splitlines() == rows
+    assert sorted(os.listdir(tmp_path / "t2")) == ["v0.csv", "v1.csv"]
+
+
+@pytest.fixture(scope="module")
+def dask_client():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        yield client
+
+
+def test_dask_cluster_gives_the_pool_outputs(setup, serial, dask_client, tmp_path):
+    _, reference = serial
+    outcomes = _fit(setup, tmp_path / "dask", client=dask_client)
+    assert sorted(o.index for o in outcomes) == list(range(41))
+    assert _files(tmp_path / "dask") == _files(reference)
+
+
+def test_dask_batch_survives_a_killed_worker(setup, serial, dask_client, tmp_path):
+    _, reference = serial
+    pids = list(dask_client.run(os.getpid).values())
+    out, seen, killed = tmp_path / "dask", [], False
+    boxes = [[setup["boxes"][os.path.basename(p)]] for p in setup["paths"]]
+    for o in batch.fit_images(setup["model"], setup["paths"], out, boxes=boxes, client=dask_client,
+                              report=out / "report.jsonl"):
+        seen.append(o.index)
+        if not killed:
+            os.kill(pids[0], signal.SIGKILL)            # a worker dies with items of the batch on it
+            killed = True
+    assert sorted(seen) == list(range(41))               # every item once
+    assert _files(out) == _files(reference)              # every output present, none twice, none partial
+    report = _report(out)
+    assert sorted(r["item"] for r in report) == sorted(os.path.basename(p) for p in setup["paths"])
+    assert [r["status"] for r in report].count("done") == 40
