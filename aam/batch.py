@@ -115,6 +115,26 @@ def _call(task, model, index, item):
         return index, None, _describe(exc)
 
 
+def _blas_threads() -> int | None:
+    """The number of threads of this process's BLAS (threadpoolctl), None when unknown."""
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return None
+    counts = [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
+    return max(counts) if counts else None
+
+
+def _call_with_blas_threads(task, model, index, item, threads):
+    """`_call` with the BLAS threads of the client: a fit's sums over a large basis are split over the
+    BLAS threads, so their number changes its last bits (a Dask worker has one by default)."""
+    if threads is None:
+        return _call(task, model, index, item)
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=threads, user_api="blas"):
+        return _call(task, model, index, item)
+
+
 _WORKER_MODEL = None
 
 
@@ -224,8 +244,9 @@ def _on_dask(client, task, items, model):
         from distributed import as_completed
     except ImportError:
         raise ParameterError("client: needs dask.distributed (pip install 'aam[distributed]')") from None
-    shared = client.scatter(model, broadcast=True)
-    futures = [client.submit(_call, task, shared, index, item, pure=False) for index, item in enumerate(items)]
+    shared, threads = client.scatter(model, broadcast=True), _blas_threads()
+    futures = [client.submit(_call_with_blas_threads, task, shared, index, item, threads, pure=False)
+               for index, item in enumerate(items)]
     index_of = {future.key: index for index, future in enumerate(futures)}
     try:
         for future in as_completed(futures):

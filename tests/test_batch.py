@@ -141,6 +141,13 @@ def test_dask_cluster_gives_the_pool_outputs(setup, serial, dask_client, tmp_pat
     outcomes = _fit(setup, tmp_path / "dask", client=dask_client)
     assert sorted(o.index for o in outcomes) == list(range(41))
     assert _files(tmp_path / "dask") == _files(reference)
+    # the bundled model's fits sum over bases large enough for BLAS to split them over its threads:
+    # the workers run with the client's number of threads, and give its points bit for bit
+    face68 = aam.load_model("face68")
+    paths, boxes = setup["paths"][:4], [setup["boxes"][os.path.basename(p)] for p in setup["paths"][:4]]
+    here = batch.fit_boxes(face68, paths, boxes, jobs=1)
+    there = batch.fit_boxes(face68, paths, boxes, client=dask_client)
+    assert all(np.array_equal(a.value["points"], b.value["points"]) for a, b in zip(here, there))
 
 
 def test_dask_batch_survives_a_killed_worker(setup, serial, dask_client, tmp_path):

@@ -1,0 +1,86 @@
+"""``aam fit`` over a folder with ``--jobs 2`` against ``--jobs 1``: throughput, and identical ``.pts`` files.
+
+Run: ``python benchmarks/batch_fit.py [--folder DIR] [--limit N] [--rounds 1] [--model face68]``
+
+Default folder: the 300-W LFPW test set (224 images, faces found by the
+model's detector, every face fitted). Each trial is the whole command in a
+new process, timed from outside (start, import, model load, the batch, exit);
+the trials alternate ``--jobs 1`` / ``--jobs 2`` in each round, so both see
+the same machine load, which the table reports (``os.getloadavg`` before and
+after each trial). The ``.pts`` files of every trial are compared byte for
+byte with the first ``--jobs 1`` trial's.
+"""
+
+import argparse
+import filecmp
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "data"
+
+
+def trial(model, folder, out, jobs):
+    load = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "aam", "fit", model, str(folder), "--out", str(out),
+                           "--jobs", str(jobs), "--quiet"], capture_output=True, text=True)
+    seconds = time.perf_counter() - t0
+    return seconds, proc.returncode, proc.stdout.strip().splitlines()[-1:], (load, os.getloadavg()[0])
+
+
+def same_pts(a, b):
+    names = sorted(p.name for p in a.glob("*.pts"))
+    if names != sorted(p.name for p in b.glob("*.pts")):
+        return False
+    return all(filecmp.cmp(a / n, b / n, shallow=False) for n in names)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--folder", type=Path, default=SHARED / "lfpw" / "testset")
+    parser.add_argument("--limit", type=int, default=None, help="only the first N images (a copy of them)")
+    parser.add_argument("--rounds", type=int, default=1)
+    parser.add_argument("--model", default="face68")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="aam-batch-") as tmp:
+        tmp = Path(tmp)
+        folder = args.folder
+        images = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".jpg", ".png", ".jpeg", ".bmp"))
+        if args.limit:
+            folder = tmp / "images"
+            folder.mkdir()
+            for p in images[:args.limit]:
+                shutil.copyfile(p, folder / p.name)
+            images = images[:args.limit]
+        rows, reference = {1: [], 2: []}, None
+        for r in range(args.rounds):
+            for jobs in (1, 2):
+                out = tmp / f"out{r}_{jobs}"
+                seconds, status, last, load = trial(args.model, folder, out, jobs)
+                reference = reference or out
+                rows[jobs].append((seconds, status, same_pts(out, reference), load, last))
+                print(f"round {r} --jobs {jobs}: {seconds:.1f} s, exit {status}, load {load[0]:.2f} -> "
+                      f"{load[1]:.2f}; {last[0] if last else ''}", file=sys.stderr)
+        n = len(images)
+        print(f"\naam fit over {n} images of {args.folder} (model {args.model}), {os.cpu_count()} cores, "
+              f"{args.rounds} round(s); load averages (1 min) around the trials\n")
+        print("| --jobs | median wall | images/s | exit | .pts identical to --jobs 1 | load before -> after |")
+        print("| --- | --- | --- | --- | --- | --- |")
+        medians = {}
+        for jobs, trials in rows.items():
+            medians[jobs] = statistics.median(t[0] for t in trials)
+            loads = ", ".join(f"{t[3][0]:.2f} -> {t[3][1]:.2f}" for t in trials)
+            print(f"| {jobs} | {medians[jobs]:.1f} s | {n / medians[jobs]:.2f} | {sorted({t[1] for t in trials})} | "
+                  f"{all(t[2] for t in trials)} | {loads} |")
+        print(f"\nthroughput --jobs 2 / --jobs 1: {medians[1] / medians[2]:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
