@@ -5,8 +5,9 @@
 once, never with each item: a pool's workers load it in their initializer
 (from its file, or from one pickle of it), a Dask client scatters it to
 its workers. An item that raises is an outcome with its error, and the
-batch goes on. Each item's work depends on the item alone, so the results
-are the same, bit for bit, whatever the number of workers.
+batch goes on. Each item's work depends on the item alone, and runs with
+BLAS on one thread (:func:`one_blas_thread`), so the results are the same,
+bit for bit, whatever the number of workers, here or on a cluster.
 
 :func:`fit_images` and :func:`track_videos` are the batch commands' work
 (``aam fit DIR``, ``aam track VIDEO ...``): every output is written
@@ -40,6 +41,7 @@ from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from .boxes import detected_faces
 from .drawing import draw_fit
@@ -53,7 +55,7 @@ from .tracking import Tracker, track_video
 from .validation import as_bool, as_count, read_image
 
 __all__ = ["Outcome", "map_model", "fit_images", "track_videos", "fit_boxes", "connect", "n_jobs",
-           "remove_partial_files"]
+           "one_blas_thread", "remove_partial_files"]
 
 
 class Outcome(NamedTuple):
@@ -108,31 +110,33 @@ def _describe(exc: BaseException) -> str:
 
 
 def _call(task, model, index, item):
-    """``(index, value, None)``, or ``(index, None, error)`` when the task raises."""
+    """``(index, value, None)``, or ``(index, None, error)`` when the task raises; BLAS on one thread."""
     try:
-        return index, task(model, item), None
+        with one_blas_thread():
+            return index, task(model, item), None
     except Exception as exc:                   # one bad item never stops the batch
         return index, None, _describe(exc)
 
 
-def _blas_threads() -> int | None:
-    """The number of threads of this process's BLAS (threadpoolctl), None when unknown."""
-    try:
-        from threadpoolctl import threadpool_info
-    except ImportError:
-        return None
-    counts = [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
-    return max(counts) if counts else None
+_CONTROLLER = None
 
 
-def _call_with_blas_threads(task, model, index, item, threads):
-    """`_call` with the BLAS threads of the client: a fit's sums over a large basis are split over the
-    BLAS threads, so their number changes its last bits (a Dask worker has one by default)."""
-    if threads is None:
-        return _call(task, model, index, item)
-    from threadpoolctl import threadpool_limits
-    with threadpool_limits(limits=threads, user_api="blas"):
-        return _call(task, model, index, item)
+def one_blas_thread():
+    """A context in which BLAS (numpy's OpenBLAS, MKL) runs on one thread, as every item of a batch does.
+
+    A fit's sums over a large basis are split over the BLAS threads, so their number changes a fit's
+    last bits (a Dask worker has one by default, a laptop eight); and the parallelism of a batch is
+    its processes: N workers of N BLAS threads each would only fight over the cores.
+
+    >>> import numpy as np
+    >>> with one_blas_thread():
+    ...     float(np.ones(1000) @ np.ones(1000))
+    1000.0
+    """
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1, user_api="blas")
 
 
 _WORKER_MODEL = None
@@ -142,6 +146,7 @@ def _init_worker(how: str, payload) -> None:
     """A pool worker's start: its one copy of the model; Ctrl-C is the parent's to handle."""
     global _WORKER_MODEL
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    cv2.setNumThreads(1)                       # the pool's parallelism is its processes (same results)
     _WORKER_MODEL = load_model(payload) if how == "file" else pickle.loads(payload)
 
 
@@ -244,9 +249,8 @@ def _on_dask(client, task, items, model):
         from distributed import as_completed
     except ImportError:
         raise ParameterError("client: needs dask.distributed (pip install 'aam[distributed]')") from None
-    shared, threads = client.scatter(model, broadcast=True), _blas_threads()
-    futures = [client.submit(_call_with_blas_threads, task, shared, index, item, threads, pure=False)
-               for index, item in enumerate(items)]
+    shared = client.scatter(model, broadcast=True)
+    futures = [client.submit(_call, task, shared, index, item, pure=False) for index, item in enumerate(items)]
     index_of = {future.key: index for index, future in enumerate(futures)}
     try:
         for future in as_completed(futures):
@@ -329,16 +333,16 @@ def _run_batch(task, items, names, model, done, report, *, jobs, client, progres
 
 
 def _with_fitters(model, fit_options=None, tracker_options=None):
-    """`model` (loaded, if a file) with the fitters of these options built here, once, before it goes to
-    the workers: a fitter's precomputed matrices can differ in their last bits with the number of BLAS
-    threads of the process building them (a Dask worker has one), the fits made with them not."""
+    """`model` (loaded, if a file) with the fitters of these options built here, once, on one BLAS thread
+    (see `one_blas_thread`), before it goes to the workers: they all fit with the same matrices."""
     if isinstance(model, (str, os.PathLike)):
         model = load_model(model)
-    if tracker_options is not None:
-        Tracker(model, **tracker_options)
-    else:
-        accepted = inspect.signature(model.fitter).parameters
-        model.fitter(**{k: v for k, v in fit_options.items() if k in accepted})
+    with one_blas_thread():
+        if tracker_options is not None:
+            Tracker(model, **tracker_options)
+        else:
+            accepted = inspect.signature(model.fitter).parameters
+            model.fitter(**{k: v for k, v in fit_options.items() if k in accepted})
     return model
 
 

@@ -249,11 +249,11 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
 
 def evaluate(model: AAM | ASM, dataset: Dataset, boxes: Sequence[np.ndarray], fit_options: dict, *,
-             show_progress: bool = False, jobs: int = 1, client=None
+             show_progress: bool = False, jobs: int | None = None, client=None
              ) -> tuple[list[float], list[float], list[float], list[FitResult] | None]:
-    """Fit every image of `dataset` from its box; per-image errors, times and results (None when the
-    fits ran on other processes: `jobs` > 1 or a Dask `client`)."""
-    if jobs != 1 or client is not None:
+    """Fit every image of `dataset` from its box; per-image errors, times and results. Given `jobs` or a
+    Dask `client`, the fits run as a batch (:func:`aam.batch.fit_boxes`) and the results are None."""
+    if jobs is not None or client is not None:
         outcomes = batch.fit_boxes(model, dataset.image_paths, boxes, jobs=jobs, client=client,
                                    progress=show_progress, **fit_options)
         for o in outcomes:

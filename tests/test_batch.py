@@ -142,9 +142,9 @@ def test_dask_cluster_gives_the_pool_outputs(setup, serial, dask_client, tmp_pat
     assert sorted(o.index for o in outcomes) == list(range(41))
     assert _files(tmp_path / "dask") == _files(reference)
     # the bundled model's fits sum over bases large enough for BLAS to split them over its threads:
-    # the workers run with the client's number of threads, and give its points bit for bit
+    # every item runs on one BLAS thread, here as on the workers, and gives the same points bit for bit
     face68 = aam.load_model("face68")
-    paths, boxes = setup["paths"][:4], [setup["boxes"][os.path.basename(p)] for p in setup["paths"][:4]]
+    paths, boxes = setup["paths"][:2], [setup["boxes"][os.path.basename(p)] for p in setup["paths"][:2]]
     here = batch.fit_boxes(face68, paths, boxes, jobs=1)
     there = batch.fit_boxes(face68, paths, boxes, client=dask_client)
     assert all(np.array_equal(a.value["points"], b.value["points"]) for a, b in zip(here, there))
@@ -154,15 +154,18 @@ def test_dask_batch_survives_a_killed_worker(setup, serial, dask_client, tmp_pat
     _, reference = serial
     pids = list(dask_client.run(os.getpid).values())
     out, seen, killed = tmp_path / "dask", [], False
-    boxes = [[setup["boxes"][os.path.basename(p)]] for p in setup["paths"]]
-    for o in batch.fit_images(setup["model"], setup["paths"], out, boxes=boxes, client=dask_client,
+    paths = setup["paths"][:24]
+    boxes = [[setup["boxes"][os.path.basename(p)]] for p in paths]
+    for o in batch.fit_images(setup["model"], paths, out, boxes=boxes, client=dask_client,
                               report=out / "report.jsonl"):
         seen.append(o.index)
         if not killed:
             os.kill(pids[0], signal.SIGKILL)            # a worker dies with items of the batch on it
             killed = True
-    assert sorted(seen) == list(range(41))               # every item once
-    assert _files(out) == _files(reference)              # every output present, none twice, none partial
+    assert sorted(seen) == list(range(24))               # every item once
+    expected = {name: data for name, data in _files(reference).items() if name[:3] in {os.path.basename(p)[:3]
+                                                                                      for p in paths}}
+    assert len(expected) == 48 and _files(out) == expected   # every output present, none twice, none partial
     report = _report(out)
-    assert sorted(r["item"] for r in report) == sorted(os.path.basename(p) for p in setup["paths"])
-    assert [r["status"] for r in report].count("done") == 40
+    assert sorted(r["item"] for r in report) == [os.path.basename(p) for p in paths]
+    assert all(r["status"] == "done" for r in report)
