@@ -9,6 +9,11 @@ the trials alternate ``--jobs 1`` / ``--jobs 2`` in each round, so both see
 the same machine load, which the table reports (``os.getloadavg`` before and
 after each trial). The ``.pts`` files of every trial are compared byte for
 byte with the first ``--jobs 1`` trial's.
+
+On a machine shared with other work the cores are not ours to have: before
+each round a calibration runs a pure-Python busy loop in 1 and then in 2
+processes for the same time, and reports how many loops 2 processes did
+against 1 -- the most any ``--jobs 2`` could gain at that moment.
 """
 
 import argparse
@@ -35,6 +40,28 @@ def trial(model, folder, out, jobs):
     return seconds, proc.returncode, proc.stdout.strip().splitlines()[-1:], (load, os.getloadavg()[0])
 
 
+def _spin(seconds, queue):
+    n, end = 0, time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        n += 1
+    queue.put(n)
+
+
+def parallelism(seconds=2.0):
+    """Busy-loop iterations of 2 processes over 1 in the same time: the machine's spare parallelism now."""
+    import multiprocessing
+    done = []
+    for k in (1, 2):
+        queue = multiprocessing.Queue()
+        procs = [multiprocessing.Process(target=_spin, args=(seconds, queue)) for _ in range(k)]
+        for p in procs:
+            p.start()
+        done.append(sum(queue.get() for _ in procs))
+        for p in procs:
+            p.join()
+    return done[1] / done[0]
+
+
 def same_pts(a, b):
     names = sorted(p.name for p in a.glob("*.pts"))
     if names != sorted(p.name for p in b.glob("*.pts")):
@@ -59,8 +86,10 @@ def main():
             for p in images[:args.limit]:
                 shutil.copyfile(p, folder / p.name)
             images = images[:args.limit]
-        rows, reference = {1: [], 2: []}, None
+        rows, reference, spare = {1: [], 2: []}, None, []
         for r in range(args.rounds):
+            spare.append(parallelism())
+            print(f"round {r}: 2 busy processes did {spare[-1]:.2f}x the work of 1", file=sys.stderr)
             for jobs in (1, 2):
                 out = tmp / f"out{r}_{jobs}"
                 seconds, status, last, load = trial(args.model, folder, out, jobs)
@@ -79,7 +108,8 @@ def main():
             loads = ", ".join(f"{t[3][0]:.2f} -> {t[3][1]:.2f}" for t in trials)
             print(f"| {jobs} | {medians[jobs]:.1f} s | {n / medians[jobs]:.2f} | {sorted({t[1] for t in trials})} | "
                   f"{all(t[2] for t in trials)} | {loads} |")
-        print(f"\nthroughput --jobs 2 / --jobs 1: {medians[1] / medians[2]:.2f}x")
+        print(f"\nthroughput --jobs 2 / --jobs 1: {medians[1] / medians[2]:.2f}x; the machine's spare parallelism "
+              f"(2 busy processes / 1, before each round): {', '.join(f'{v:.2f}x' for v in spare)}")
 
 
 if __name__ == "__main__":
