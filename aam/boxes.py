@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .detection import DEFAULT_DETECTOR, best_match, detect_faces
+from .detection import DEFAULT_DETECTOR, detect_face_of, detect_faces
 from .errors import FitError, ParameterError, ShapeError
 from .evaluation import bounding_box
 from .geometry import fit_similarity
@@ -114,7 +114,7 @@ def detector_relation(mean: np.ndarray, images, shapes, min_matches: int = 5,
     min_matches = as_count(min_matches, "min_matches", minimum=1)
     matched_shapes, matched_boxes = [], []
     for image, s in zip(images, shapes):
-        box = best_match(detect_faces(image, detector=detector), bounding_box(s))
+        box = detect_face_of(image, bounding_box(s), detector=detector)
         if done is not None:
             done(1)
         if box is not None:

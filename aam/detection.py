@@ -37,7 +37,7 @@ from .blazeface import BlazeFace
 from .errors import AAMError, ParameterError, ParameterTypeError, ShapeError
 from .validation import as_choice, as_count, as_gray, as_list, as_number, check_image
 
-__all__ = ["detect_faces", "best_match", "DETECTORS", "DEFAULT_DETECTOR"]
+__all__ = ["detect_faces", "best_match", "detect_face_of", "DETECTORS", "DEFAULT_DETECTOR"]
 
 #: The detectors :func:`detect_faces` runs.
 DETECTORS = ("blazeface", "blazeface-front", "haar")
@@ -47,6 +47,12 @@ DEFAULT_DETECTOR = "blazeface"
 #: one, a face below the short-range network's reach (a tenth of the side) is under 48 pixels,
 #: too small to fit 68 landmarks to.
 FAR_RANGE_MIN_SIDE = 480
+
+#: ``"blazeface"`` adds a long-range box only where it overlaps every short-range one by at most this (IoU).
+_SAME_FACE_IOU = 0.3
+#: A short-range box overlapping the reference by more than this is :func:`detect_face_of`'s answer without
+#: the long-range network: above ``1 - (1 - _SAME_FACE_IOU) / 2`` (with a margin), see there.
+_SURE_MATCH_IOU = 0.66
 
 _CASCADES = {}
 
@@ -105,7 +111,7 @@ def detect_faces(image: np.ndarray, *, detector: str = DEFAULT_DETECTOR, min_sco
         if detector == "blazeface" and max(image.shape[:2]) >= FAR_RANGE_MIN_SIDE:
             far, _ = BlazeFace.load("back").detect(image, min_score=min_score)
             # the short-range box where both networks find a face, the long-range one where only it does
-            new = [box for box in far if len(faces) == 0 or _iou(faces, box).max() <= 0.3]
+            new = [box for box in far if len(faces) == 0 or _iou(faces, box).max() <= _SAME_FACE_IOU]
             faces = np.vstack([faces] + [np.array(new).reshape(-1, 4)])
     faces = np.asarray(faces, dtype=np.float64).reshape(-1, 4)
     return faces[np.argsort(-faces[:, 2] * faces[:, 3], kind="stable")]
@@ -135,6 +141,30 @@ def _iou(boxes: np.ndarray, box: np.ndarray) -> np.ndarray:
     iy = np.clip(np.minimum(boxes[:, 1] + boxes[:, 3], y + h) - np.maximum(boxes[:, 1], y), 0, None)
     inter = ix * iy
     return inter / (boxes[:, 2] * boxes[:, 3] + w * h - inter)
+
+
+def detect_face_of(image: np.ndarray, reference: ArrayLike, *, detector: str = DEFAULT_DETECTOR) -> np.ndarray | None:
+    """``best_match(detect_faces(image, detector=detector), reference)``, often at a fraction of the cost.
+
+    For ``"blazeface"`` on a large image, the long-range network runs only when the short-range
+    one's best box overlaps `reference` by at most :data:`_SURE_MATCH_IOU`. Past that, the answer
+    is that box: a long-range box is kept only where it overlaps every short-range box by at most
+    0.3, that is, lies at a Jaccard distance (``1 - IoU``, a metric) of at least 0.7 from the
+    best one, so at least ``0.7 - d`` from `reference` when the best one is at ``d < 0.35``:
+    farther than it.
+
+    Examples
+    --------
+    >>> image, truth = aam.load_dataset("data/synthetic/test")[0]
+    >>> detect_face_of(image, aam.evaluation.bounding_box(truth)).round().tolist()
+    [93.0, 37.0, 116.0, 116.0]
+    """
+    detector = as_choice(detector, DETECTORS, "detector")
+    if detector == "blazeface" and max(check_image(image)) >= FAR_RANGE_MIN_SIDE:
+        near = best_match(detect_faces(image, detector="blazeface-front"), reference)
+        if near is not None and _iou(near[None], np.asarray(reference, dtype=np.float64))[0] > _SURE_MATCH_IOU:
+            return near
+    return best_match(detect_faces(image, detector=detector), reference)
 
 
 def best_match(boxes: ArrayLike, reference: ArrayLike) -> np.ndarray | None:
