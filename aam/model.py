@@ -637,6 +637,7 @@ def _train_start_regressor(levels, shape_model, features, grays, shapes, relatio
     rng = np.random.default_rng(options["seed"])
     k, turn = float(options["perturbation"]), np.deg2rad(float(options["rotation"]))
     owners, image_starts, starts, truths = [], [], [], []
+    held, held_bytes = [], 0           # the views, while they fit in HELD_VIEW_BYTES (else made on each pass)
     for i, (gray, truth) in enumerate(zip(grays, shapes)):
         for _ in range(int(options["n_samples"])):
             start = shape_in_box(shape_model.mean, perturbed_box(truth, rng, 0.1 * k, 0.05 * k), relation)
@@ -644,20 +645,30 @@ def _train_start_regressor(levels, shape_model, features, grays, shapes, relatio
                 a = rng.normal(0.0, turn)
                 centre = start.mean(axis=0)
                 start = (start - centre) @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + centre
-            _, offset, f = _start_view(gray, start, levels, data.mean, features)
+            view, offset, f = _start_view(gray, start, levels, data.mean, features)
+            held_bytes += view.nbytes
+            if held is not None and held_bytes <= HELD_VIEW_BYTES:
+                held.append(view)
+            else:
+                held = None
             owners.append(i)
             image_starts.append(start)
             starts.append((start - offset + 0.5) * f - 0.5)
             truths.append((truth - offset + 0.5) * f - 0.5)
             update(1)
-    views = _StartViews(grays, owners, image_starts, levels, data.mean, features)
+    views = held if held is not None else _StartViews(grays, owners, image_starts, levels, data.mean, features)
     return StartRegressor.train(data, views, starts, truths, int(options["n_stages"]), float(options["ridge"]),
                                 update)
 
 
+#: The start regression holds its displaced starts' views (each pass of its training reads them all) up to
+#: this many bytes, and makes them again on every pass past it: the IMM training set's 3,600 take 105 MB.
+HELD_VIEW_BYTES = 256 * 2 ** 20
+
+
 class _StartViews:
     """The level view of each displaced start, made again on every pass rather than
-    held: 20 starts of ~30 KB per image would hold ~0.5 GB for 800 images."""
+    held (past HELD_VIEW_BYTES): 20 starts of ~30 KB per image would hold ~0.5 GB for 800 images."""
 
     def __init__(self, grays, owners, starts, levels, mean, features):
         self.grays, self.owners, self.starts = grays, owners, starts
