@@ -208,9 +208,15 @@ def _fit_options(args, model=None):
     return opts
 
 
-def _batch_options(args) -> dict:
-    """``jobs`` and ``client`` of map_model from --jobs and --scheduler."""
-    return {"jobs": args.jobs, "client": batch.connect(args.scheduler) if args.scheduler else None}
+@contextlib.contextmanager
+def _batch_options(args) -> Iterator[dict]:
+    """``jobs`` and ``client`` of aam.batch from --jobs and --scheduler (the client closed after)."""
+    client = batch.connect(args.scheduler) if args.scheduler else None
+    try:
+        yield {"jobs": args.jobs, "client": client}
+    finally:
+        if client is not None:
+            client.close()
 
 
 def cmd_fit(args: argparse.Namespace) -> int:
@@ -230,19 +236,18 @@ def cmd_fit(args: argparse.Namespace) -> int:
     else:                                  # every face the model's detector finds, largest first
         boxes = None
     report = args.report or (os.path.join(args.out, "report.jsonl") if os.path.isdir(args.image) else None)
-    outcomes = batch.fit_images(model, files, args.out, boxes=boxes,
-                                resume=args.resume, report=report, progress=not args.quiet and len(files) > 1,
-                                **_batch_options(args), **_fit_options(args, model))
     failures = 0
-    for o in outcomes:
-        if not o.ok:
-            failures += 1
-            print(f"aam fit: {o.error}", file=sys.stderr)
-        elif o.value != "skipped" and (args.quiet or len(files) == 1):
-            v, n = o.value, len(o.value["fit_status"])
-            faces = f" ({n} faces; the largest:)" if n > 1 else ""
-            print(f"{os.path.basename(o.item[0])}:{faces} {v['fit_status'][0]} in {v['time_ms'][0]:.1f} ms, "
-                  f"residual {v['residual'][0]:.3f}, mahalanobis {v['mahalanobis'][0]:.2f}")
+    with _batch_options(args) as where:
+        for o in batch.fit_images(model, files, args.out, boxes=boxes, resume=args.resume, report=report,
+                                  progress=not args.quiet and len(files) > 1, **where, **_fit_options(args, model)):
+            if not o.ok:
+                failures += 1
+                print(f"aam fit: {o.error}", file=sys.stderr)
+            elif o.value != "skipped" and (args.quiet or len(files) == 1):
+                v, n = o.value, len(o.value["fit_status"])
+                faces = f" ({n} faces; the largest:)" if n > 1 else ""
+                print(f"{os.path.basename(o.item[0])}:{faces} {v['fit_status'][0]} in {v['time_ms'][0]:.1f} ms, "
+                      f"residual {v['residual'][0]:.3f}, mahalanobis {v['mahalanobis'][0]:.2f}")
     print(f"fitted {len(files) - failures} of {len(files)} images" + (f" ({failures} failed)" if failures else "")
           + f"; results in {args.out}" + (f", report in {report}" if report else ""))
     return 0 if failures == 0 else 1
@@ -301,8 +306,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise AAMError(f"{args.test_dir}: landmarks have {data.n_points} points, the model {model.n_points}")
     boxes, how = _eval_boxes(args, data)
     opts = _fit_options(args, model)
-    errors, initial, times, _ = evaluate(model, data, boxes, opts, show_progress=not args.quiet,
-                                         **_batch_options(args))
+    with _batch_options(args) as where:
+        errors, initial, times, _ = evaluate(model, data, boxes, opts, show_progress=not args.quiet, **where)
     s, s0 = summarise_errors(errors), summarise_errors(initial)
     print(f"{len(data)} images from {args.test_dir}, starts: {how}")
     print("| method | mean | median | failure rate (>0.05) | median fit time |")
@@ -395,11 +400,12 @@ def _track_many(args: argparse.Namespace) -> int:
     options = {"smoothing": "one_euro" if args.smooth else None, **({"method": args.method} if args.method else {})}
     report = args.report or os.path.join(args.out, "report.jsonl")
     failures = 0
-    for o in batch.track_videos(model, args.video, args.out, resume=args.resume, report=report,
-                                progress=not args.quiet, **_batch_options(args), **options):
-        if not o.ok:
-            failures += 1
-            print(f"aam track: {o.error}", file=sys.stderr)
+    with _batch_options(args) as where:
+        for o in batch.track_videos(model, args.video, args.out, resume=args.resume, report=report,
+                                    progress=not args.quiet, **where, **options):
+            if not o.ok:
+                failures += 1
+                print(f"aam track: {o.error}", file=sys.stderr)
     print(f"tracked {len(args.video) - failures} of {len(args.video)} videos"
           + (f" ({failures} failed)" if failures else "") + f"; CSVs in {args.out}, report in {report}")
     return 0 if failures == 0 else 1

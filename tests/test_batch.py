@@ -141,6 +141,14 @@ def test_dask_cluster_gives_the_pool_outputs(setup, serial, dask_client, tmp_pat
     outcomes = _fit(setup, tmp_path / "dask", client=dask_client)
     assert sorted(o.index for o in outcomes) == list(range(41))
     assert _files(tmp_path / "dask") == _files(reference)
+    # aam eval on the cluster (--scheduler ADDRESS) as on one process
+    model, test = str(setup["root"] / "model.npz"), str(SYNTHETIC / "test")
+    per_image = []
+    for where in (["--jobs", "1"], ["--scheduler", dask_client.scheduler.address]):
+        js = tmp_path / f"eval{len(per_image)}.json"
+        assert main(["eval", model, test, "--json", str(js), "--ced", str(tmp_path / "ced.png"), "--quiet"] + where) == 0
+        per_image.append(json.loads(js.read_text())["per_image"])
+    assert per_image[0] == per_image[1] and len(per_image[0]) == 20
     # the bundled model's fits sum over bases large enough for BLAS to split them over its threads:
     # every item runs on one BLAS thread, here as on the workers, and gives the same points bit for bit
     face68 = aam.load_model("face68")
