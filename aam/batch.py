@@ -154,12 +154,16 @@ def _call_in_worker(task, index, item):
     return _call(task, _WORKER_MODEL, index, item)
 
 
-def _pool_context():
+def _pool_context(start: bool = False):
     """Processes started from a clean server (``forkserver``, with `aam` imported once) where the
-    platform has one, else spawned: never forked from a parent that may hold threads."""
+    platform has one, else spawned: never forked from a parent that may hold threads. `start`: start
+    the server now (it imports `aam` while this process goes on, building the fitters, say)."""
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["aam.batch"])
+        if start:
+            from multiprocessing import forkserver
+            forkserver.ensure_running()
         return ctx
     return multiprocessing.get_context("spawn")
 
@@ -332,11 +336,13 @@ def _run_batch(task, items, names, model, done, report, *, jobs, client, progres
         report_file.close()
 
 
-def _with_fitters(model, fit_options=None, tracker_options=None):
+def _with_fitters(model, fit_options=None, tracker_options=None, *, jobs=1, client=None):
     """`model` (loaded, if a file) with the fitters of these options built here, once, on one BLAS thread
     (see `one_blas_thread`), before it goes to the workers: they all fit with the same matrices."""
     if isinstance(model, (str, os.PathLike)):
         model = load_model(model)
+    if n_jobs(jobs) > 1 and client is None:
+        _pool_context(start=True)
     with one_blas_thread():
         if tracker_options is not None:
             Tracker(model, **tracker_options)
@@ -439,7 +445,7 @@ def fit_images(model, paths: Sequence[str | os.PathLike], out: str | os.PathLike
     done = (lambda i: os.path.exists(os.path.join(out, stems[i] + "_fit.png"))) if resume else (lambda i: False)
     items = [(p, None if b is None else [tuple(map(float, x)) for x in b]) for p, b in zip(paths, boxes)]
     task = functools.partial(_fit_one, out=out, options=dict(fit_options))
-    model = _with_fitters(model, fit_options)
+    model = _with_fitters(model, fit_options, jobs=jobs, client=client)
     return _run_batch(task, items, [os.path.basename(p) for p in paths], model, done, report, jobs=jobs,
                       client=client, progress=progress, desc="fitting", unit="img")
 
@@ -458,7 +464,8 @@ def fit_boxes(model, paths: Sequence[str | os.PathLike], boxes: Sequence, *, job
         raise ParameterError(f"boxes: {len(boxes)} boxes for {len(paths)} images")
     items = [(os.fspath(p), np.asarray(b, dtype=float)) for p, b in zip(paths, boxes)]
     task = functools.partial(_fit_box, options=dict(fit_options))
-    return sorted(map_model(task, items, _with_fitters(model, fit_options), jobs=jobs, client=client, progress=progress, desc="evaluating",
+    model = _with_fitters(model, fit_options, jobs=jobs, client=client)
+    return sorted(map_model(task, items, model, jobs=jobs, client=client, progress=progress, desc="evaluating",
                             unit="img"))
 
 
@@ -504,6 +511,6 @@ def track_videos(model, videos: Sequence[str | os.PathLike], out: str | os.PathL
     csvs = [os.path.join(out, stem + ".csv") for stem in stems]
     done = (lambda i: os.path.exists(csvs[i])) if resume else (lambda i: False)
     task = functools.partial(_track_one, out=out, options=dict(tracker_options))
-    model = _with_fitters(model, tracker_options=tracker_options)
+    model = _with_fitters(model, tracker_options=tracker_options, jobs=jobs, client=client)
     return _run_batch(task, list(zip(videos, csvs)), videos, model, done, report, jobs=jobs, client=client,
                       progress=progress, desc="tracking", unit="video")
