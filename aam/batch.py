@@ -6,7 +6,7 @@ once, never with each item: a pool's workers load it in their initializer
 (from its file, or from one pickle of it), a Dask client scatters it to
 its workers. An item that raises is an outcome with its error, and the
 batch goes on. Each item's work depends on the item alone, and runs with
-BLAS on one thread (:func:`one_blas_thread`), so the results are the same,
+BLAS on one thread (:func:`aam.threads.one_blas_thread`), so the results are the same,
 bit for bit, whatever the number of workers, here or on a cluster.
 
 :func:`fit_images` and :func:`track_videos` are the batch commands' work
@@ -41,7 +41,6 @@ from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
 from .boxes import detected_faces
 from .drawing import draw_fit
@@ -51,11 +50,12 @@ from .landmarks import write_pts
 from .loading import load_model
 from .outputs import output_file, output_folder
 from .progress import progress as progress_bar
+from .threads import one_blas_thread
 from .tracking import Tracker, track_video
 from .validation import as_bool, as_count, read_image
 
 __all__ = ["Outcome", "map_model", "fit_images", "track_videos", "fit_boxes", "connect", "n_jobs",
-           "one_blas_thread", "remove_partial_files"]
+           "remove_partial_files"]
 
 
 class Outcome(NamedTuple):
@@ -116,27 +116,6 @@ def _call(task, model, index, item):
             return index, task(model, item), None
     except Exception as exc:                   # one bad item never stops the batch
         return index, None, _describe(exc)
-
-
-_CONTROLLER = None
-
-
-def one_blas_thread():
-    """A context in which BLAS (numpy's OpenBLAS, MKL) runs on one thread, as every item of a batch does.
-
-    A fit's sums over a large basis are split over the BLAS threads, so their number changes a fit's
-    last bits (a Dask worker has one by default, a laptop eight); and the parallelism of a batch is
-    its processes: N workers of N BLAS threads each would only fight over the cores.
-
-    >>> import numpy as np
-    >>> with one_blas_thread():
-    ...     float(np.ones(1000) @ np.ones(1000))
-    1000.0
-    """
-    global _CONTROLLER
-    if _CONTROLLER is None:
-        _CONTROLLER = ThreadpoolController()
-    return _CONTROLLER.limit(limits=1, user_api="blas")
 
 
 _WORKER_MODEL = None

@@ -48,7 +48,9 @@ __all__ = [
     "as_similarity",
     "similarity_matrix",
     "apply_similarity",
+    "apply_similarities",
     "invert_similarity",
+    "invert_similarities",
     "compose_similarity",
     "similarity_scale",
     "fit_similarity",
@@ -115,6 +117,35 @@ def invert_similarity(params: ArrayLike) -> np.ndarray:
         raise ShapeError(f"similarity {list(params)!r}: of zero or non-finite scale, it cannot be inverted")
     ia, ib = a / d, -b / d
     return np.array([ia, ib, -(ia * tx - ib * ty), -(ib * tx + ia * ty)])
+
+
+def apply_similarities(points: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """Map each of ``(K, N, 2)`` point sets through its own similarity of ``(K, 4)`` `params`
+    (the arithmetic of :func:`apply_similarity`, so each set comes out bit for bit the same).
+
+    >>> apply_similarities(np.ones((2, 1, 2)), np.array([[1.0, 0, 0, 0], [2.0, 0, 1, 0]])).tolist()
+    [[[1.0, 1.0]], [[3.0, 2.0]]]
+    """
+    a, b, tx, ty = (v[:, None] for v in np.asarray(params, dtype=np.float64).T)
+    x, y = points[..., 0], points[..., 1]
+    return np.stack([a * x - b * y + tx, b * x + a * y + ty], axis=-1)
+
+
+def invert_similarities(params: np.ndarray) -> np.ndarray:
+    """The inverse of each similarity of ``(K, 4)`` `params` (as :func:`invert_similarity`, bit for bit).
+
+    Raises
+    ------
+    ShapeError
+        For a similarity of zero scale.
+    """
+    a, b, tx, ty = np.asarray(params, dtype=np.float64).T
+    d = a * a + b * b
+    if not np.all((0 < d) & (d < np.inf)):
+        k = int(np.argmin((0 < d) & (d < np.inf)))
+        raise ShapeError(f"similarity {list(params[k])!r}: of zero or non-finite scale, it cannot be inverted")
+    ia, ib = a / d, -b / d
+    return np.stack([ia, ib, -(ia * tx - ib * ty), -(ib * tx + ia * ty)], axis=1)
 
 
 def compose_similarity(first: ArrayLike, then: ArrayLike) -> np.ndarray:

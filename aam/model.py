@@ -48,6 +48,7 @@ from .progress import progress as progress_bar
 from .shape_model import ShapeModel
 from .start_regression import MAX_STAGES, StartRegressor
 from .texture_model import TextureModel
+from .threads import on_one_blas_thread
 from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
                          as_number, as_points, as_positive, check_image, check_training_set)
 from .warp import PiecewiseAffineWarp, triangulate
@@ -177,6 +178,7 @@ class AAM:
 
     # -- training ---------------------------------------------------------
     @classmethod
+    @on_one_blas_thread          # faster, and the same model whatever the number of cores (aam.threads)
     def train(cls, images, shapes, *, scales=(0.5, 1.0), frame_pixels: float = 2500,
               n_shape_modes: int | None = None, shape_variance: float = 0.98, n_texture_modes: int | None = None,
               texture_variance: float = 0.98, max_texture_modes: int | None = 150, appearance_variance: float = 0.98,

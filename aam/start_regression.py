@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import ModelFileError, ParameterError
-from .geometry import apply_similarity, invert_similarity
+from .geometry import apply_similarities, invert_similarities
 from .shape_model import similarity_basis
 from .start_regression_loops import regress_start
 from .texture_model import normalise_rows
@@ -126,7 +126,7 @@ class StartRegressor:
                     progress(1)
             X[:, -1] = 1.0
             local = _instances(data, c)
-            Y = np.stack([(apply_similarity(t, invert_similarity(p)) - m).ravel() for t, p, m in zip(truths, pose, local)])
+            Y = (apply_similarities(truths, invert_similarities(pose)) - local).reshape(len(local), -1)
             X64 = X.astype(np.float64)
             gram = X64.T @ X64
             penalty = ridge * len(X) * float(np.mean(X64[:, :-1] ** 2))
@@ -134,7 +134,7 @@ class StartRegressor:
             R = np.linalg.solve(gram, X64.T @ Y)
             stages.append(R)
             moved = (local.reshape(len(local), -1) + X64 @ R).reshape(local.shape)
-            c, pose = data.project_shape(np.stack([apply_similarity(m, p) for m, p in zip(moved, pose)]), c)
+            c, pose = data.project_shape(apply_similarities(moved, pose), c)
         return cls(stages, data.n_shape)
 
     def refine(self, data, view: np.ndarray, shape: np.ndarray, form: RegressionForm | None = None) -> np.ndarray:

@@ -1,16 +1,17 @@
-"""AAM training time on IMM (persons 01-30, 180 images): this tree against its two earlier ways, same run.
+"""AAM training time on IMM (persons 01-30, 180 images): this tree against its earlier ways, same run.
 
-Run: ``python benchmarks/train_speed.py [--rounds 1] [--blas-threads N]``
+Run: ``python benchmarks/train_speed.py [--rounds 1]``
 
-- *before*: the detector relation from ``best_match(detect_faces(...))`` (BlazeFace's
-  two networks on every 640x480 image) and the start regression's views made again on
-  each of its passes (``HELD_VIEW_BYTES = 0``);
-- *now*: :func:`aam.detection.detect_face_of` (the long-range network only where the
-  short-range match is not sure) and the views held (up to ``HELD_VIEW_BYTES``).
+- *before*: BLAS on its default threads, the detector relation from
+  ``best_match(detect_faces(...))`` (BlazeFace's two networks on every 640x480 image),
+  and the start regression's views made again on each of its passes (``HELD_VIEW_BYTES = 0``);
+- *one BLAS thread*: the same on one BLAS thread (:mod:`aam.threads`);
+- *now*: one BLAS thread, :func:`aam.detection.detect_face_of` (the long-range network
+  only where the short-range match is not sure) and the views held (up to ``HELD_VIEW_BYTES``).
 
-Both give the same model, array for array, which the script checks. ``--blas-threads``
-limits OpenBLAS (threadpoolctl) for both sides: on a loaded machine its threads fight
-over the cores (the SVDs of training took 20 s with 2 threads, 1 s with one, under load 7).
+The last two give the same model, array for array, which the script checks; against
+*before* the arrays differ in their last bits (the BLAS threads), and the IMM test errors
+from the shared perturbed boxes are compared.
 """
 
 import argparse
@@ -18,12 +19,11 @@ import os
 import time
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 import aam
 import aam.boxes
 import aam.model
-from _common import imm_split
+from _common import evaluate, imm_split
 from aam.detection import best_match, detect_faces
 
 
@@ -31,13 +31,17 @@ def _old_detect_face_of(image, reference, *, detector):
     return best_match(detect_faces(image, detector=detector), reference)
 
 
-def train(data, old):
+def train(data, old, threads_default=False):
     saved = aam.boxes.detect_face_of, aam.model.HELD_VIEW_BYTES
     if old:
         aam.boxes.detect_face_of, aam.model.HELD_VIEW_BYTES = _old_detect_face_of, 0
+    unlimited = aam.AAM.train.__func__.__wrapped__           # AAM.train without its one BLAS thread
     try:
         t0 = time.perf_counter()
-        model = aam.AAM.train(data.images, data.shapes, contours=data.contours)
+        if threads_default:
+            model = unlimited(aam.AAM, data.images, data.shapes, contours=data.contours)
+        else:
+            model = aam.AAM.train(data.images, data.shapes, contours=data.contours)
         return time.perf_counter() - t0, model
     finally:
         aam.boxes.detect_face_of, aam.model.HELD_VIEW_BYTES = saved
@@ -66,28 +70,30 @@ def same_model(a, b):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=1)
-    parser.add_argument("--blas-threads", type=int, default=None)
     args = parser.parse_args()
-    train_set, _, _ = imm_split()
-    rows = {"before": [], "now": []}
-    limits = threadpool_limits(args.blas_threads, user_api="blas") if args.blas_threads else None
-    models = {}
+    train_set, test, boxes = imm_split()
+    ways = {"before": dict(old=True, threads_default=True), "one BLAS thread": dict(old=True),
+            "now": dict(old=False)}
+    rows, models = {name: [] for name in ways}, {}
     for _ in range(args.rounds):
-        for name in ("before", "now"):
+        for name, how in ways.items():
             load = os.getloadavg()[0]
-            seconds, models[name] = train(train_set, old=name == "before")
+            seconds, models[name] = train(train_set, **how)
             rows[name].append((seconds, load))
-    if limits is not None:
-        limits.restore_original_limits()
-    print(f"\nAAM.train on IMM ({len(train_set)} images, 640x480), {args.rounds} round(s), BLAS threads "
-          f"{args.blas_threads or 'default'}; load average (1 min) at each start\n")
-    print("| training | median time | times | load |")
-    print("| --- | --- | --- | --- |")
+    print(f"\nAAM.train on IMM ({len(train_set)} images, 640x480), {args.rounds} round(s); "
+          f"load average (1 min) at each start; IMM test errors from the shared perturbed boxes\n")
+    print("| training | median time | times | load | test mean error | median |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    errors = {}
     for name, r in rows.items():
+        e = evaluate(models[name], test, boxes)
+        errors[name] = np.array(e["errors"])
         print(f"| {name} | {np.median([t for t, _ in r]):.1f} s | {', '.join(f'{t:.1f}' for t, _ in r)} | "
-              f"{', '.join(f'{l:.1f}' for _, l in r)} |")
-    ratio = np.median([t for t, _ in rows["before"]]) / np.median([t for t, _ in rows["now"]])
-    print(f"\nbefore / now: {ratio:.2f}x; the same model: {same_model(models['before'], models['now'])}")
+              f"{', '.join(f'{l:.1f}' for _, l in r)} | {e['mean']:.5f} | {e['median']:.5f} |")
+    t = {name: np.median([s for s, _ in r]) for name, r in rows.items()}
+    print(f"\nbefore / now: {t['before'] / t['now']:.2f}x (one BLAS thread alone: {t['before'] / t['one BLAS thread']:.2f}x); "
+          f"'one BLAS thread' and 'now' the same model: {same_model(models['one BLAS thread'], models['now'])}; "
+          f"largest per-image test error change before -> now: {np.abs(errors['before'] - errors['now']).max():.2g}")
 
 
 if __name__ == "__main__":
