@@ -118,14 +118,18 @@ def test_track_videos_on_a_pool_as_in_one_process(setup, tmp_path):
         videos.append(path)
     (tmp_path / "broken.avi").write_text("not a video")
     videos.append(tmp_path / "broken.avi")
-    for jobs in (1, 2):
-        outcomes = list(batch.track_videos(setup["model"], videos, tmp_path / f"t{jobs}", jobs=jobs))
-        assert sorted(o.ok for o in outcomes) == [False, True, True]
-        assert "broken.avi" in next(o.error for o in outcomes if not o.ok)
+    outcomes = list(batch.track_videos(setup["model"], videos, tmp_path / "t1", jobs=1))
+    assert [o.ok for o in outcomes] == [True, True, False] and "broken.avi" in outcomes[2].error
+    # the command on a pool: one CSV per video, the broken one reported, exit status 1
+    argv = ["track", str(setup["root"] / "model.npz")] + [str(v) for v in videos] + ["--out", str(tmp_path / "t2"),
+                                                                                      "--jobs", "2", "--quiet"]
+    assert main(argv) == 1
+    report = _report(tmp_path / "t2")
+    assert [r["status"] for r in report].count("failed") == 1 and len(report) == 3
     for name in ("v0.csv", "v1.csv"):
         rows = (tmp_path / "t1" / name).read_text().splitlines()
         assert len(rows) == 7 and (tmp_path / "t2" / name).read_text().splitlines() == rows
-    assert sorted(os.listdir(tmp_path / "t2")) == ["v0.csv", "v1.csv"]
+    assert sorted(os.listdir(tmp_path / "t2")) == ["report.jsonl", "v0.csv", "v1.csv"]
 
 
 @pytest.fixture(scope="module")
