@@ -33,7 +33,7 @@ _LAZY = {
     "tracking": ("Tracker", "TrackResult", "calibrate_tracking", "open_video", "track_video"),
 }
 _HOME = {name: module for module, names in _LAZY.items() for name in names}
-_SUBMODULES = ("geometry", "procrustes", "synthetic")
+_SUBMODULES = ("geometry", "procrustes", "synthetic", "space", "batch", "tracking", "evaluation")
 
 __all__ = [
     "AAMError", "DatasetError", "FitError", "ImageError", "LandmarkFileError", "ModelFileError",
