@@ -99,12 +99,12 @@ def validate_contours(contours: Sequence, n_points: int) -> list[Contour]:
         if idx.ndim != 1 or idx.size == 0:
             raise ShapeError(f"contours[{k}]: indices must be a non-empty 1-D sequence")
         if not (np.issubdtype(idx.dtype, np.integer)
-                or (np.issubdtype(idx.dtype, np.floating) and np.all(idx == np.round(idx)))):
+                or (np.issubdtype(idx.dtype, np.floating) and np.all(np.isfinite(idx)) and np.all(idx == np.round(idx)))):
             raise ShapeError(f"contours[{k}]: indices must be integers, got {idx.dtype}")
-        idx = idx.astype(np.int64)
-        bad = (idx < 0) | (idx >= n_points)
+        bad = (idx < 0) | (idx >= n_points)              # before the cast: 1e30 is no int64
         if bad.any():
-            raise ShapeError(f"contours[{k}]: index {int(idx[bad][0])} is out of range for {n_points} points")
+            raise ShapeError(f"contours[{k}]: index {idx[bad][0]:g} is out of range for {n_points} points")
+        idx = idx.astype(np.int64)
         if len(set(idx.tolist())) != idx.size:        # (not np.unique: it imports numpy.ma, 50 ms)
             raise ShapeError(f"contours[{k}]: an index is repeated")
         out.append((tuple(int(i) for i in idx), bool(closed)))
