@@ -427,6 +427,22 @@ def as_vector(value, name: str, max_length: int | None = None, length: int | Non
     return v
 
 
+def as_samples(value, name: str = "coordinates", min_rows: int = 2) -> np.ndarray:
+    """`value` as a finite ``(M, K)`` float64 array of at least `min_rows` rows (samples), or a ShapeError
+    naming `name`.
+
+    >>> as_samples([[1, 2], [3, 4]]).shape
+    (2, 2)
+    """
+    try:
+        x = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ShapeError(f"{name}: not a numeric array") from None
+    if x.ndim != 2 or len(x) < min_rows or not np.all(np.isfinite(x)):
+        raise ShapeError(f"{name}: expected a finite (M, K) array of M >= {min_rows} rows, got shape {x.shape}")
+    return x
+
+
 def as_image_size(value, name: str = "image_size") -> tuple[int, int]:
     """`value` as an image size ``(width, height)`` of positive integers, at most
     :data:`~aam.limits.MAX_IMAGE_PIXELS` pixels in all.

@@ -40,7 +40,7 @@ from ..errors import ModelFileError, ParameterError, ParameterIndexError, ShapeE
 from ..files import check_path
 from ..jsonfile import read_json_file
 from ..landmarks.text import write_text_atomic
-from ..validation import as_choice, as_count, as_number, as_vector
+from ..validation import as_choice, as_count, as_number, as_samples, as_vector
 
 __all__ = ["Direction", "SPACES", "mode_direction", "learn_direction", "load_direction", "parse_mode_edit", "parse_step",
            "DIRECTION_FORMAT"]
@@ -194,12 +194,7 @@ def learn_direction(coordinates: ArrayLike, labels, *, space: str = "shape", n_s
         For labels of one value only, more than two classes, or a `positive` class not among them.
     """
     space = as_choice(space, SPACES, "space")
-    try:
-        x = np.asarray(coordinates, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ShapeError("coordinates: not a numeric array") from None
-    if x.ndim != 2 or len(x) < 2 or not np.all(np.isfinite(x)):
-        raise ShapeError(f"coordinates: expected a finite (M, K) array of M >= 2 faces, got shape {x.shape}")
+    x = as_samples(coordinates, "coordinates")
     labels = list(labels) if not isinstance(labels, np.ndarray) else list(labels.tolist())
     if len(labels) != len(x):
         raise ShapeError(f"labels: {len(labels)} given for {len(x)} faces")

@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import ParameterError, ShapeError
 from ..pca import PCA
-from ..validation import as_count, as_fraction
+from ..validation import as_count, as_fraction, as_samples
 
 __all__ = ["IdentityModel", "EXPRESSION_RATIO"]
 
@@ -104,12 +104,7 @@ class IdentityModel:
             For a single person, or no person with two images: there is no between-person or no
             within-person variation to learn.
         """
-        try:
-            x = np.asarray(coordinates, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ShapeError("coordinates: not a numeric array") from None
-        if x.ndim != 2 or len(x) < 2 or not np.all(np.isfinite(x)):
-            raise ShapeError(f"coordinates: expected a finite (M, D) array, got shape {x.shape}")
+        x = as_samples(coordinates, "coordinates")
         persons = list(persons.tolist() if isinstance(persons, np.ndarray) else persons)
         if len(persons) != len(x):
             raise ShapeError(f"persons: {len(persons)} labels for {len(x)} images")
