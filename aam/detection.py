@@ -102,11 +102,12 @@ def detect_faces(image: np.ndarray, *, detector: str = DEFAULT_DETECTOR, min_sco
         When the cascade or network file cannot be loaded.
     """
     detector = as_choice(detector, DETECTORS, "detector")
+    haar = _haar_options(scale_factor, min_neighbors, min_size, cascade)     # checked whichever detector runs
+    min_score = as_number(min_score, "min_score", 0.0, 1.0)
     if detector == "haar":
-        faces = _haar(image, scale_factor, min_neighbors, min_size, cascade)
+        faces = _haar(image, *haar)
     else:
         check_image(image)
-        min_score = as_number(min_score, "min_score", 0.0, 1.0)
         faces, _ = BlazeFace.load("front").detect(image, min_score=min_score)
         if detector == "blazeface" and max(image.shape[:2]) >= FAR_RANGE_MIN_SIDE:
             far, _ = BlazeFace.load("back").detect(image, min_score=min_score)
@@ -117,7 +118,8 @@ def detect_faces(image: np.ndarray, *, detector: str = DEFAULT_DETECTOR, min_sco
     return faces[np.argsort(-faces[:, 2] * faces[:, 3], kind="stable")]
 
 
-def _haar(image, scale_factor, min_neighbors, min_size, cascade):
+def _haar_options(scale_factor, min_neighbors, min_size, cascade):
+    """The Haar detector's options, checked."""
     scale_factor = as_number(scale_factor, "scale_factor", 1.0, open_minimum=True)
     min_neighbors = as_count(min_neighbors, "min_neighbors")
     size = as_list(min_size, "min_size")
@@ -128,6 +130,10 @@ def _haar(image, scale_factor, min_neighbors, min_size, cascade):
         raise ParameterTypeError(f"cascade: expected a file name, got {cascade!r}")
     if not cascade or os.path.basename(cascade) != cascade:
         raise ParameterError(f"cascade: expected a file name in cv2.data.haarcascades, not a path, got {cascade!r}")
+    return scale_factor, min_neighbors, size, cascade
+
+
+def _haar(image, scale_factor, min_neighbors, size, cascade):
     gray = as_gray(image)
     gray8 = np.clip(gray, 0, 255).astype(np.uint8)
     return _cascade(cascade).detectMultiScale(gray8, scaleFactor=scale_factor, minNeighbors=min_neighbors,
