@@ -18,7 +18,6 @@ import inspect
 import numpy as np
 
 from ..errors import ParameterError, ParameterTypeError
-from scipy.stats import spearmanr
 
 from ..errors import FitError
 from ..evaluation import face_size, normalised_error
@@ -179,7 +178,7 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
         "bad_caught": float(np.mean(bad < doubt)) if len(bad) else float("nan"),
         "n_good_fits": int(len(good)),
         "n_bad_fits": int(len(bad)),
-        "quality_error_spearman": float(spearmanr(quality, error)[0]) if len(fits) > 2 else float("nan"),
+        "quality_error_spearman": _spearman(quality, error) if len(fits) > 2 else float("nan"),
     })
     if pos_pts:
         entry["point_typical"] = np.nanmedian(np.array(pos_pts), axis=0).tolist()
@@ -200,3 +199,10 @@ def _point_residuals(scorer, image, points):
         return scorer.residuals(image, points)
     except FitError:
         return np.full(len(points), np.nan)
+
+
+def _spearman(x, y) -> float:
+    """Spearman's rank correlation of `x` and `y` (scipy.stats, imported here: it takes 1.3 s to import,
+    which every command that imports the tracker would pay)."""
+    from scipy.stats import spearmanr
+    return float(spearmanr(x, y)[0])
