@@ -158,8 +158,8 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
         ``functools.partial`` of one), and the items and values picklable.
     items : iterable
     model : aam.AAM, aam.ASM, str or path-like
-        The model, or its file (or bundled name), which a pool's workers then load themselves.
-        Sent to each worker once.
+        The model, or its file (or bundled name), which a pool's workers then load themselves
+        (or any picklable object the task takes). Sent to each worker once.
     jobs : int
         Worker processes: 1 runs the items here, in order; 0 is one per core.
     client : dask.distributed.Client, optional
@@ -183,10 +183,8 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
         raise ParameterTypeError(f"task: expected a callable, got {type(task).__name__}")
     if isinstance(model, (str, os.PathLike)):
         how, payload = "file", os.fspath(model)
-    elif hasattr(model, "fit") and hasattr(model, "n_points") or not (jobs > 1 or client is not None):
+    else:                                      # a model, or what else the task takes (AAM.train's frames)
         how, payload = "object", model
-    else:
-        raise ParameterTypeError(f"model: expected an aam.AAM, aam.ASM or a model file, got {type(model).__name__}")
     if client is not None:
         runs = _on_dask(client, task, items, load_model(payload) if how == "file" else payload)
     elif jobs == 1 or len(items) <= 1:

@@ -107,22 +107,23 @@ def shape_in_box(mean: np.ndarray, box: ArrayLike, relation) -> np.ndarray:
 
 
 def detector_relation(mean: np.ndarray, images, shapes, min_matches: int = 5,
-                      detector: str = DEFAULT_DETECTOR, done=None) -> list[float] | None:
+                      detector: str = DEFAULT_DETECTOR, done=None, found=None) -> list[float] | None:
     """The box relation of `detector`'s boxes (:func:`aam.detect_faces`), or None when it
     finds fewer than `min_matches` of the training faces (each matched to its landmark box).
-    `done`, when given, is called with 1 after each image (a progress bar's ``update``)."""
+    `done`, when given, is called with 1 after each image (a progress bar's ``update``).
+    `found`, when given, is each image's matched box (:func:`aam.detection.detect_face_of`, or
+    None), detected already (`images` is then not read)."""
     min_matches = as_count(min_matches, "min_matches", minimum=1)
-    matched_shapes, matched_boxes = [], []
-    for image, s in zip(images, shapes):
-        box = detect_face_of(image, bounding_box(s), detector=detector)
-        if done is not None:
-            done(1)
-        if box is not None:
-            matched_shapes.append(s)
-            matched_boxes.append(box)
-    if len(matched_boxes) < min(min_matches, len(shapes)):
+    if found is None:
+        found = []
+        for image, s in zip(images, shapes):
+            found.append(detect_face_of(image, bounding_box(s), detector=detector))
+            if done is not None:
+                done(1)
+    matched = [(s, box) for s, box in zip(shapes, found) if box is not None]
+    if len(matched) < min(min_matches, len(shapes)):
         return None
-    return box_relation(mean, matched_shapes, matched_boxes)
+    return box_relation(mean, [s for s, _ in matched], [box for _, box in matched])
 
 
 def detector_name(meta: dict) -> str | None:

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 
 from .appearance import AppearanceModel
 from .boxes import BOX_KINDS, box_relation, detector_relation, shape_in_box
-from .detection import DEFAULT_DETECTOR
+from .detection import DEFAULT_DETECTOR, detect_face_of
 from .errors import AAMError, ModelFileError, ParameterError, ParameterTypeError, ShapeError
 from .evaluation import bounding_box, perturbed_box
 from .features import FEATURES, compute_features, downscale, n_channels
@@ -183,7 +183,7 @@ class AAM:
               n_shape_modes: int | None = None, shape_variance: float = 0.98, n_texture_modes: int | None = None,
               texture_variance: float = 0.98, max_texture_modes: int | None = 150, appearance_variance: float = 0.98,
               triangles: ArrayLike | None = None, contours=None, features: str = "igo", detector: bool = True,
-              start_regression: bool | dict = True, progress: bool = False) -> AAM:
+              start_regression: bool | dict = True, progress: bool = False, jobs: int = 1, client=None) -> AAM:
         """Train an AAM from images and their landmarks.
 
         Parameters
@@ -227,6 +227,11 @@ class AAM:
             ``n_shape``, ``seed``). False: none, fits use the 45-start search.
         progress : bool
             Show a progress bar.
+        jobs : int
+            Processes for the per-image work (its textures, detector box and displaced starts' views;
+            :func:`aam.batch.map_model`): 1 here, 0 one per core. The model is the same whatever `jobs`.
+        client : dask.distributed.Client, optional
+            Do the per-image work on this Dask cluster instead.
 
         Returns
         -------
@@ -263,6 +268,8 @@ class AAM:
         features = as_choice(features, FEATURES, "features")
         detector, progress = as_bool(detector, "detector"), as_bool(progress, "progress")
         options = _start_options(start_regression)
+        from .batch import n_jobs              # aam.batch loads models: imported here, not with this module
+        jobs = n_jobs(jobs)
         shape_model = ShapeModel.train(shapes, n_modes=counts["n_shape_modes"], variance=shape_variance,
                                        contours=contours)
         mean = shape_model.mean
@@ -284,29 +291,44 @@ class AAM:
                 raise ParameterError(f"start_regression: n_samples {options['n_samples']} x {len(images)} images of "
                                      f"{warps[0].n_pixels} pixels is {n_values} values, more than {MAX_ARRAY_VALUES} "
                                      f"(aam.limits.MAX_ARRAY_VALUES)")
-        levels = []
+        landmark_relation = box_relation(mean, shapes, [bounding_box(s) for s in shapes])
+        starts = _displaced_starts(mean, shapes, landmark_relation, options) if options else [[]] * len(images)
+        ref_poses = [fit_similarity(mean, warp.reference_shape) for warp in warps]
         n_work = len(scales) * len(images) + (options["n_samples"] * (options["n_stages"] + 1) * len(images)
                                               if options else 0) + (len(images) if detector else 0)
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
-        for scale, warp in zip(scales, warps):
-            ref_pose = fit_similarity(mean, warp.reference_shape)
-            ref_scale = float(np.hypot(ref_pose[0], ref_pose[1]))
-            textures = []
-            for g, s, size in zip(grays, shapes, sizes):
-                textures.append(_sample_texture(warp, g, s, ref_scale / size, features))
-                bar.update(1)
-            texture = TextureModel.train(np.array(textures), n_modes=counts["n_texture_modes"],
+        context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses],
+                   (similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features, detector)
+        items = list(zip(images, shapes, sizes, starts))
+        textures = [[] for _ in scales]
+        found, placed = [], []
+        views, held_bytes = [], 0                # the views, while they fit in HELD_VIEW_BYTES (else made again)
+        for image_textures, box, image_views in _per_image(_training_work, items, context, jobs, client):
+            for level_textures, t in zip(textures, image_textures):
+                level_textures.append(t)
+            found.append(box)
+            for view, offset, f in image_views:
+                placed.append((offset, f))
+                held_bytes += view.nbytes
+                if views is not None and held_bytes <= HELD_VIEW_BYTES:
+                    views.append(view)
+                else:
+                    views = None
+            bar.update(len(scales) + len(image_views) + detector)
+        levels = []
+        for scale, warp, ref_pose, level_textures in zip(scales, warps, ref_poses, textures):
+            texture = TextureModel.train(np.array(level_textures), n_modes=counts["n_texture_modes"],
                                          variance=texture_variance, max_modes=counts["max_texture_modes"])
-            b_train = np.array([texture.project(t) for t in textures])
+            b_train = np.array([texture.project(t) for t in level_textures])
             appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
                                                variance=appearance_variance)
             levels.append(AAMLevel(scale, warp, texture, appearance, ref_pose))
-        landmark_relation = box_relation(mean, shapes, [bounding_box(s) for s in shapes])
+        del textures
         regressor = None
         if options:
-            regressor = _train_start_regressor(levels, shape_model, features, grays, shapes,
-                                               landmark_relation, options, bar.update)
-        detected = detector_relation(mean, images, shapes, done=bar.update) if detector else None
+            regressor = _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views,
+                                               placed, options, bar.update)
+        detected = detector_relation(mean, images, shapes, found=found) if detector else None
         bar.close()
         meta = {
             "n_training_images": len(images),
@@ -634,35 +656,67 @@ def _start_options(value):
     return options
 
 
-def _train_start_regressor(levels, shape_model, features, grays, shapes, relation, options, update):
-    """Displace starts on every training image and learn the start regression on them,
-    each on the coarsest level's view that a fit from that start sees."""
-    level = levels[0]
-    data = LevelData(level, shape_model, min(options["n_shape"], shape_model.n_modes), 0)
+def _displaced_starts(mean, shapes, relation, options):
+    """For each training image, its ``n_samples`` displaced starts: the mean in a perturbed box, turned."""
     rng = np.random.default_rng(options["seed"])
     k, turn = float(options["perturbation"]), np.deg2rad(float(options["rotation"]))
-    owners, image_starts, starts, truths = [], [], [], []
-    held, held_bytes = [], 0           # the views, while they fit in HELD_VIEW_BYTES (else made on each pass)
-    for i, (gray, truth) in enumerate(zip(grays, shapes)):
+    starts = []
+    for truth in shapes:
+        image_starts = []
         for _ in range(int(options["n_samples"])):
-            start = shape_in_box(shape_model.mean, perturbed_box(truth, rng, 0.1 * k, 0.05 * k), relation)
+            start = shape_in_box(mean, perturbed_box(truth, rng, 0.1 * k, 0.05 * k), relation)
             if turn > 0:
                 a = rng.normal(0.0, turn)
                 centre = start.mean(axis=0)
                 start = (start - centre) @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + centre
-            view, offset, f = _start_view(gray, start, levels, data.mean, features)
-            held_bytes += view.nbytes
-            if held is not None and held_bytes <= HELD_VIEW_BYTES:
-                held.append(view)
-            else:
-                held = None
-            owners.append(i)
             image_starts.append(start)
-            starts.append((start - offset + 0.5) * f - 0.5)
-            truths.append((truth - offset + 0.5) * f - 0.5)
-            update(1)
-    views = held if held is not None else _StartViews(grays, owners, image_starts, levels, data.mean, features)
-    return StartRegressor.train(data, views, starts, truths, int(options["n_stages"]), float(options["ridge"]),
+        starts.append(image_starts)
+    return starts
+
+
+def _training_work(context, item):
+    """One training image's work (the task :meth:`AAM.train` maps, see :func:`aam.batch.map_model`): its
+    texture on each level's frame, the detector's box of its face (or None), and the coarsest-level view
+    ``(view, offset, f)`` of each of its displaced starts."""
+    image, shape, size, starts = item
+    warps, texture_scales, view_scales, mean, features, detector = context
+    gray = as_gray(image)
+    textures = [_sample_texture(warp, gray, shape, scale / size, features)
+                for warp, scale in zip(warps, texture_scales)]
+    box = detect_face_of(image, bounding_box(shape)) if detector else None
+    return textures, box, [_start_view(gray, start, view_scales, mean, features) for start in starts]
+
+
+def _per_image(task, items, context, jobs, client):
+    """``task(context, item)`` of each item, in order: here (its errors raised as they are) when `jobs` is 1,
+    else on :func:`aam.batch.map_model`'s pool or `client`, an item's error then raised naming its image."""
+    from .batch import map_model, n_jobs    # aam.batch loads models: imported here, not with this module
+    if n_jobs(jobs) == 1 and client is None:
+        yield from (task(context, item) for item in items)
+        return
+    pending, next_index = {}, 0
+    for outcome in map_model(task, items, context, jobs=jobs, client=client):
+        if not outcome.ok:
+            raise AAMError(f"images[{outcome.index}]: {outcome.error}")
+        pending[outcome.index] = outcome.value
+        while next_index in pending:
+            yield pending.pop(next_index)
+            next_index += 1
+
+
+def _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views, placed, options, update):
+    """Learn the start regression on the displaced `starts` of every training image, each on the coarsest
+    level's view that a fit from that start sees (`views`: the views, or None to make them again on each
+    pass; `placed`: each view's ``(offset, f)``)."""
+    data = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
+    view_scales = (levels[0].reference_scale, levels[-1].reference_scale)
+    owners = [i for i, image_starts in enumerate(starts) for _ in image_starts]
+    flat = [start for image_starts in starts for start in image_starts]
+    if views is None:
+        views = _StartViews(grays, owners, flat, view_scales, data.mean, features)
+    level_starts = [(start - offset + 0.5) * f - 0.5 for start, (offset, f) in zip(flat, placed)]
+    truths = [(shapes[i] - offset + 0.5) * f - 0.5 for i, (offset, f) in zip(owners, placed)]
+    return StartRegressor.train(data, views, level_starts, truths, int(options["n_stages"]), float(options["ridge"]),
                                 update)
 
 
@@ -675,9 +729,9 @@ class _StartViews:
     """The level view of each displaced start, made again on every pass rather than
     held (past HELD_VIEW_BYTES): 20 starts of ~30 KB per image would hold ~0.5 GB for 800 images."""
 
-    def __init__(self, grays, owners, starts, levels, mean, features):
+    def __init__(self, grays, owners, starts, view_scales, mean, features):
         self.grays, self.owners, self.starts = grays, owners, starts
-        self.args = (levels, mean, features)
+        self.args = (view_scales, mean, features)
 
     def __len__(self):
         return len(self.starts)
@@ -687,10 +741,11 @@ class _StartViews:
             yield _start_view(self.grays[i], start, *self.args)[0]
 
 
-def _start_view(gray, start, levels, mean, features):
-    """The coarsest level's view ``(view, offset, f)`` a fit from `start` makes (as :meth:`aam.fitting.Fitter.fit`)."""
-    region, origin, block = fit_region(gray, start, levels[-1].reference_scale, mean)
-    return level_view(region, start, levels[0].reference_scale, mean, features, origin, block)
+def _start_view(gray, start, view_scales, mean, features):
+    """The coarsest level's view ``(view, offset, f)`` a fit from `start` makes (as :meth:`aam.fitting.Fitter.fit`);
+    `view_scales`: the coarsest and the finest levels' reference scales."""
+    region, origin, block = fit_region(gray, start, view_scales[1], mean)
+    return level_view(region, start, view_scales[0], mean, features, origin, block)
 
 
 def _sample_texture(warp, gray, points, factor, features):

@@ -1,0 +1,55 @@
+"""AAM.train's per-image work on a process pool (jobs=): the same model, array for array, as in one process."""
+
+import numpy as np
+import pytest
+
+import aam
+import aam.model
+from aam.errors import ParameterError
+
+
+def _arrays(model, path):
+    """Every array of the model's file, the metadata but its training time."""
+    model.meta["training_seconds"] = 0.0
+    model.save(path)
+    with np.load(path) as f:
+        return {k: f[k] for k in f.files}
+
+
+def _same(a, b):
+    assert sorted(a) == sorted(b)
+    for k in a:
+        assert a[k].dtype == b[k].dtype and np.array_equal(a[k], b[k]), k
+
+
+@pytest.fixture(scope="module")
+def small(train):
+    return train.images[:24], train.shapes[:24]
+
+
+@pytest.fixture(scope="module")
+def one_process(small, tmp_path_factory):
+    images, shapes = small
+    model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, jobs=1)
+    assert model.meta["box_init"]["detector"] is not None         # the detector boxes are part of the test
+    return _arrays(model, tmp_path_factory.mktemp("one") / "m.npz")
+
+
+def test_two_jobs_train_the_same_model(small, one_process, tmp_path):
+    images, shapes = small
+    model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, jobs=2)
+    _same(one_process, _arrays(model, tmp_path / "m.npz"))
+
+
+def test_views_made_again_on_each_pass_give_the_same_model(small, one_process, tmp_path, monkeypatch):
+    images, shapes = small
+    monkeypatch.setattr(aam.model, "HELD_VIEW_BYTES", 0)                # past the limit: _StartViews
+    model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, jobs=2)
+    _same(one_process, _arrays(model, tmp_path / "m.npz"))
+
+
+@pytest.mark.parametrize("jobs", [-1, 1.5, "2"])
+def test_bad_jobs_refused_before_work(small, jobs):
+    images, shapes = small
+    with pytest.raises(ParameterError, match="jobs"):
+        aam.AAM.train(images, shapes, jobs=jobs)
