@@ -130,7 +130,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     else:
         model = AAM.train(data.images, data.shapes, scales=args.scales, frame_pixels=args.frame_pixels,
                           shape_variance=args.shape_variance, texture_variance=args.texture_variance,
-                          contours=data.contours, features=args.features, progress=not args.quiet)
+                          contours=data.contours, features=args.features, progress=not args.quiet,
+                          jobs=args.jobs)
     if args.tracking:
         calibrate_tracking(model, data.images, data.shapes)       # thresholds go into model.meta
     with _writing(args.out):
@@ -459,6 +460,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--asm", action="store_true", help="train an Active Shape Model instead of an AAM")
     p.add_argument("--tracking", action="store_true",
                    help="also calibrate the tracker's loss thresholds on the training images (aam track)")
+    p.add_argument("--jobs", type=_integer(0, 1024), default=1,
+                   help="processes for the AAM's per-image work (0: one per core); the same model whatever the number")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train)
 

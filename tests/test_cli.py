@@ -107,3 +107,17 @@ def test_train_can_calibrate_tracking(tmp_path):
     assert main(["train", str(SYNTHETIC / "train"), "--out", str(path), "--tracking", "--quiet"]) == 0
     thresholds = aam.load_model(path).meta["tracking"]
     assert thresholds                      # calibrated thresholds travel with the model file
+
+
+def test_train_on_two_jobs_writes_the_same_model(model_path, tmp_path):
+    import numpy as np
+
+    path = tmp_path / "jobs2.npz"
+    assert main(["train", str(SYNTHETIC / "train"), "--out", str(path), "--jobs", "2", "--quiet"]) == 0
+    with np.load(model_path) as one, np.load(path) as two:
+        assert sorted(one.files) == sorted(two.files)
+        for k in one.files:
+            if k != "__meta__":            # the metadata holds the training time
+                assert np.array_equal(one[k], two[k]), k
+    a, b = (aam.load_model(p).meta for p in (model_path, path))
+    assert {**a, "training_seconds": 0} == {**b, "training_seconds": 0}
