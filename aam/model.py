@@ -268,8 +268,7 @@ class AAM:
         features = as_choice(features, FEATURES, "features")
         detector, progress = as_bool(detector, "detector"), as_bool(progress, "progress")
         options = _start_options(start_regression)
-        from .batch import n_jobs              # aam.batch loads models: imported here, not with this module
-        jobs = n_jobs(jobs)
+        jobs = as_count(jobs, "jobs", maximum=1024)      # as aam.batch.n_jobs (imported only for a pool)
         shape_model = ShapeModel.train(shapes, n_modes=counts["n_shape_modes"], variance=shape_variance,
                                        contours=contours)
         mean = shape_model.mean
@@ -327,7 +326,7 @@ class AAM:
         regressor = None
         if options:
             regressor = _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views,
-                                               placed, options, bar.update)
+                                               placed, options, bar.update, jobs, client)
         detected = detector_relation(mean, images, shapes, found=found) if detector else None
         bar.close()
         meta = {
@@ -690,10 +689,10 @@ def _training_work(context, item):
 def _per_image(task, items, context, jobs, client):
     """``task(context, item)`` of each item, in order: here (its errors raised as they are) when `jobs` is 1,
     else on :func:`aam.batch.map_model`'s pool or `client`, an item's error then raised naming its image."""
-    from .batch import map_model, n_jobs    # aam.batch loads models: imported here, not with this module
-    if n_jobs(jobs) == 1 and client is None:
+    if jobs == 1 and client is None:
         yield from (task(context, item) for item in items)
         return
+    from .batch import map_model            # aam.batch loads models: imported here, not with this module
     pending, next_index = {}, 0
     for outcome in map_model(task, items, context, jobs=jobs, client=client):
         if not outcome.ok:
@@ -704,16 +703,17 @@ def _per_image(task, items, context, jobs, client):
             next_index += 1
 
 
-def _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views, placed, options, update):
+def _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views, placed, options, update,
+                           jobs=1, client=None):
     """Learn the start regression on the displaced `starts` of every training image, each on the coarsest
     level's view that a fit from that start sees (`views`: the views, or None to make them again on each
-    pass; `placed`: each view's ``(offset, f)``)."""
+    pass, on `jobs` processes or `client`; `placed`: each view's ``(offset, f)``)."""
     data = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
     view_scales = (levels[0].reference_scale, levels[-1].reference_scale)
     owners = [i for i, image_starts in enumerate(starts) for _ in image_starts]
     flat = [start for image_starts in starts for start in image_starts]
     if views is None:
-        views = _StartViews(grays, owners, flat, view_scales, data.mean, features)
+        views = _StartViews(grays, starts, (view_scales, data.mean, features), jobs, client)
     level_starts = [(start - offset + 0.5) * f - 0.5 for start, (offset, f) in zip(flat, placed)]
     truths = [(shapes[i] - offset + 0.5) * f - 0.5 for i, (offset, f) in zip(owners, placed)]
     return StartRegressor.train(data, views, level_starts, truths, int(options["n_stages"]), float(options["ridge"]),
@@ -726,19 +726,27 @@ HELD_VIEW_BYTES = 256 * 2 ** 20
 
 
 class _StartViews:
-    """The level view of each displaced start, made again on every pass rather than
-    held (past HELD_VIEW_BYTES): 20 starts of ~30 KB per image would hold ~0.5 GB for 800 images."""
+    """The level view of each displaced start, made again on every pass rather than held (past
+    HELD_VIEW_BYTES; 20 starts of ~30 KB per image would hold ~0.5 GB for 800 images), image by image
+    on `jobs` processes or `client` (as :meth:`AAM.train`'s other per-image work)."""
 
-    def __init__(self, grays, owners, starts, view_scales, mean, features):
-        self.grays, self.owners, self.starts = grays, owners, starts
-        self.args = (view_scales, mean, features)
+    def __init__(self, grays, starts, context, jobs=1, client=None):
+        self.grays, self.starts, self.context = grays, starts, context
+        self.jobs, self.client = jobs, client
 
     def __len__(self):
-        return len(self.starts)
+        return sum(len(image_starts) for image_starts in self.starts)
 
     def __iter__(self):
-        for i, start in zip(self.owners, self.starts):
-            yield _start_view(self.grays[i], start, *self.args)[0]
+        items = list(zip(self.grays, self.starts))
+        for views in _per_image(_start_views_of, items, self.context, self.jobs, self.client):
+            yield from views
+
+
+def _start_views_of(context, item):
+    """The views of one image's displaced starts (`context`: the view scales, the mean and the features)."""
+    gray, starts = item
+    return [_start_view(gray, start, *context)[0] for start in starts]
 
 
 def _start_view(gray, start, view_scales, mean, features):

@@ -1,6 +1,11 @@
 """AAM training time on IMM (persons 01-30, 180 images): this tree against its earlier ways, same run.
 
-Run: ``python benchmarks/train_speed.py [--rounds 1]``
+Run: ``python benchmarks/train_speed.py [--rounds 1]``, or
+``python benchmarks/train_speed.py --jobs 2 [--limit N] [--rounds 1]`` for ``AAM.train(jobs=2)`` against
+``jobs=1`` on the 300-W LFPW trainset (805 images), alternating in each round, with the machine's load
+(``os.getloadavg``) before and after each training and, before each round, its spare parallelism
+(``batch_fit.parallelism``: the work 2 busy processes do against 1 in the same time, the most
+``jobs=2`` can gain at that moment); the two models are checked to be the same, array for array.
 
 - *before*: BLAS on its default threads, the detector relation from
   ``best_match(detect_faces(...))`` (BlazeFace's two networks on every 640x480 image),
@@ -23,7 +28,8 @@ import numpy as np
 import aam
 import aam.boxes
 import aam.model
-from _common import evaluate, imm_split
+from _common import evaluate, imm_split, lfpw_split
+from batch_fit import parallelism
 from aam.detection import best_match, detect_faces
 
 
@@ -67,10 +73,39 @@ def same_model(a, b):
     return True
 
 
+def compare_jobs(jobs, rounds, limit):
+    """AAM.train on LFPW's trainset with `jobs` processes against one, alternating, same run."""
+    data = lfpw_split()[0]
+    images, shapes = data.images[:limit], data.shapes[:limit]
+    rows, models, spare = {1: [], jobs: []}, {}, []
+    for _ in range(rounds):
+        spare.append(parallelism())
+        for j in (1, jobs):
+            load = os.getloadavg()[0]
+            t0 = time.perf_counter()
+            models[j] = aam.AAM.train(images, shapes, contours=data.contours, jobs=j)
+            rows[j].append((time.perf_counter() - t0, load, os.getloadavg()[0]))
+    print(f"\nAAM.train on LFPW trainset ({len(images)} images), {rounds} round(s), jobs={jobs} against jobs=1; "
+          f"load average (1 min) before -> after each training\n")
+    print("| jobs | median time | times | load |")
+    print("| --- | --- | --- | --- |")
+    for j, r in rows.items():
+        print(f"| {j} | {np.median([t for t, _, _ in r]):.1f} s | {', '.join(f'{t:.1f}' for t, _, _ in r)} | "
+              f"{', '.join(f'{a:.1f} -> {b:.1f}' for _, a, b in r)} |")
+    t = {j: np.median([s for s, _, _ in r]) for j, r in rows.items()}
+    print(f"\njobs={jobs} / jobs=1 speed-up: {t[1] / t[jobs]:.2f}x; the machine's spare parallelism (2 busy "
+          f"processes / 1, before each round): {', '.join(f'{v:.2f}x' for v in spare)}; "
+          f"the same model: {same_model(models[1], models[jobs])}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=1)
+    parser.add_argument("--jobs", type=int, default=None, help="compare jobs=N against 1 on LFPW instead")
+    parser.add_argument("--limit", type=int, default=None, help="with --jobs: the first N LFPW images")
     args = parser.parse_args()
+    if args.jobs is not None:
+        return compare_jobs(args.jobs, args.rounds, args.limit)
     train_set, test, boxes = imm_split()
     ways = {"before": dict(old=True, threads_default=True), "one BLAS thread": dict(old=True),
             "now": dict(old=False)}
