@@ -301,7 +301,7 @@ class AAM:
         items = list(zip(images, shapes, sizes, starts))
         textures = [[] for _ in scales]
         found, placed = [], []
-        views, held_bytes = [], 0                # the views, while they fit in HELD_VIEW_BYTES (else made again)
+        views, held_bytes = [], 0                # the views, while they fit in HELD_VIEW_BYTES (the rest made again)
         for image_textures, box, image_views in _per_image(_training_work, items, context, jobs, client):
             for level_textures, t in zip(textures, image_textures):
                 level_textures.append(t)
@@ -309,10 +309,8 @@ class AAM:
             for view, offset, f in image_views:
                 placed.append((offset, f))
                 held_bytes += view.nbytes
-                if views is not None and held_bytes <= HELD_VIEW_BYTES:
+                if held_bytes <= HELD_VIEW_BYTES and len(views) == len(placed) - 1:
                     views.append(view)
-                else:
-                    views = None
             bar.update(len(scales) + len(image_views) + detector)
         levels = []
         for scale, warp, ref_pose, level_textures in zip(scales, warps, ref_poses, textures):
@@ -706,14 +704,14 @@ def _per_image(task, items, context, jobs, client):
 def _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views, placed, options, update,
                            jobs=1, client=None):
     """Learn the start regression on the displaced `starts` of every training image, each on the coarsest
-    level's view that a fit from that start sees (`views`: the views, or None to make them again on each
+    level's view that a fit from that start sees (`views`: the first views, the rest made again on each
     pass, on `jobs` processes or `client`; `placed`: each view's ``(offset, f)``)."""
     data = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
     view_scales = (levels[0].reference_scale, levels[-1].reference_scale)
     owners = [i for i, image_starts in enumerate(starts) for _ in image_starts]
     flat = [start for image_starts in starts for start in image_starts]
-    if views is None:
-        views = _StartViews(grays, starts, (view_scales, data.mean, features), jobs, client)
+    if len(views) < len(flat):
+        views = _StartViews(views, grays, starts, (view_scales, data.mean, features), jobs, client)
     level_starts = [(start - offset + 0.5) * f - 0.5 for start, (offset, f) in zip(flat, placed)]
     truths = [(shapes[i] - offset + 0.5) * f - 0.5 for i, (offset, f) in zip(owners, placed)]
     return StartRegressor.train(data, views, level_starts, truths, int(options["n_stages"]), float(options["ridge"]),
@@ -726,21 +724,26 @@ HELD_VIEW_BYTES = 256 * 2 ** 20
 
 
 class _StartViews:
-    """The level view of each displaced start, made again on every pass rather than held (past
-    HELD_VIEW_BYTES; 20 starts of ~30 KB per image would hold ~0.5 GB for 800 images), image by image
-    on `jobs` processes or `client` (as :meth:`AAM.train`'s other per-image work)."""
+    """The level view of each displaced start: the `held` ones first (up to HELD_VIEW_BYTES), the rest
+    made again on every pass rather than held (20 starts of ~30 KB per image would hold ~0.5 GB for 800
+    images), image by image on `jobs` processes or `client` (as :meth:`AAM.train`'s other per-image work)."""
 
-    def __init__(self, grays, starts, context, jobs=1, client=None):
-        self.grays, self.starts, self.context = grays, starts, context
+    def __init__(self, held, grays, starts, context, jobs=1, client=None):
+        self.held, self.grays, self.starts, self.context = held, grays, starts, context
         self.jobs, self.client = jobs, client
 
     def __len__(self):
         return sum(len(image_starts) for image_starts in self.starts)
 
     def __iter__(self):
-        items = list(zip(self.grays, self.starts))
-        for views in _per_image(_start_views_of, items, self.context, self.jobs, self.client):
-            yield from views
+        yield from self.held
+        first, skip = 0, len(self.held)        # the first image with a view not held, and its views held
+        while skip >= len(self.starts[first]):
+            skip -= len(self.starts[first])
+            first += 1
+        items = list(zip(self.grays[first:], self.starts[first:]))
+        for k, views in enumerate(_per_image(_start_views_of, items, self.context, self.jobs, self.client)):
+            yield from views[skip:] if k == 0 else views
 
 
 def _start_views_of(context, item):

@@ -41,10 +41,16 @@ def test_two_jobs_train_the_same_model(small, one_process, tmp_path):
     _same(one_process, _arrays(model, tmp_path / "m.npz"))
 
 
-def test_views_made_again_on_each_pass_give_the_same_model(small, one_process, tmp_path, monkeypatch):
+@pytest.mark.parametrize("held_bytes, jobs", [(0, 2), (300_000, 1), (300_000, 2)])
+def test_views_made_again_on_each_pass_give_the_same_model(small, one_process, tmp_path, monkeypatch, held_bytes,
+                                                           jobs):
     images, shapes = small
-    monkeypatch.setattr(aam.model, "HELD_VIEW_BYTES", 0)                # past the limit: _StartViews
-    model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, jobs=2)
+    monkeypatch.setattr(aam.model, "HELD_VIEW_BYTES", held_bytes)       # past the limit: _StartViews
+    made = []
+    iterate = aam.model._StartViews.__iter__
+    monkeypatch.setattr(aam.model._StartViews, "__iter__", lambda self: made.append(len(self.held)) or iterate(self))
+    model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, jobs=jobs)
+    assert made and 0 <= made[0] < 24 * 4 and (made[0] > 0) == (held_bytes > 0)   # none, or some views held
     _same(one_process, _arrays(model, tmp_path / "m.npz"))
 
 
