@@ -324,7 +324,7 @@ class AAM:
         regressor = None
         if options:
             regressor = _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views,
-                                               placed, options, bar.update, jobs, client)
+                                               placed, options, bar.update)
         detected = detector_relation(mean, images, shapes, found=found) if detector else None
         bar.close()
         meta = {
@@ -701,17 +701,16 @@ def _per_image(task, items, context, jobs, client):
             next_index += 1
 
 
-def _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views, placed, options, update,
-                           jobs=1, client=None):
+def _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views, placed, options, update):
     """Learn the start regression on the displaced `starts` of every training image, each on the coarsest
     level's view that a fit from that start sees (`views`: the first views, the rest made again on each
-    pass, on `jobs` processes or `client`; `placed`: each view's ``(offset, f)``)."""
+    pass; `placed`: each view's ``(offset, f)``)."""
     data = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
     view_scales = (levels[0].reference_scale, levels[-1].reference_scale)
     owners = [i for i, image_starts in enumerate(starts) for _ in image_starts]
     flat = [start for image_starts in starts for start in image_starts]
     if len(views) < len(flat):
-        views = _StartViews(views, grays, starts, (view_scales, data.mean, features), jobs, client)
+        views = _StartViews(views, grays, starts, (view_scales, data.mean, features))
     level_starts = [(start - offset + 0.5) * f - 0.5 for start, (offset, f) in zip(flat, placed)]
     truths = [(shapes[i] - offset + 0.5) * f - 0.5 for i, (offset, f) in zip(owners, placed)]
     return StartRegressor.train(data, views, level_starts, truths, int(options["n_stages"]), float(options["ridge"]),
@@ -726,11 +725,11 @@ HELD_VIEW_BYTES = 256 * 2 ** 20
 class _StartViews:
     """The level view of each displaced start: the `held` ones first (up to HELD_VIEW_BYTES), the rest
     made again on every pass rather than held (20 starts of ~30 KB per image would hold ~0.5 GB for 800
-    images), image by image on `jobs` processes or `client` (as :meth:`AAM.train`'s other per-image work)."""
+    images). Made here: on a pool, sending the views back costs more than making them (LFPW trainset,
+    half of its 16,100 views: 1.8 s here, 2.6 to 5.7 s on 2 processes)."""
 
-    def __init__(self, held, grays, starts, context, jobs=1, client=None):
+    def __init__(self, held, grays, starts, context):
         self.held, self.grays, self.starts, self.context = held, grays, starts, context
-        self.jobs, self.client = jobs, client
 
     def __len__(self):
         return sum(len(image_starts) for image_starts in self.starts)
@@ -741,8 +740,8 @@ class _StartViews:
         while skip >= len(self.starts[first]):
             skip -= len(self.starts[first])
             first += 1
-        items = list(zip(self.grays[first:], self.starts[first:]))
-        for k, views in enumerate(_per_image(_start_views_of, items, self.context, self.jobs, self.client)):
+        for k, item in enumerate(zip(self.grays[first:], self.starts[first:])):
+            views = _start_views_of(self.context, item)
             yield from views[skip:] if k == 0 else views
 
 
