@@ -296,22 +296,23 @@ class AAM:
         n_work = len(scales) * len(images) + (options["n_samples"] * (options["n_stages"] + 1) * len(images)
                                               if options else 0) + (len(images) if detector else 0)
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
-        context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses],
-                   (similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features, detector)
-        items = list(zip(images, shapes, sizes, starts))
+        context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses], features, detector)
+        items = list(zip(images, shapes, sizes))
         textures = [[] for _ in scales]
         found, placed = [], []
         views, held_bytes = [], 0                # the views, while they fit in HELD_VIEW_BYTES (the rest made again)
-        for image_textures, box, image_views in _per_image(_training_work, items, context, jobs, client):
+        view_context = ((similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features)
+        for i, (image_textures, box) in enumerate(_per_image(_training_work, items, context, jobs, client)):
             for level_textures, t in zip(textures, image_textures):
                 level_textures.append(t)
             found.append(box)
-            for view, offset, f in image_views:
+            # the views are made here, as the pool's work comes back: sent back, they would cost more
+            for view, offset, f in (_start_view(grays[i], start, *view_context) for start in starts[i]):
                 placed.append((offset, f))
                 held_bytes += view.nbytes
                 if held_bytes <= HELD_VIEW_BYTES and len(views) == len(placed) - 1:
                     views.append(view)
-            bar.update(len(scales) + len(image_views) + detector)
+            bar.update(len(scales) + len(starts[i]) + detector)
         levels = []
         for scale, warp, ref_pose, level_textures in zip(scales, warps, ref_poses, textures):
             texture = TextureModel.train(np.array(level_textures), n_modes=counts["n_texture_modes"],
@@ -673,15 +674,13 @@ def _displaced_starts(mean, shapes, relation, options):
 
 def _training_work(context, item):
     """One training image's work (the task :meth:`AAM.train` maps, see :func:`aam.batch.map_model`): its
-    texture on each level's frame, the detector's box of its face (or None), and the coarsest-level view
-    ``(view, offset, f)`` of each of its displaced starts."""
-    image, shape, size, starts = item
-    warps, texture_scales, view_scales, mean, features, detector = context
+    texture on each level's frame, and the detector's box of its face (or None)."""
+    image, shape, size = item
+    warps, texture_scales, features, detector = context
     gray = as_gray(image)
     textures = [_sample_texture(warp, gray, shape, scale / size, features)
                 for warp, scale in zip(warps, texture_scales)]
-    box = detect_face_of(image, bounding_box(shape)) if detector else None
-    return textures, box, [_start_view(gray, start, view_scales, mean, features) for start in starts]
+    return textures, detect_face_of(image, bounding_box(shape)) if detector else None
 
 
 def _per_image(task, items, context, jobs, client):
