@@ -680,7 +680,7 @@ def _training_work(context, item):
     gray = as_gray(image)
     textures = [_sample_texture(warp, gray, shape, scale / size, features)
                 for warp, scale in zip(warps, texture_scales)]
-    return textures, detect_face_of(image, bounding_box(shape)) if detector else None
+    return textures, detect_face_of(image, bounding_box(shape), detector=DEFAULT_DETECTOR) if detector else None
 
 
 def _per_image(task, items, context, jobs, client):

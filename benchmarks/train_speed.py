@@ -26,7 +26,6 @@ import time
 import numpy as np
 
 import aam
-import aam.boxes
 import aam.model
 from _common import evaluate, imm_split, lfpw_split
 from batch_fit import parallelism
@@ -38,9 +37,9 @@ def _old_detect_face_of(image, reference, *, detector):
 
 
 def train(data, old, threads_default=False):
-    saved = aam.boxes.detect_face_of, aam.model.HELD_VIEW_BYTES
-    if old:
-        aam.boxes.detect_face_of, aam.model.HELD_VIEW_BYTES = _old_detect_face_of, 0
+    saved = aam.model.detect_face_of, aam.model.HELD_VIEW_BYTES
+    if old:                                                   # AAM.train's per-image work calls aam.model's name
+        aam.model.detect_face_of, aam.model.HELD_VIEW_BYTES = _old_detect_face_of, 0
     unlimited = aam.AAM.train.__func__.__wrapped__           # AAM.train without its one BLAS thread
     try:
         t0 = time.perf_counter()
@@ -50,7 +49,7 @@ def train(data, old, threads_default=False):
             model = aam.AAM.train(data.images, data.shapes, contours=data.contours)
         return time.perf_counter() - t0, model
     finally:
-        aam.boxes.detect_face_of, aam.model.HELD_VIEW_BYTES = saved
+        aam.model.detect_face_of, aam.model.HELD_VIEW_BYTES = saved
 
 
 def same_model(a, b):
