@@ -42,15 +42,16 @@ from .fitting.result import FitResult
 from .fitting.views import fit_region, level_view
 from .geometry import as_similarity, fit_similarity, fitted_scale, similarity_scale
 from .landmarks.contours import validate_contours
-from .limits import MAX_ARRAY_VALUES, MAX_FRAME_PIXELS, MAX_LEVELS
+from .limits import MAX_FRAME_PIXELS, MAX_LEVELS
 from .model_file import write_model_file
 from .progress import progress as progress_bar
 from .shape_model import ShapeModel
-from .start_regression import MAX_STAGES, StartRegressor
-from .texture_model import TextureModel
+from .start_regression import MAX_SAMPLES, MAX_STAGES, StartRegressor
+from .texture_model import TextureAccumulator, TextureModel
 from .threads import on_one_blas_thread
+from .training_set import as_training_set
 from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
-                         as_number, as_points, as_positive, check_image, check_training_set)
+                         as_number, as_points, as_positive, check_image)
 from .warp import PiecewiseAffineWarp, triangulate
 from .warp.piecewise_affine import check_triangles
 
@@ -246,7 +247,9 @@ class AAM:
             vary beyond their pose (:data:`aam.pca.NO_VARIATION`): there is nothing to model.
         """
         start = time.perf_counter()
-        images, shapes = check_training_set(images, shapes, min_points=3)
+        data = as_training_set(images, shapes, min_points=3)
+        shapes = data.shapes
+        contours = data.contours if contours is None else contours
         n = len(shapes[0])
         scales = sorted(as_fraction(s, "scales") for s in as_list(scales, "scales"))
         if not 1 <= len(scales) <= MAX_LEVELS or len(set(scales)) != len(scales):
@@ -274,62 +277,65 @@ class AAM:
         mean = shape_model.mean
         tris = triangulate(mean) if tris is None else tris
         c_train = np.array([shape_model.project(s)[0] for s in shapes])
-
-        grays = [as_gray(im, name=f"images[{i}]") for i, im in enumerate(images)]
-        for i, (g, s) in enumerate(zip(grays, shapes)):
-            h, w = g.shape
-            if np.all((s[:, 0] < 0) | (s[:, 0] > w - 1) | (s[:, 1] < 0) | (s[:, 1] > h - 1)):
-                raise ShapeError(f"shapes[{i}]: all points lie outside images[{i}] ({w}x{h})")
         sizes = [_shape_scale(mean, s) for s in shapes]
 
         warps = [PiecewiseAffineWarp.from_shape(mean, n_pixels=frame_pixels * scale ** 2, triangles=tris)
                  for scale in scales]
-        if options:          # the regression's samples, each a coarsest-level texture, are held together
-            n_values = options["n_samples"] * len(images) * (warps[0].n_pixels * n_channels(features) + 1)
-            if n_values > MAX_ARRAY_VALUES:
-                raise ParameterError(f"start_regression: n_samples {options['n_samples']} x {len(images)} images of "
-                                     f"{warps[0].n_pixels} pixels is {n_values} values, more than {MAX_ARRAY_VALUES} "
-                                     f"(aam.limits.MAX_ARRAY_VALUES)")
         landmark_relation = box_relation(mean, shapes, [bounding_box(s) for s in shapes])
-        starts = _displaced_starts(mean, shapes, landmark_relation, options) if options else [[]] * len(images)
+        starts = _DisplacedStarts(mean, shapes, landmark_relation, options) if options else None
         ref_poses = [fit_similarity(mean, warp.reference_shape) for warp in warps]
-        n_work = len(scales) * len(images) + (options["n_samples"] * (options["n_stages"] + 1) * len(images)
-                                              if options else 0) + (len(images) if detector else 0)
+        texture_bytes = len(shapes) * sum(w.n_pixels for w in warps) * n_channels(features) * 8
+        held = texture_bytes <= HELD_TEXTURE_BYTES       # else the texture PCAs in batches, and a pass to project
+        n_samples, n_stages = (options["n_samples"], options["n_stages"]) if options else (0, 0)
+        n_work = (len(scales) * len(shapes) * (1 if held else 2) + n_samples * (n_stages + 1) * len(shapes)
+                  + (len(shapes) if detector else 0))
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
         context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses], features, detector)
-        items = list(zip(images, shapes, sizes))
-        textures = [[] for _ in scales]
-        found, placed = [], []
+        texture_options = {"n_modes": counts["n_texture_modes"], "variance": texture_variance,
+                           "max_modes": counts["max_texture_modes"]}
+        textures = [_LevelTextures(held, texture_options) for _ in scales]
+        found, placed = [], np.empty((len(shapes) * n_samples, 4))      # each view's offset and f
         views, held_bytes = [], 0                # the views, while they fit in HELD_VIEW_BYTES (the rest made again)
         view_context = ((similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features)
-        for i, (image_textures, box) in enumerate(_per_image(_training_work, items, context, jobs, client)):
+        start_lists = iter(starts) if options else None
+        for (i, image, _, _), (image_textures, box) in _per_image(_training_work, _items(data, sizes), context,
+                                                                 jobs, client):
             for level_textures, t in zip(textures, image_textures):
-                level_textures.append(t)
+                level_textures.add(t)
             found.append(box)
             # the views are made here, as the pool's work comes back: sent back, they would cost more
-            for view, offset, f in (_start_view(grays[i], start, *view_context) for start in starts[i]):
-                placed.append((offset, f))
+            image_starts = next(start_lists) if options else []
+            gray = as_gray(image, name=f"images[{i}]") if image_starts else None
+            for k, displaced in enumerate(image_starts, i * n_samples):
+                view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
                 held_bytes += view.nbytes
-                if held_bytes <= HELD_VIEW_BYTES and len(views) == len(placed) - 1:
+                if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
                     views.append(view)
-            bar.update(len(scales) + len(starts[i]) + detector)
+            bar.update(len(scales) + len(image_starts) + detector)
+        texture_models = [t.model() for t in textures]
+        if held:
+            b_trains = [np.array([m.project(t) for t in level.rows]) for m, level in zip(texture_models, textures)]
+        else:
+            b_trains = [[] for _ in scales]
+            projection = (warps, context[1], features, False)
+            for _, (image_textures, _) in _per_image(_training_work, _items(data, sizes), projection, jobs, client):
+                for b_train, model, t in zip(b_trains, texture_models, image_textures):
+                    b_train.append(model.project(t))
+                bar.update(len(scales))
+        del textures
         levels = []
-        for scale, warp, ref_pose, level_textures in zip(scales, warps, ref_poses, textures):
-            texture = TextureModel.train(np.array(level_textures), n_modes=counts["n_texture_modes"],
-                                         variance=texture_variance, max_modes=counts["max_texture_modes"])
-            b_train = np.array([texture.project(t) for t in level_textures])
-            appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
+        for scale, warp, ref_pose, texture, b_train in zip(scales, warps, ref_poses, texture_models, b_trains):
+            appearance = AppearanceModel.train(c_train, np.asarray(b_train), shape_model.sigmas, texture.sigmas,
                                                variance=appearance_variance)
             levels.append(AAMLevel(scale, warp, texture, appearance, ref_pose))
-        del textures
         regressor = None
         if options:
-            regressor = _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views,
+            regressor = _train_start_regressor(levels, shape_model, features, data, shapes, starts, views,
                                                placed, options, bar.update)
-        detected = detector_relation(mean, images, shapes, found=found) if detector else None
+        detected = detector_relation(mean, None, shapes, found=found) if detector else None
         bar.close()
         meta = {
-            "n_training_images": len(images),
+            "n_training_images": len(shapes),
             "training_seconds": round(time.perf_counter() - start, 3),
             "mean_training_scale": float(np.median(sizes)),
             "box_init": {"landmarks": landmark_relation,
@@ -646,6 +652,7 @@ def _start_options(value):
         if options[key] < 1:
             raise ParameterError(f"start_regression: {key} must be >= 1, got {options[key]!r}")
     as_count(options["n_stages"], "start_regression: n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
+    as_count(options["n_samples"], "start_regression: n_samples", 1, MAX_SAMPLES, "aam.start_regression.MAX_SAMPLES")
     options["n_shape"] = as_count(options["n_shape"], "start_regression: n_shape")
     for key in ("ridge", "perturbation", "rotation"):
         options[key] = as_number(options[key], f"start_regression: {key}", 0.0)
@@ -654,67 +661,126 @@ def _start_options(value):
     return options
 
 
-def _displaced_starts(mean, shapes, relation, options):
-    """For each training image, its ``n_samples`` displaced starts: the mean in a perturbed box, turned."""
-    rng = np.random.default_rng(options["seed"])
-    k, turn = float(options["perturbation"]), np.deg2rad(float(options["rotation"]))
-    starts = []
-    for truth in shapes:
-        image_starts = []
-        for _ in range(int(options["n_samples"])):
-            start = shape_in_box(mean, perturbed_box(truth, rng, 0.1 * k, 0.05 * k), relation)
-            if turn > 0:
-                a = rng.normal(0.0, turn)
-                centre = start.mean(axis=0)
-                start = (start - centre) @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + centre
-            image_starts.append(start)
-        starts.append(image_starts)
-    return starts
+class _DisplacedStarts:
+    """For each training image, its ``n_samples`` displaced starts (the mean in a perturbed box, turned),
+    the same on every pass: made as a pass needs them, never all held."""
+
+    def __init__(self, mean, shapes, relation, options):
+        self.mean, self.shapes, self.relation, self.options = mean, shapes, relation, options
+
+    def __iter__(self):
+        rng = np.random.default_rng(self.options["seed"])
+        k, turn = float(self.options["perturbation"]), np.deg2rad(float(self.options["rotation"]))
+        for truth in self.shapes:
+            image_starts = []
+            for _ in range(int(self.options["n_samples"])):
+                start = shape_in_box(self.mean, perturbed_box(truth, rng, 0.1 * k, 0.05 * k), self.relation)
+                if turn > 0:
+                    a = rng.normal(0.0, turn)
+                    centre = start.mean(axis=0)
+                    start = (start - centre) @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + centre
+                image_starts.append(start)
+            yield image_starts
+
+
+def _items(data, sizes):
+    """The per-image work's items ``(index, image, shape, size)``, each image read as the pass reaches it."""
+    return ((i, image, shape, size) for i, (image, shape, size) in enumerate(zip(data.images(), data.shapes, sizes)))
 
 
 def _training_work(context, item):
     """One training image's work (the task :meth:`AAM.train` maps, see :func:`aam.batch.map_model`): its
     texture on each level's frame, and the detector's box of its face (or None)."""
-    image, shape, size = item
+    i, image, shape, size = item
     warps, texture_scales, features, detector = context
-    gray = as_gray(image)
+    gray = as_gray(image, name=f"images[{i}]")
+    h, w = gray.shape
+    if np.all((shape[:, 0] < 0) | (shape[:, 0] > w - 1) | (shape[:, 1] < 0) | (shape[:, 1] > h - 1)):
+        raise ShapeError(f"shapes[{i}]: all points lie outside images[{i}] ({w}x{h})")
     textures = [_sample_texture(warp, gray, shape, scale / size, features)
                 for warp, scale in zip(warps, texture_scales)]
     return textures, detect_face_of(image, bounding_box(shape), detector=DEFAULT_DETECTOR) if detector else None
 
 
+class _LevelTextures:
+    """One level's training textures: held, for the exact PCA, when every level's fit in
+    :data:`HELD_TEXTURE_BYTES`; else taken :data:`TEXTURE_BATCH` at a time into an incremental one."""
+
+    def __init__(self, held, options):
+        self.held, self.options, self.rows = held, options, []
+        self.online = None if held else TextureAccumulator(**options)
+
+    def add(self, texture):
+        self.rows.append(texture)
+        if not self.held and len(self.rows) == TEXTURE_BATCH:
+            self.online.add(np.array(self.rows))
+            self.rows = []
+
+    def model(self):
+        if self.held:
+            return TextureModel.train(np.array(self.rows), **self.options)
+        if self.rows:
+            self.online.add(np.array(self.rows))
+            self.rows = []
+        return self.online.model()
+
+
 def _per_image(task, items, context, jobs, client):
-    """``task(context, item)`` of each item, in order: here (its errors raised as they are) when `jobs` is 1,
-    else on :func:`aam.batch.map_model`'s pool or `client`, an item's error then raised naming its image."""
+    """``(item, task(context, item))`` of each item, in order: here (its errors raised as they are) when `jobs`
+    is 1, else on :func:`aam.batch.map_model`'s pool or `client`, an item's error then raised naming its image."""
     if jobs == 1 and client is None:
-        yield from (task(context, item) for item in items)
+        yield from ((item, task(context, item)) for item in items)
         return
     from .batch import map_model            # aam.batch loads models: imported here, not with this module
     pending, next_index = {}, 0
     for outcome in map_model(task, items, context, jobs=jobs, client=client):
         if not outcome.ok:
             raise AAMError(f"images[{outcome.index}]: {outcome.error}")
-        pending[outcome.index] = outcome.value
+        pending[outcome.index] = (outcome.item, outcome.value)
         while next_index in pending:
             yield pending.pop(next_index)
             next_index += 1
 
 
-def _train_start_regressor(levels, shape_model, features, grays, shapes, starts, views, placed, options, update):
+def _train_start_regressor(levels, shape_model, features, data, shapes, starts, views, placed, options, update):
     """Learn the start regression on the displaced `starts` of every training image, each on the coarsest
     level's view that a fit from that start sees (`views`: the first views, the rest made again on each
-    pass; `placed`: each view's ``(offset, f)``)."""
-    data = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
+    pass from `data`'s images; `placed`: each view's offset and f, ``(S, 4)``)."""
+    level = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
     view_scales = (levels[0].reference_scale, levels[-1].reference_scale)
-    owners = [i for i, image_starts in enumerate(starts) for _ in image_starts]
-    flat = [start for image_starts in starts for start in image_starts]
-    if len(views) < len(flat):
-        views = _StartViews(views, grays, starts, (view_scales, data.mean, features))
-    level_starts = [(start - offset + 0.5) * f - 0.5 for start, (offset, f) in zip(flat, placed)]
-    truths = [(shapes[i] - offset + 0.5) * f - 0.5 for i, (offset, f) in zip(owners, placed)]
-    return StartRegressor.train(data, views, level_starts, truths, int(options["n_stages"]), float(options["ridge"]),
+    if len(views) < len(placed):
+        views = _StartViews(views, data, starts, (view_scales, level.mean, features))
+    level_starts = _InViews(starts, placed)
+    truths = _InViews([[truth] * int(options["n_samples"]) for truth in shapes], placed)   # (the same arrays)
+    return StartRegressor.train(level, views, level_starts, truths, int(options["n_stages"]), float(options["ridge"]),
                                 update)
 
+
+class _InViews:
+    """Each displaced start's points (its start, or its truth; `per_image`: a list of them per image,
+    re-iterable) in its view's coordinates (`placed`: each view's offset and f, ``(S, 4)``), made as they
+    are read."""
+
+    def __init__(self, per_image, placed):
+        self.per_image, self.placed = per_image, placed
+
+    def __len__(self):
+        return len(self.placed)
+
+    def __iter__(self):
+        k = 0
+        for points in self.per_image:
+            placed = self.placed[k:k + len(points), None]
+            k += len(points)
+            yield from (np.asarray(points) - placed[..., :2] + 0.5) * placed[..., 2:] - 0.5
+
+
+#: The training textures of every level are held (and their PCAs exact) up to this many bytes; past it, they
+#: go :data:`TEXTURE_BATCH` at a time into incremental PCAs (:class:`aam.incremental_pca.IncrementalPCA`) and
+#: are made again to be projected. LFPW's 805 trainset images take 40 MB.
+HELD_TEXTURE_BYTES = 128 * 2 ** 20
+#: Textures per batch of the incremental PCAs.
+TEXTURE_BATCH = 256
 
 #: The start regression holds its displaced starts' views (each pass of its training reads them all) up to
 #: this many bytes, and makes them again on every pass past it: the IMM training set's 3,600 take 105 MB.
@@ -723,25 +789,26 @@ HELD_VIEW_BYTES = 256 * 2 ** 20
 
 class _StartViews:
     """The level view of each displaced start: the `held` ones first (up to HELD_VIEW_BYTES), the rest
-    made again on every pass rather than held (20 starts of ~30 KB per image would hold ~0.5 GB for 800
-    images). Made here: on a pool, sending the views back costs more than making them (LFPW trainset,
-    half of its 16,100 views: 1.8 s here, 2.6 to 5.7 s on 2 processes)."""
+    made again on every pass from `data`'s images rather than held (20 starts of ~30 KB per image would
+    hold ~0.5 GB for 800 images). Made here: on a pool, sending the views back costs more than making
+    them (LFPW trainset, half of its 16,100 views: 1.8 s here, 2.6 to 5.7 s on 2 processes)."""
 
-    def __init__(self, held, grays, starts, context):
-        self.held, self.grays, self.starts, self.context = held, grays, starts, context
+    def __init__(self, held, data, starts, context):
+        self.held, self.data, self.starts, self.context = held, data, starts, context
 
     def __len__(self):
-        return sum(len(image_starts) for image_starts in self.starts)
+        return len(self.data) * int(self.starts.options["n_samples"])
 
     def __iter__(self):
         yield from self.held
-        first, skip = 0, len(self.held)        # the first image with a view not held, and its views held
-        while skip >= len(self.starts[first]):
-            skip -= len(self.starts[first])
-            first += 1
-        for k, item in enumerate(zip(self.grays[first:], self.starts[first:])):
-            views = _start_views_of(self.context, item)
-            yield from views[skip:] if k == 0 else views
+        skip = len(self.held)                  # views held, from the first images on
+        for image, image_starts in zip(self.data.images(), self.starts):
+            if skip >= len(image_starts):
+                skip -= len(image_starts)
+                continue
+            views = _start_views_of(self.context, (as_gray(image), image_starts[skip:]))
+            skip = 0
+            yield from views
 
 
 def _start_views_of(context, item):

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from .errors import ParameterError, ParameterTypeError, ShapeError
 from .validation import as_count, as_fraction, as_number
 
-__all__ = ["PCA", "NO_VARIATION"]
+__all__ = ["PCA", "NO_VARIATION", "modes_kept"]
 
 #: Samples whose RMS deviation from their mean is at most this fraction of their RMS size do not
 #: vary: what is left is float rounding (identical shapes aligned by Procrustes differ by ~1e-16),
@@ -139,11 +139,8 @@ class PCA:
         _, s, vt = np.linalg.svd(centred, full_matrices=False)
         var = s ** 2 / (len(data) - 1)
         total = var.sum()
-        keep = int(np.sum(var > min_variance * total))
-        if n_modes is None:
-            ratio = np.cumsum(var) / total
-            n_modes = int(np.searchsorted(ratio, variance - 1e-12) + 1)
-        n_modes = int(min(n_modes, keep, max_modes if max_modes is not None else keep))
+        n_modes = modes_kept(var, total, n_modes=n_modes, variance=variance, min_variance=min_variance,
+                             max_modes=max_modes)
         return cls(mean, vt[:n_modes], var[:n_modes], total, name)
 
     @property
@@ -210,3 +207,19 @@ class PCA:
                        arrays[f"{prefix}variances"], arrays[f"{prefix}total_variance"], name)
         except KeyError as exc:
             raise ParameterError(f"{name}: missing array {exc}") from None
+
+
+def modes_kept(variances: np.ndarray, total: float, *, n_modes: int | None = None, variance: float = 0.98,
+               min_variance: float = 1e-12, max_modes: int | None = None) -> int:
+    """How many of the leading `variances` (decreasing) :meth:`PCA.fit` keeps, of a `total` variance:
+    `n_modes`, else the fewest explaining `variance` of the total; never one of a relative variance
+    at most `min_variance`, never more than `max_modes`.
+
+    >>> modes_kept(np.array([6.0, 3.0, 1.0]), 10.0, variance=0.9)
+    2
+    """
+    keep = int(np.sum(variances > min_variance * total))
+    if n_modes is None:
+        ratio = np.cumsum(variances) / total
+        n_modes = int(np.searchsorted(ratio, variance - 1e-12) + 1)
+    return int(min(n_modes, keep, max_modes if max_modes is not None else keep))

@@ -25,12 +25,16 @@ import numpy as np
 from .errors import ModelFileError, ParameterError
 from .geometry import apply_similarities, invert_similarities
 from .shape_model import similarity_basis
-from .start_regression_loops import regress_start
-from .texture_model import normalise_rows
+from .start_regression_loops import regress_start, stage_features
 from .validation import as_count, as_number
-from .warp.sampling import sample_texture
 
-__all__ = ["StartRegressor", "RegressionForm", "regress_start", "MAX_STAGES"]
+__all__ = ["StartRegressor", "RegressionForm", "regress_start", "MAX_STAGES", "MAX_SAMPLES"]
+
+#: Displaced starts per training image, at the most (the defaults use 20): past it, a typo, not a plan.
+MAX_SAMPLES = 10_000
+
+#: Starts whose features :meth:`StartRegressor.train` holds at once (2.5 MB on the default coarse level).
+BATCH = 512
 
 #: Stages of a cascade (training and a model file): each is a pass over every displaced start, and
 #: the defaults use 3; past this many, a typo, not a plan.
@@ -97,44 +101,55 @@ class StartRegressor:
     def train(cls, data, views, starts, truths, n_stages: int = 3, ridge: float = 1.0, progress=None) -> StartRegressor:
         """Learn the cascade from displaced starts on training images.
 
+        Each stage is one pass over the starts, :data:`BATCH` at a time: the previous stage moves them
+        (as :meth:`refine` will), the features where they arrive are added into the normal equations,
+        and the stage is their solution. Nothing of size S is held but the starts' coordinates.
+
         Parameters
         ----------
         data : aam.fitting.algorithms.LevelData
             The coarsest level (frame, mean texture, shape projection).
-        views : sequence of ndarray
-            The feature image each start is fitted on (as the fitter crops it).
-        starts, truths : (S, N, 2) array_like
-            Each start and its ground truth, in the coordinates of its view.
+        views : sequence or re-iterable of ndarray
+            The feature image each start is fitted on (as the fitter crops it), read once a stage.
+        starts, truths : (S, N, 2) array_like, or sequences of S (N, 2) arrays
+            Each start and its ground truth, in the coordinates of its view; `truths` read once a stage.
         n_stages : int
         ridge : float
             Ridge penalty, relative to the mean squared feature times the
             number of samples.
         progress : callable, optional
-            Called with the number of samples done after each sample's features.
+            Called with the number of samples done after each batch's features.
         """
         n_stages = as_count(n_stages, "n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
         ridge = as_number(ridge, "ridge", 0.0)
-        c, pose = data.project_shape(np.asarray(starts, dtype=np.float64), np.zeros((len(starts), data.n_shape)))
-        truths = np.asarray(truths, dtype=np.float64)
-        stages = []
+        n = len(starts)
+        if not (len(truths) == n and n > 0):
+            raise ParameterError(f"starts, truths: expected as many of each (and some), got {n} and {len(truths)}")
+        c, pose = np.zeros((n, data.n_shape)), np.zeros((n, 4))
+        for a, block in _batches(starts, n):
+            c[a:a + len(block)], pose[a:a + len(block)] = data.project_shape(block, c[a:a + len(block)])
+        stages, dim = [], data.template.size + 1
+        rows = np.empty((min(n, BATCH), dim), np.float32)
         for _ in range(n_stages):
-            shapes = data.shape_of(c, pose)
-            X = np.empty((len(shapes), data.template.size + 1), np.float32)
-            for k, (view, s) in enumerate(zip(views, shapes)):
-                X[k, :-1] = _features(data, view, s)
+            form = cls(stages[-1:], data.n_shape).compiled_form(data) if stages else cls.no_regression(data)
+            gram, xty, squares = np.zeros((dim, dim)), np.zeros((dim, data.mean_flat.size)), 0.0
+            view_batches = _batches(views, n, as_arrays=False)
+            for (a, block), (_, batch_views) in zip(_batches(truths, n), view_batches):
+                b = a + len(block)
+                x = rows[:len(block)]
+                stage_features([_as_view(v) for v in batch_views], data.warp.pixel_vertices, data.warp.barycentric,
+                               data.template, form.stages, form.basis, form.geometry, c[a:b], pose[a:b], x)
+                local = _instances(data, c[a:b])
+                y = (apply_similarities(block, invert_similarities(pose[a:b])) - local).reshape(len(block), -1)
+                x64 = x.astype(np.float64)
+                gram += x64.T @ x64
+                xty += x64.T @ y
+                squares += float(np.einsum("ij,ij->", x64[:, :-1], x64[:, :-1]))
                 if progress is not None:
-                    progress(1)
-            X[:, -1] = 1.0
-            local = _instances(data, c)
-            Y = (apply_similarities(truths, invert_similarities(pose)) - local).reshape(len(local), -1)
-            X64 = X.astype(np.float64)
-            gram = X64.T @ X64
-            penalty = ridge * len(X) * float(np.mean(X64[:, :-1] ** 2))
-            gram[np.arange(len(gram) - 1), np.arange(len(gram) - 1)] += penalty
-            R = np.linalg.solve(gram, X64.T @ Y)
-            stages.append(R)
-            moved = (local.reshape(len(local), -1) + X64 @ R).reshape(local.shape)
-            c, pose = data.project_shape(apply_similarities(moved, pose), c)
+                    progress(len(block))
+            penalty = ridge * squares / (dim - 1)          # ridge x S x the mean squared feature
+            gram[np.arange(dim - 1), np.arange(dim - 1)] += penalty
+            stages.append(np.linalg.solve(gram, xty))
         return cls(stages, data.n_shape)
 
     def refine(self, data, view: np.ndarray, shape: np.ndarray, form: RegressionForm | None = None) -> np.ndarray:
@@ -196,16 +211,6 @@ class StartRegressor:
         return cls(stages, n_shape)
 
 
-def _features(data, view, shape):
-    """The normalised texture at `shape` less the mean texture (float32, (D,))."""
-    view = view if view.ndim == 3 else view[:, :, None]
-    raw = np.empty((1, data.template.size), np.float32)
-    sample_texture(np.ascontiguousarray(view, dtype=np.float32), data.warp.pixel_vertices, data.warp.barycentric,
-                   shape, raw[0])
-    normalise_rows(raw, raw)
-    return raw[0] - data.template
-
-
 def _kept_directions(data):
     """Orthonormal ``(2N, r)`` basis of the model-frame displacements a stage's projection keeps
     (to first order): the mean's similarity motions, the shape modes, and the modes turned by
@@ -221,3 +226,19 @@ def _kept_directions(data):
 def _instances(data, c):
     """Model-frame shapes ``(K, N, 2)`` of coordinates `c`."""
     return (data.mean_flat + c @ data.scaled_modes).reshape(len(c), -1, 2)
+
+
+def _batches(items, n, as_arrays=True):
+    """``(first index, block)`` of consecutive :data:`BATCH` items of `items` (n of them): a float64
+    ``(B, N, 2)`` array each when `as_arrays`, else a list."""
+    iterator = iter(items)
+    for a in range(0, n, BATCH):
+        block = [item for _, item in zip(range(min(BATCH, n - a)), iterator)]
+        if len(block) < min(BATCH, n - a):
+            raise ParameterError(f"views, starts, truths: {a + len(block)} given, {n} expected")
+        yield a, (np.asarray(block, dtype=np.float64) if as_arrays else block)
+
+
+def _as_view(view):
+    """A view as the compiled loops read it: float32 ``(H, W, C)``, C-contiguous."""
+    return np.ascontiguousarray(view if view.ndim == 3 else view[:, :, None], dtype=np.float32)

@@ -104,3 +104,46 @@ def regress_start(const float[:, :, ::1] view, const int64_t[:, ::1] vertices, c
     with nogil:
         c_regress_start(view, vertices, weights, template, stages, basis, mean_flat, scaled_modes, unscaled_modes,
                         c, pose, shape, raw, c_new)
+
+
+def stage_features(list views, const int64_t[:, ::1] vertices, const double[:, ::1] weights,
+                   const float[::1] template, const float[:, :, ::1] stages, const double[:, ::1] basis, geometry,
+                   double[:, ::1] c, double[:, ::1] pose, float[:, ::1] out):
+    """For each of K starts: `stages` applied (as :func:`regress_start`; none for a ``(0, D + 1, r)``
+    array), then its features where it arrived, the training data of the next stage.
+
+    Parameters
+    ----------
+    views : list of K (H, W, C) float32 arrays
+        Each start's view, C-contiguous.
+    vertices, weights, template, stages, basis, geometry
+        As :func:`regress_start`.
+    c, pose : (K, n), (K, 4) float64, updated in place
+    out : (K, D + 1) float32, output
+        Row ``k``: the normalised texture at start ``k``'s shape less `template`, then 1.
+
+    All arrays C-contiguous.
+    """
+    cdef const double[::1] mean_flat = geometry[0]
+    cdef const double[:, ::1] scaled_modes = geometry[1]
+    cdef const double[:, ::1] unscaled_modes = geometry[2]
+    cdef Py_ssize_t dim = template.shape[0], k, i
+    cdef double[:, :, ::1] shape = np.empty((1, mean_flat.shape[0] // 2, 2))
+    cdef float[:, ::1] raw = np.empty((1, dim), np.float32)
+    cdef double[:, ::1] c_new = np.empty((1, c.shape[1]))
+    cdef const float[:, :, ::1] view
+    if len(views) != c.shape[0] or pose.shape[0] != c.shape[0] or out.shape[0] != c.shape[0] \
+            or out.shape[1] != dim + 1:
+        raise ValueError("stage_features: views, c, pose and out disagree in length or width")
+    for k in range(c.shape[0]):
+        view = views[k]
+        with nogil:
+            if stages.shape[0] > 0:
+                c_regress_start(view, vertices, weights, template, stages, basis, mean_flat, scaled_modes,
+                                unscaled_modes, c[k:k + 1], pose[k:k + 1], shape, raw, c_new)
+            c_shapes_of(c[k:k + 1], pose[k:k + 1], mean_flat, scaled_modes, shape)
+            c_sample_texture(view, vertices, weights, shape[0], raw[0])
+            c_normalise_rows(raw, raw)
+            for i in range(dim):
+                out[k, i] = raw[0, i] - template[i]
+            out[k, dim] = 1.0

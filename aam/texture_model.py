@@ -7,15 +7,18 @@ lighting. Then ``t(b) = t_mean + sum_k b_k tau_k a_k`` with `b` in sigma units.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import ParameterError, ParameterTypeError, ShapeError
+from .incremental_pca import IncrementalPCA
 from .pca import PCA
 from .texture_model_loops import normalise_rows
 from .validation import as_count, as_list
 
-__all__ = ["TextureModel", "normalise_texture", "normalise_textures", "normalise_rows"]
+__all__ = ["TextureModel", "TextureAccumulator", "normalise_texture", "normalise_textures", "normalise_rows"]
 
 
 def normalise_texture(texture: ArrayLike) -> tuple[np.ndarray, tuple[float, float]]:
@@ -93,22 +96,32 @@ class TextureModel:
             variance over hundreds of modes; fitters use far fewer). The
             modes are stored as float32.
         """
-        try:
-            textures = np.asarray(textures, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ShapeError("textures: not a numeric array") from None
-        if textures.ndim not in (2, 3) or len(textures) < 2:
+        textures = _as_textures(textures)
+        if len(textures) < 2:
             raise ShapeError(f"textures: need at least 2 textures, got shape {textures.shape}")
-        stats = []
-        rows = []
-        for t in textures:
-            n, ms = normalise_texture(t)
-            rows.append(n.ravel())
-            stats.append(ms)
-        pca = PCA.fit(np.array(rows), n_modes=n_modes, variance=variance, max_modes=max_modes,
-                      name="textures (normalised)")
+        rows, stats = _normalised_rows(textures)
+        pca = PCA.fit(rows, n_modes=n_modes, variance=variance, max_modes=max_modes, name="textures (normalised)")
         pca.components = pca.components.astype(np.float32)
-        return cls(pca, textures.shape[1:], np.mean(stats, axis=0))
+        return cls(pca, textures.shape[1:], stats.mean(axis=0))
+
+    @classmethod
+    def train_batches(cls, batches: Iterable[ArrayLike], *, n_modes: int | None = None, variance: float = 0.98,
+                      max_modes: int | None = 150) -> TextureModel:
+        """Learn the model from raw textures that come in batches (each ``(B, P)`` or ``(B, P, C)``),
+        never all held: :class:`~aam.incremental_pca.IncrementalPCA`, carrying twice the modes kept
+        (`n_modes`, else `max_modes`, else 250; :class:`TextureAccumulator`). The options are those of :meth:`train`.
+
+        >>> rng = np.random.default_rng(0)
+        >>> textures = rng.normal(size=(40, 1)) * rng.normal(size=50) + rng.normal(size=(40, 50))
+        >>> online = TextureModel.train_batches(np.split(textures, 4), max_modes=5)
+        >>> exact = TextureModel.train(textures, max_modes=5)
+        >>> bool(np.abs(np.abs(online.modes[0] @ exact.modes[0]) - 1) < 1e-4)
+        True
+        """
+        accumulator = TextureAccumulator(n_modes=n_modes, variance=variance, max_modes=max_modes)
+        for batch in batches:
+            accumulator.add(batch)
+        return accumulator.model()
 
     @property
     def n_modes(self) -> int:
@@ -192,3 +205,55 @@ class TextureModel:
         if f"{prefix}intensity" not in arrays:
             raise ParameterError(f"{prefix.rstrip('_')}: missing array '{prefix}intensity'")
         return cls(PCA.from_arrays(arrays, prefix), texture_shape, arrays[f"{prefix}intensity"])
+
+
+class TextureAccumulator:
+    """A :class:`TextureModel` learnt batch by batch, for a caller that makes its textures in a loop of its
+    own (:meth:`TextureModel.train_batches` is the loop over an iterable): :meth:`add`, then :meth:`model`.
+    The options are :meth:`TextureModel.train`'s."""
+
+    def __init__(self, *, n_modes: int | None = None, variance: float = 0.98, max_modes: int | None = 150):
+        self.options = {"n_modes": n_modes, "variance": variance, "max_modes": max_modes}
+        self.online = IncrementalPCA(2 * (n_modes or max_modes or 250), name="textures (normalised)")
+        self.texture_shape, self.stats = None, []
+
+    def add(self, batch: ArrayLike) -> None:
+        """Take in a ``(B, P)`` or ``(B, P, C)`` batch of raw textures."""
+        batch = _as_textures(batch)
+        if self.texture_shape is None:
+            self.texture_shape = batch.shape[1:]
+        elif batch.shape[1:] != self.texture_shape:
+            raise ShapeError(f"textures: a batch of shape {batch.shape}; the first was of {self.texture_shape}")
+        rows, stats = _normalised_rows(batch)
+        self.online.add(rows)
+        self.stats.append(stats)
+
+    def model(self) -> TextureModel:
+        """The model of the textures added."""
+        if self.texture_shape is None:
+            raise ShapeError("textures: no batch")
+        pca = self.online.pca(**self.options)
+        pca.components = pca.components.astype(np.float32)
+        return TextureModel(pca, self.texture_shape, np.concatenate(self.stats).mean(axis=0))
+
+
+def _as_textures(textures):
+    """`textures` as a float64 ``(M, P)`` or ``(M, P, C)`` array, or `ShapeError`."""
+    try:
+        textures = np.asarray(textures, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ShapeError("textures: not a numeric array") from None
+    if textures.ndim not in (2, 3) or len(textures) == 0:
+        raise ShapeError(f"textures: expected (M, P) or (M, P, C) textures, got shape {textures.shape}")
+    return textures
+
+
+def _normalised_rows(textures):
+    """Each texture normalised (:func:`normalise_texture`) as a row of an ``(M, D)`` array, and each one's
+    ``(mean, std)`` as a row of an ``(M, 2)`` one."""
+    rows = np.empty((len(textures), textures[0].size))
+    stats = np.empty((len(textures), 2))
+    for i, t in enumerate(textures):
+        n, stats[i] = normalise_texture(t)
+        rows[i] = n.ravel()
+    return rows, stats

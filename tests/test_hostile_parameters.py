@@ -240,7 +240,7 @@ def test_shape_from_box(model, asm):
     ({"detector": "no"}, ParameterTypeError, "detector"),
     ({"progress": 1}, ParameterTypeError, "progress"),
     ({"start_regression": "yes"}, ParameterTypeError, "start_regression"),
-    ({"start_regression": {"n_samples": 10 ** 6}}, ParameterError, "MAX_ARRAY_VALUES"),
+    ({"start_regression": {"n_samples": 10 ** 6}}, ParameterError, "MAX_SAMPLES"),
     ({"start_regression": {"n_stages": 10 ** 6}}, ParameterError, "MAX_STAGES"),
     ({"start_regression": {"seed": "x"}}, ParameterTypeError, "seed"),
     ({"start_regression": {"ridge": True}}, ParameterTypeError, "ridge"),
