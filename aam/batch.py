@@ -157,6 +157,7 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
         ``task(model, item) -> value``; for a pool or a cluster a module-level function (or a
         ``functools.partial`` of one), and the items and values picklable.
     items : iterable
+        Read as the work goes: a pool or a cluster holds :data:`IN_FLIGHT` per worker at once.
     model : aam.AAM, aam.ASM, str or path-like
         The model, or its file (or bundled name), which a pool's workers then load themselves
         (or any picklable object the task takes). Sent to each worker once.
@@ -176,22 +177,28 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
         ``index`` (position in `items`), ``item``, ``value`` (the task's) or ``error`` (one
         line; the task raised, or its worker died).
     """
-    items = list(items)
     jobs = n_jobs(jobs)
     progress = as_bool(progress, "progress")
     if not callable(task):
         raise ParameterTypeError(f"task: expected a callable, got {type(task).__name__}")
+    try:
+        total = len(items)
+    except TypeError:                          # a generator: read as the work goes, never all held
+        total = None
     if isinstance(model, (str, os.PathLike)):
         how, payload = "file", os.fspath(model)
     else:                                      # a model, or what else the task takes (AAM.train's frames)
         how, payload = "object", model
+    pending = {}                               # the items in flight, by index
+    numbered = _numbered(items, pending)
     if client is not None:
-        runs = _on_dask(client, task, items, load_model(payload) if how == "file" else payload)
-    elif jobs == 1 or len(items) <= 1:
-        runs = _here(task, items, load_model(payload) if how == "file" else payload)
+        runs = _on_dask(client, task, numbered, load_model(payload) if how == "file" else payload, jobs)
+    elif jobs == 1 or (total is not None and total <= 1):
+        runs = _here(task, numbered, load_model(payload) if how == "file" else payload)
     else:
-        runs = _on_pool(task, items, how, payload if how == "file" else pickle.dumps(payload), jobs)
-    bar = progress_bar(total=len(items), desc=desc, enabled=progress, unit=unit)
+        runs = _on_pool(task, numbered, how, payload if how == "file" else pickle.dumps(payload),
+                        jobs if total is None else min(jobs, total))
+    bar = progress_bar(total=total, desc=desc, enabled=progress, unit=unit)
     failed = 0
     try:
         for index, value, error in runs:
@@ -199,53 +206,94 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
             bar.update(1)
             if failed:
                 bar.set_postfix(failed=failed, refresh=False)
-            yield Outcome(index, items[index], value, error)
+            yield Outcome(index, pending.pop(index), value, error)
     finally:
         runs.close()
         bar.close()
 
 
-def _here(task, items, model):
+_DIED = "the worker process died (killed, or out of memory)"
+
+#: Items a pool or a cluster holds at once per worker (sent, running or done and not yet taken): the
+#: batch's items are read as the work goes (a generator of images is never all in memory).
+IN_FLIGHT = 4
+
+
+def _numbered(items, pending):
+    """``(index, item)`` of each item, each kept in `pending` until its outcome is yielded."""
     for index, item in enumerate(items):
+        pending[index] = item
+        yield index, item
+
+
+def _here(task, numbered, model):
+    for index, item in numbered:
         yield _call(task, model, index, item)
 
 
-def _on_pool(task, items, how, payload, jobs):
-    pool = cf.ProcessPoolExecutor(max_workers=min(jobs, len(items)), mp_context=_pool_context(),
+def _on_pool(task, numbered, how, payload, jobs):
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=_pool_context(),
                                   initializer=_init_worker, initargs=(how, payload))
     futures = {}
     try:
-        futures = {pool.submit(_call_in_worker, task, index, item): index for index, item in enumerate(items)}
-        for future in cf.as_completed(futures):
+        for index, item in numbered:
             try:
-                yield future.result()
+                futures[pool.submit(_call_in_worker, task, index, item)] = index
             except cf.process.BrokenProcessPool:
-                yield futures[future], None, "the worker process died (killed, or out of memory)"
+                yield index, None, _DIED
+                continue
+            while len(futures) >= IN_FLIGHT * jobs:
+                yield from _finished(futures, cf.FIRST_COMPLETED)
+        while futures:
+            yield from _finished(futures, cf.ALL_COMPLETED)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _on_dask(client, task, items, model):
+def _finished(futures, when):
+    """The outcomes of the futures done (once some are, or all when `when` says so), taken from `futures`."""
+    done, _ = cf.wait(futures, return_when=when)
+    for future in done:
+        index = futures.pop(future)
+        try:
+            yield future.result()
+        except cf.process.BrokenProcessPool:
+            yield index, None, _DIED
+
+
+def _on_dask(client, task, numbered, model, jobs):
     try:
         from distributed import as_completed
     except ImportError:
         raise ParameterError("client: needs dask.distributed (pip install 'aam[distributed]')") from None
     shared = client.scatter(model, broadcast=True)
-    futures = [client.submit(_call, task, shared, index, item, pure=False) for index, item in enumerate(items)]
-    index_of = {future.key: index for index, future in enumerate(futures)}
+    limit = IN_FLIGHT * max(1, sum(client.nthreads().values()))
+    index_of, live, futures = {}, {}, as_completed()
     try:
-        for future in as_completed(futures):
-            if future.status == "finished":
-                yield future.result()
-            else:                              # a worker died too often on it, or the task was lost
-                try:
-                    error = _describe(future.exception())
-                except BaseException as exc:   # cancelled
-                    error = _describe(exc)
-                yield index_of[future.key], None, error
-            future.release()
+        for index, item in numbered:
+            future = client.submit(_call, task, shared, index, item, pure=False)
+            index_of[future.key], live[future.key] = index, future
+            futures.add(future)
+            while futures.count() >= limit:
+                yield _dask_outcome(live.pop(next(futures).key), index_of)
+        for future in futures:
+            yield _dask_outcome(live.pop(future.key), index_of)
     finally:
-        client.cancel(futures)
+        client.cancel(list(live.values()))
+
+
+def _dask_outcome(future, index_of):
+    """A finished Dask future's ``(index, value, error)``, its result then released."""
+    try:
+        if future.status == "finished":
+            return future.result()
+        try:                                   # a worker died too often on it, or the task was lost
+            error = _describe(future.exception())
+        except BaseException as exc:           # cancelled
+            error = _describe(exc)
+        return index_of[future.key], None, error
+    finally:
+        future.release()
 
 
 # ---------------------------------------------------------------------------
