@@ -51,7 +51,7 @@ from .texture_model import TextureAccumulator, TextureModel
 from .threads import on_one_blas_thread
 from .training_set import as_training_set
 from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
-                         as_number, as_points, as_positive, check_image)
+                         as_number, as_points, as_positive, check_image, gray_channel)
 from .warp import PiecewiseAffineWarp, triangulate
 from .warp.piecewise_affine import check_triangles
 
@@ -305,7 +305,7 @@ class AAM:
             found.append(box)
             # the views are made here, as the pool's work comes back: sent back, they would cost more
             image_starts = next(start_lists) if options else []
-            gray = as_gray(image, name=f"images[{i}]") if image_starts else None
+            gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
             for k, displaced in enumerate(image_starts, i * n_samples):
                 view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
                 held_bytes += view.nbytes
@@ -671,16 +671,25 @@ class _DisplacedStarts:
     def __iter__(self):
         rng = np.random.default_rng(self.options["seed"])
         k, turn = float(self.options["perturbation"]), np.deg2rad(float(self.options["rotation"]))
+        n = int(self.options["n_samples"])
+        ratio, ox, oy = self.relation
         for truth in self.shapes:
-            image_starts = []
-            for _ in range(int(self.options["n_samples"])):
-                start = shape_in_box(self.mean, perturbed_box(truth, rng, 0.1 * k, 0.05 * k), self.relation)
-                if turn > 0:
-                    a = rng.normal(0.0, turn)
-                    centre = start.mean(axis=0)
-                    start = (start - centre) @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + centre
-                image_starts.append(start)
-            yield image_starts
+            # per start, as perturbed_box draws them (log scale, x and y shifts) and then its turn: one call
+            z = rng.standard_normal((n, 4 if turn > 0 else 3))
+            x, y, w, h = bounding_box(truth)
+            s = np.exp(0.1 * k * z[:, 0])                                       # perturbed_box's box ...
+            cx, cy = x + w / 2 + 0.05 * k * z[:, 1] * w, y + h / 2 + 0.05 * k * z[:, 2] * h
+            scale = ratio * 0.5 * (s * w + s * h)                               # ... and shape_in_box in it
+            centres = np.stack([cx + ox * s * w, cy + oy * s * h], 1)
+            starts = self.mean[None] * scale[:, None, None] + centres[:, None]
+            if turn > 0:
+                a = turn * z[:, 3]
+                cos, sin = np.cos(a)[:, None, None], np.sin(a)[:, None, None]
+                middle = starts.mean(axis=1, keepdims=True)
+                d = starts - middle
+                starts = np.stack([d[..., 0] * cos[..., 0] - d[..., 1] * sin[..., 0],
+                                   d[..., 0] * sin[..., 0] + d[..., 1] * cos[..., 0]], -1) + middle
+            yield list(starts)
 
 
 def _items(data, sizes):
@@ -806,7 +815,7 @@ class _StartViews:
             if skip >= len(image_starts):
                 skip -= len(image_starts)
                 continue
-            views = _start_views_of(self.context, (as_gray(image), image_starts[skip:]))
+            views = _start_views_of(self.context, (gray_channel(image), image_starts[skip:]))
             skip = 0
             yield from views
 

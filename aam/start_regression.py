@@ -141,15 +141,17 @@ class StartRegressor:
                                data.template, form.stages, form.basis, form.geometry, c[a:b], pose[a:b], x)
                 local = _instances(data, c[a:b])
                 y = (apply_similarities(block, invert_similarities(pose[a:b])) - local).reshape(len(block), -1)
-                x64 = x.astype(np.float64)
-                gram += x64.T @ x64
-                xty += x64.T @ y
-                squares += float(np.einsum("ij,ij->", x64[:, :-1], x64[:, :-1]))
+                gram += x.T @ x                   # float32 products of 512 rows (half the time), summed in float64
+                xty += x.T.astype(np.float64) @ y
+                squares += float(np.einsum("ij,ij->", x[:, :-1], x[:, :-1], dtype=np.float64))
                 if progress is not None:
                     progress(len(block))
             penalty = ridge * squares / (dim - 1)          # ridge x S x the mean squared feature
             gram[np.arange(dim - 1), np.arange(dim - 1)] += penalty
-            stages.append(np.linalg.solve(gram, xty))
+            try:
+                stages.append(np.linalg.solve(gram, xty))
+            except np.linalg.LinAlgError:         # ridge 0 on fewer starts than features: the least-squares one
+                stages.append(np.linalg.lstsq(gram, xty, rcond=None)[0])
         return cls(stages, data.n_shape)
 
     def refine(self, data, view: np.ndarray, shape: np.ndarray, form: RegressionForm | None = None) -> np.ndarray:

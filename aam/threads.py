@@ -10,12 +10,14 @@ two threads and 11-13 s with one on this project's loaded 2-core machine (the sa
 from __future__ import annotations
 
 import functools
+import sys
 
 from threadpoolctl import ThreadpoolController
 
 __all__ = ["one_blas_thread", "on_one_blas_thread"]
 
 _CONTROLLER = None
+_MODULES = 0                      # len(sys.modules) when the controller was made
 
 
 def one_blas_thread():
@@ -26,9 +28,11 @@ def one_blas_thread():
     ...     float(np.ones(1000) @ np.ones(1000))
     1000.0
     """
-    global _CONTROLLER
-    if _CONTROLLER is None:
-        _CONTROLLER = ThreadpoolController()
+    global _CONTROLLER, _MODULES
+    if _CONTROLLER is None or len(sys.modules) != _MODULES:
+        # a controller knows the libraries loaded when it was made: scipy.linalg brings its own OpenBLAS,
+        # which left on two threads took 1.8 s for a Cholesky factor that takes 0.09 s on one (loaded machine)
+        _CONTROLLER, _MODULES = ThreadpoolController(), len(sys.modules)
     return _CONTROLLER.limit(limits=1, user_api="blas")
 
 

@@ -36,7 +36,7 @@ from .image_header import declared_size
 from .limits import MAX_IMAGE_PIXELS, MAX_POINTS
 from .validation_loops import points_on_image
 
-__all__ = ["as_points", "check_image", "as_gray", "as_gray_region", "read_image", "check_training_set",
+__all__ = ["as_points", "check_image", "as_gray", "as_gray_region", "gray_channel", "read_image", "check_training_set",
            "per_level_counts", "as_count", "as_bool", "as_number", "as_positive", "as_fraction", "as_choice",
            "as_index", "as_vector", "as_image_size", "as_list", "on_image", "check_on_image", "points_on_image",
            "MIN_ON_IMAGE", "MAX_IMAGE_FILE_BYTES"]
@@ -108,7 +108,7 @@ def as_gray(image: np.ndarray, name: str = "image") -> np.ndarray:
     :func:`as_gray_region`: only its pixels are converted and checked.
     """
     check_image(image, name)
-    img = _gray_channel(image, name)
+    img = gray_channel(image, name)
     if img.dtype == np.uint16:
         out = img.astype(np.float32) / 257.0
     else:
@@ -135,9 +135,9 @@ def as_gray_region(image: np.ndarray, box: tuple[int, int, int, int], block: int
     if height < 1 or width < 1:
         raise ImageError(f"{name}: region {box} is smaller than one {block} x {block} block")
     if image.ndim == 3 and image.shape[2] != 1:
-        rows, x0 = _gray_channel(image[y0:y1, x0:x1], name), 0        # colour: only the crop to gray
+        rows, x0 = gray_channel(image[y0:y1, x0:x1], name), 0        # colour: only the crop to gray
     else:
-        rows = _gray_channel(image, name)[y0:y1]
+        rows = gray_channel(image, name)[y0:y1]
         if not rows.flags.c_contiguous:
             rows, x0 = np.ascontiguousarray(rows[:, x0:x1]), 0
     out = np.empty((height, width), np.float32)
@@ -146,8 +146,10 @@ def as_gray_region(image: np.ndarray, box: tuple[int, int, int, int], block: int
     return out
 
 
-def _gray_channel(image, name):
-    """`image` as one ``(H, W)`` gray channel in its own dtype (BGR and BGRA converted as OpenCV does)."""
+def gray_channel(image: np.ndarray, name: str = "image") -> np.ndarray:
+    """`image` as one ``(H, W)`` gray channel in its own dtype (BGR and BGRA converted as OpenCV does;
+    other dtypes than uint8, uint16 and float32 to float32): what :func:`as_gray_region` reads, a
+    quarter of :func:`as_gray`'s bytes for uint8. `image` has passed :func:`check_image`."""
     if image.ndim == 2:
         return image
     if image.shape[2] == 1:
