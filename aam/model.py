@@ -49,7 +49,7 @@ from .shape_model import ShapeModel
 from .start_regression import MAX_SAMPLES, MAX_STAGES, StartRegressor
 from .texture_model import TextureAccumulator, TextureModel
 from .threads import on_one_blas_thread
-from .training_set import as_training_set
+from .training_set import as_training_set, map_in_order
 from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
                          as_number, as_points, as_positive, check_image, gray_channel)
 from .warp import PiecewiseAffineWarp, triangulate
@@ -180,7 +180,7 @@ class AAM:
     # -- training ---------------------------------------------------------
     @classmethod
     @on_one_blas_thread          # faster, and the same model whatever the number of cores (aam.threads)
-    def train(cls, images, shapes, *, scales=(0.5, 1.0), frame_pixels: float = 2500,
+    def train(cls, images, shapes=None, *, scales=(0.5, 1.0), frame_pixels: float = 2500,
               n_shape_modes: int | None = None, shape_variance: float = 0.98, n_texture_modes: int | None = None,
               texture_variance: float = 0.98, max_texture_modes: int | None = 150, appearance_variance: float = 0.98,
               triangles: ArrayLike | None = None, contours=None, features: str = "igo", detector: bool = True,
@@ -189,9 +189,11 @@ class AAM:
 
         Parameters
         ----------
-        images : sequence of ndarray
-            As OpenCV loads them (gray or BGR, uint8 or float).
-        shapes : sequence of (N, 2) array_like
+        images : sequence of ndarray, or a folder, an aam.Dataset, or (image, points) pairs
+            As OpenCV loads them (gray or BGR, uint8 or float); without `shapes`, a training set
+            :func:`aam.training_set.as_training_set` takes (a folder's contours are then the default),
+            its images read on each pass that needs them, never all held.
+        shapes : sequence of (N, 2) array_like, optional
             Landmarks of each image, in pixels.
         scales : sequence of float
             Resolutions of the levels relative to the finest.
@@ -298,7 +300,7 @@ class AAM:
         views, held_bytes = [], 0                # the views, while they fit in HELD_VIEW_BYTES (the rest made again)
         view_context = ((similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features)
         start_lists = iter(starts) if options else None
-        for (i, image, _, _), (image_textures, box) in _per_image(_training_work, _items(data, sizes), context,
+        for (i, image, _, _), (image_textures, box) in map_in_order(_training_work, _items(data, sizes), context,
                                                                  jobs, client):
             for level_textures, t in zip(textures, image_textures):
                 level_textures.add(t)
@@ -318,7 +320,7 @@ class AAM:
         else:
             b_trains = [[] for _ in scales]
             projection = (warps, context[1], features, False)
-            for _, (image_textures, _) in _per_image(_training_work, _items(data, sizes), projection, jobs, client):
+            for _, (image_textures, _) in map_in_order(_training_work, _items(data, sizes), projection, jobs, client):
                 for b_train, model, t in zip(b_trains, texture_models, image_textures):
                     b_train.append(model.project(t))
                 bar.update(len(scales))
@@ -732,23 +734,6 @@ class _LevelTextures:
             self.online.add(np.array(self.rows))
             self.rows = []
         return self.online.model()
-
-
-def _per_image(task, items, context, jobs, client):
-    """``(item, task(context, item))`` of each item, in order: here (its errors raised as they are) when `jobs`
-    is 1, else on :func:`aam.batch.map_model`'s pool or `client`, an item's error then raised naming its image."""
-    if jobs == 1 and client is None:
-        yield from ((item, task(context, item)) for item in items)
-        return
-    from .batch import map_model            # aam.batch loads models: imported here, not with this module
-    pending, next_index = {}, 0
-    for outcome in map_model(task, items, context, jobs=jobs, client=client):
-        if not outcome.ok:
-            raise AAMError(f"images[{outcome.index}]: {outcome.error}")
-        pending[outcome.index] = (outcome.item, outcome.value)
-        while next_index in pending:
-            yield pending.pop(next_index)
-            next_index += 1
 
 
 def _train_start_regressor(levels, shape_model, features, data, shapes, starts, views, placed, options, update):

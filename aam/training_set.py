@@ -27,11 +27,11 @@ from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
 
-from .errors import ParameterTypeError, ShapeError
+from .errors import AAMError, ParameterTypeError, ShapeError
 from .landmarks import Dataset, load_dataset
 from .validation import check_training_set
 
-__all__ = ["TrainingSet", "as_training_set"]
+__all__ = ["TrainingSet", "as_training_set", "map_in_order"]
 
 
 class TrainingSet:
@@ -117,3 +117,25 @@ def _pair(pair, i):
     if not isinstance(pair, Sequence) or isinstance(pair, (str, bytes)) or len(pair) != 2:
         raise ParameterTypeError(f"images[{i}]: expected an (image, points) pair, got {type(pair).__name__}")
     return tuple(pair)
+
+
+def map_in_order(task, items, context, jobs: int = 1, client=None):
+    """``(item, task(context, item))`` of each item, in order: a training's per-image work. Here, its errors
+    raised as they are, when `jobs` is 1; else on :func:`aam.batch.map_model`'s pool or `client`, an item's
+    error then raised naming its image (``images[i]``), and the items read as the work goes.
+
+    >>> [value for _, value in map_in_order(lambda context, item: context * item, [1, 2], 10)]
+    [10, 20]
+    """
+    if jobs == 1 and client is None:
+        yield from ((item, task(context, item)) for item in items)
+        return
+    from .batch import map_model            # aam.batch loads models: imported here, not with the models
+    pending, next_index = {}, 0
+    for outcome in map_model(task, items, context, jobs=jobs, client=client):
+        if not outcome.ok:
+            raise AAMError(f"images[{outcome.index}]: {outcome.error}")
+        pending[outcome.index] = (outcome.item, outcome.value)
+        while next_index in pending:
+            yield pending.pop(next_index)
+            next_index += 1

@@ -39,8 +39,9 @@ from ..landmarks import default_contours, validate_contours
 from ..limits import MAX_LEVELS
 from ..model_file import read_model_file, write_model_file
 from ..shape_model import ShapeModel, chi_bound
-from ..validation import (as_choice, as_count, as_fraction, as_gray, as_number, as_positive, check_training_set,
-                          per_level_counts)
+from ..training_set import as_training_set, map_in_order
+from ..threads import on_one_blas_thread
+from ..validation import as_choice, as_count, as_fraction, as_number, as_positive, per_level_counts
 from .profiles import TINY, profile_rows, sample_profiles
 from .pyramid import crop_pyramid
 from .search import FIRST_MODE_STARTS, ASMFitter
@@ -148,17 +149,19 @@ class ASM:
 
     # -- training ---------------------------------------------------------
     @classmethod
-    def train(cls, images, shapes, *, levels: int = 4, profile_length: int = 13, search_length: int = 3,
+    @on_one_blas_thread          # the same model whatever the number of cores (aam.threads)
+    def train(cls, images, shapes=None, *, levels: int = 4, profile_length: int = 13, search_length: int = 3,
               contours=None, n_shape_modes: int | None = None, shape_variance: float = 0.98,
               face_size: float | None = 150.0, regularisation: float = 0.05, shape_quantile: float = 0.99,
-              noise: float = 8.0) -> ASM:
+              noise: float = 8.0, jobs: int = 1, client=None) -> ASM:
         """Train an ASM from images and their landmarks.
 
         Parameters
         ----------
-        images : sequence of ndarray
-            As OpenCV loads them (gray or BGR, uint8 or float).
-        shapes : sequence of (N, 2) array_like
+        images : sequence of ndarray, or a folder, an aam.Dataset, or (image, points) pairs
+            As OpenCV loads them (gray or BGR, uint8 or float); without `shapes`, a training set
+            :func:`aam.training_set.as_training_set` takes, its images read when needed.
+        shapes : sequence of (N, 2) array_like, optional
             Landmarks of each image, in pixels.
         levels : int
             Pyramid levels (each half the resolution of the one below).
@@ -186,6 +189,11 @@ class ASM:
             Variance, in squared pixels of each level, assumed for the
             landmark positions the profile search proposes: the weight of
             the Gaussian shape prior (0: plain least squares).
+        jobs : int
+            Processes for the per-image work (each image's profiles, :func:`aam.batch.map_model`):
+            1 here, 0 one per core. The model is the same whatever `jobs`.
+        client : dask.distributed.Client, optional
+            Do the per-image work on this Dask cluster instead.
 
         Returns
         -------
@@ -199,7 +207,9 @@ class ASM:
             For shapes that do not vary beyond their pose (:data:`aam.pca.NO_VARIATION`).
         """
         start = time.perf_counter()
-        images, shapes = check_training_set(images, shapes)
+        data = as_training_set(images, shapes)
+        shapes = data.shapes
+        contours = data.contours if contours is None else contours
         n = len(shapes[0])
         levels = as_count(levels, "levels", 1, MAX_LEVELS, "aam.limits.MAX_LEVELS")
         profile_length = _profile_length(profile_length)
@@ -211,11 +221,11 @@ class ASM:
         face_size = None if face_size is None else as_positive(face_size, "face_size")
         n_shape_modes = None if n_shape_modes is None else as_count(n_shape_modes, "n_shape_modes")
         shape_variance = as_fraction(shape_variance, "shape_variance")
+        jobs = as_count(jobs, "jobs", maximum=1024)      # as aam.batch.n_jobs (imported only for a pool)
         contours = validate_contours(default_contours(n) if contours is None else contours, n)
         shape_model = ShapeModel.train(shapes, n_modes=n_shape_modes, variance=shape_variance,
                                        contours=contours)
         mean = shape_model.mean
-        grays = [as_gray(im, name=f"images[{i}]") for i, im in enumerate(images)]
         scales = np.array([similarity_scale(fit_similarity(mean, s)) for s in shapes])
         if face_size is None:
             reference_scale = float(np.median(scales))
@@ -224,30 +234,27 @@ class ASM:
             reference_scale = float(face_size * np.median(scales / np.maximum(sizes, TINY)))
         rows = profile_rows(contours, n)
         half = (profile_length + 1) // 2                  # samples either side
-        pad_ref = (half + 2) * 2 ** (levels - 1)
-
-        profiles = [[] for _ in range(levels)]
-        for g, s, scale in zip(grays, shapes, scales):
-            f = reference_scale / scale
-            pyramid, f, shift = crop_pyramid(g, s, f, pad_ref / f, levels)
-            a, b, _, _ = fit_similarity(mean, s)
-            rotation = np.array([a, b]) / np.hypot(a, b)
-            x = s * f + shift
-            for lv in range(levels):
-                g_lv, _ = sample_profiles(pyramid[lv], x / 2 ** lv, rotation, rows, 0, profile_length)
-                profiles[lv].append(g_lv[:, 0])
+        context = (mean, reference_scale, rows, profile_length, (half + 2) * 2 ** (levels - 1), levels)
+        items = ((i, image, shape, scale) for i, (image, shape, scale) in enumerate(zip(data.images(), shapes, scales)))
+        sums = sums_of_squares = None                     # of each row's profiles, per level: never all held
+        for _, profiles in map_in_order(_profile_work, items, context, jobs, client):
+            if sums is None:
+                sums = [np.zeros_like(p) for p in profiles]
+                sums_of_squares = [np.zeros(p.shape + (p.shape[-1],)) for p in profiles]
+            for lv, p in enumerate(profiles):
+                sums[lv] += p
+                sums_of_squares[lv] += p[:, :, None] * p[:, None, :]
         means, icovs = [], []
         eye = np.eye(profile_length)
+        m_images = len(shapes)
         for lv in range(levels):
-            p = np.stack(profiles[lv], axis=1)            # (R, M, L)
-            m = p.mean(axis=1)
-            d = p - m[:, None]
-            cov = np.einsum("rmi,rmj->rij", d, d) / max(1, p.shape[1] - 1)
+            m = sums[lv] / m_images
+            cov = (sums_of_squares[lv] - m_images * m[:, :, None] * m[:, None, :]) / max(1, m_images - 1)
             lam = regularisation * np.trace(cov, axis1=1, axis2=2) / profile_length + 1e-6
             icovs.append(np.linalg.inv(cov + lam[:, None, None] * eye))
             means.append(m)
         meta = {
-            "n_training_images": len(images),
+            "n_training_images": len(shapes),
             "training_seconds": round(time.perf_counter() - start, 3),
             "regularisation": float(regularisation),
             "shape_quantile": float(shape_quantile),
@@ -424,3 +431,16 @@ def load_asm(path: str | os.PathLike) -> ASM:
         kind, holds pickled objects or is inconsistent.
     """
     return ASM.load(path)
+
+
+def _profile_work(context, item):
+    """One training image's profiles, ``(R, L)`` per level (the task :meth:`ASM.train` maps)."""
+    i, image, shape, scale = item
+    mean, reference_scale, rows, profile_length, pad_ref, levels = context
+    f = reference_scale / scale
+    pyramid, f, shift = crop_pyramid(image, shape, f, pad_ref / f, levels, name=f"images[{i}]")
+    a, b, _, _ = fit_similarity(mean, shape)
+    rotation = np.array([a, b]) / np.hypot(a, b)
+    x = shape * f + shift
+    return [sample_profiles(pyramid[lv], x / 2 ** lv, rotation, rows, 0, profile_length)[0][:, 0]
+            for lv in range(levels)]
