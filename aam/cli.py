@@ -123,17 +123,17 @@ def _writing(target: str | os.PathLike) -> Iterator[None]:
 def cmd_train(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     output_file(args.out, name="--out")              # before training, not after it
-    data = load_dataset(args.data_dir)
+    data = load_dataset(args.data_dir, read_images=False)       # read on each pass, never all held
     print(f"{len(data)} images with {data.shapes[0].shape[0]} landmarks from {args.data_dir}")
     if args.asm:
-        model = ASM.train(data.images, data.shapes, contours=data.contours, shape_variance=args.shape_variance)
+        model = ASM.train(data, shape_variance=args.shape_variance, jobs=args.jobs)
     else:
-        model = AAM.train(data.images, data.shapes, scales=args.scales, frame_pixels=args.frame_pixels,
+        model = AAM.train(data, scales=args.scales, frame_pixels=args.frame_pixels,
                           shape_variance=args.shape_variance, texture_variance=args.texture_variance,
-                          contours=data.contours, features=args.features, progress=not args.quiet,
-                          jobs=args.jobs)
-    if args.tracking:
-        calibrate_tracking(model, data.images, data.shapes)       # thresholds go into model.meta
+                          features=args.features, progress=not args.quiet, jobs=args.jobs)
+    if args.tracking:              # on 200 images evenly spread, as calibrate_tracking picks them: only those read
+        spread = data.subset(np.unique(np.linspace(0, len(data) - 1, min(200, len(data))).round().astype(int)))
+        calibrate_tracking(model, spread.images, spread.shapes)   # thresholds go into model.meta
     with _writing(args.out):
         model.save(args.out)
     print(summary(model))
@@ -461,7 +461,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tracking", action="store_true",
                    help="also calibrate the tracker's loss thresholds on the training images (aam track)")
     p.add_argument("--jobs", type=_integer(0, 1024), default=1,
-                   help="processes for the AAM's per-image work (0: one per core); the same model whatever the number")
+                   help="processes for the per-image work (0: one per core); the same model whatever the number")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train)
 

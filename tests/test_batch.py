@@ -162,6 +162,21 @@ def test_dask_cluster_gives_the_pool_outputs(setup, serial, dask_client, tmp_pat
     assert all(np.array_equal(a.value["points"], b.value["points"]) for a, b in zip(here, there))
 
 
+def test_training_on_the_cluster_gives_the_model_of_one_process(dask_client, train, tmp_path):
+    images, shapes = train.images[:12], train.shapes[:12]
+    arrays = []
+    for where in ({}, {"client": dask_client}):
+        model = aam.AAM.train(images, shapes, start_regression={"n_samples": 2}, **where)
+        model.meta["training_seconds"] = 0.0
+        model.save(tmp_path / "m.npz")
+        with np.load(tmp_path / "m.npz") as f:
+            arrays.append({k: f[k] for k in f.files})
+    assert sorted(arrays[0]) == sorted(arrays[1])
+    assert all(np.array_equal(arrays[0][k], arrays[1][k]) for k in arrays[0])
+    one, there = aam.ASM.train(images, shapes), aam.ASM.train(images, shapes, client=dask_client)
+    assert all(np.array_equal(a, b) for a, b in zip(one.profile_icovs, there.profile_icovs))
+
+
 def test_dask_batch_survives_a_killed_worker(setup, serial, dask_client, tmp_path):
     _, reference = serial
     pids = list(dask_client.run(os.getpid).values())
