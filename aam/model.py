@@ -296,38 +296,14 @@ class AAM:
         texture_options = {"n_modes": counts["n_texture_modes"], "variance": texture_variance,
                            "max_modes": counts["max_texture_modes"]}
         textures = [_LevelTextures(held, texture_options) for _ in scales]
-        found, placed = [], np.empty((len(shapes) * n_samples, 4))      # each view's offset and f
-        views, held_bytes = [], 0                # the views, while they fit in HELD_VIEW_BYTES (the rest made again)
         view_context = ((similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features)
-        start_lists = iter(starts) if options else None
-        for (i, image, _, _), (image_textures, box) in map_in_order(_training_work, _items(data, sizes), context,
-                                                                 jobs, client):
-            for level_textures, t in zip(textures, image_textures):
-                level_textures.add(t)
-            found.append(box)
-            # the views are made here, as the pool's work comes back: sent back, they would cost more
-            image_starts = next(start_lists) if options else []
-            gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
-            for k, displaced in enumerate(image_starts, i * n_samples):
-                view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
-                held_bytes += view.nbytes
-                if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
-                    views.append(view)
-            bar.update(len(scales) + len(image_starts) + detector)
-        texture_models = [t.model() for t in textures]
-        if held:
-            b_trains = [np.array([m.project(t) for t in level.rows]) for m, level in zip(texture_models, textures)]
-        else:
-            b_trains = [[] for _ in scales]
-            projection = (warps, context[1], features, False)
-            for _, (image_textures, _) in map_in_order(_training_work, _items(data, sizes), projection, jobs, client):
-                for b_train, model, t in zip(b_trains, texture_models, image_textures):
-                    b_train.append(model.project(t))
-                bar.update(len(scales))
+        found, placed, views = _first_pass(data, sizes, context, textures, starts, n_samples, view_context,
+                                           jobs, client, bar.update)
+        texture_models, b_trains = _texture_models(textures, held, data, sizes, context, jobs, client, bar.update)
         del textures
         levels = []
         for scale, warp, ref_pose, texture, b_train in zip(scales, warps, ref_poses, texture_models, b_trains):
-            appearance = AppearanceModel.train(c_train, np.asarray(b_train), shape_model.sigmas, texture.sigmas,
+            appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
                                                variance=appearance_variance)
             levels.append(AAMLevel(scale, warp, texture, appearance, ref_pose))
         regressor = None
@@ -661,6 +637,45 @@ def _start_options(value):
     if not isinstance(options["seed"], np.random.Generator):
         options["seed"] = as_count(options["seed"], "start_regression: seed")
     return options
+
+
+def _first_pass(data, sizes, context, textures, starts, n_samples, view_context, jobs, client, update):
+    """The first pass over the training images: each one's textures (into `textures`, each level's
+    :class:`_LevelTextures`) and detector box, and its displaced starts' views. Returns the boxes found,
+    each view's offset and f ``(S, 4)``, and the views held (the first ones, up to HELD_VIEW_BYTES)."""
+    found, placed = [], np.empty((len(data) * n_samples, 4))
+    views, held_bytes = [], 0
+    start_lists = iter(starts) if starts is not None else None
+    for (i, image, _, _), (image_textures, box) in map_in_order(_training_work, _items(data, sizes), context,
+                                                             jobs, client):
+        for level_textures, t in zip(textures, image_textures):
+            level_textures.add(t)
+        found.append(box)
+        # the views are made here, as the pool's work comes back: sent back, they would cost more
+        image_starts = next(start_lists) if starts is not None else []
+        gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
+        for k, displaced in enumerate(image_starts, i * n_samples):
+            view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
+            held_bytes += view.nbytes
+            if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
+                views.append(view)
+        update(len(textures) + len(image_starts) + bool(context[3]))       # (context[3]: the detector runs)
+    return found, placed, views
+
+
+def _texture_models(textures, held, data, sizes, context, jobs, client, update):
+    """Each level's texture model and the training textures' coordinates `b` in it: of the textures held,
+    else of the textures made again in a second pass (their models learnt in batches)."""
+    models = [t.model() for t in textures]
+    if held:
+        return models, [np.array([m.project(t) for t in level.rows]) for m, level in zip(models, textures)]
+    b_trains = [[] for _ in textures]
+    projection = context[:3] + (False,)             # the textures again, not the detector
+    for _, (image_textures, _) in map_in_order(_training_work, _items(data, sizes), projection, jobs, client):
+        for b_train, model, t in zip(b_trains, models, image_textures):
+            b_train.append(model.project(t))
+        update(len(textures))
+    return models, [np.asarray(b) for b in b_trains]
 
 
 class _DisplacedStarts:
