@@ -696,16 +696,12 @@ class _DisplacedStarts:
             x, y, w, h = bounding_box(truth)
             s = np.exp(0.1 * k * z[:, 0])                                       # perturbed_box's box ...
             cx, cy = x + w / 2 + 0.05 * k * z[:, 1] * w, y + h / 2 + 0.05 * k * z[:, 2] * h
-            scale = ratio * 0.5 * (s * w + s * h)                               # ... and shape_in_box in it
-            centres = np.stack([cx + ox * s * w, cy + oy * s * h], 1)
-            starts = self.mean[None] * scale[:, None, None] + centres[:, None]
-            if turn > 0:
-                a = turn * z[:, 3]
-                cos, sin = np.cos(a)[:, None, None], np.sin(a)[:, None, None]
-                middle = starts.mean(axis=1, keepdims=True)
-                d = starts - middle
-                starts = np.stack([d[..., 0] * cos[..., 0] - d[..., 1] * sin[..., 0],
-                                   d[..., 0] * sin[..., 0] + d[..., 1] * cos[..., 0]], -1) + middle
+            scale = ratio * 0.5 * (s * w + s * h)                               # ... and shape_in_box in it,
+            cx, cy = cx + ox * s * w, cy + oy * s * h                            # turned about its centre
+            angle = turn * z[:, 3] if turn > 0 else np.zeros(n)
+            u, v = (scale * np.cos(angle))[:, None], (scale * np.sin(angle))[:, None]
+            mx, my = self.mean[:, 0], self.mean[:, 1]
+            starts = np.stack([mx * u - my * v + cx[:, None], mx * v + my * u + cy[:, None]], axis=-1)
             yield list(starts)
 
 
