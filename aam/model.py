@@ -46,7 +46,7 @@ from .limits import MAX_FRAME_PIXELS, MAX_LEVELS
 from .model_file import write_model_file
 from .progress import progress as progress_bar
 from .shape_model import ShapeModel
-from .start_regression import MAX_SAMPLES, MAX_STAGES, StartRegressor
+from .start_regression import MAX_SAMPLES, MAX_STAGES, StartRegressor, stage_features
 from .texture_model import TextureAccumulator, TextureModel
 from .threads import on_one_blas_thread
 from .training_set import as_training_set, map_in_order
@@ -309,7 +309,7 @@ class AAM:
         regressor = None
         if options:
             regressor = _train_start_regressor(levels, shape_model, features, data, shapes, starts, views,
-                                               placed, options, bar.update)
+                                               placed, options, bar.update, jobs, client)
         detected = detector_relation(mean, None, shapes, found=found) if detector else None
         bar.close()
         meta = {
@@ -643,23 +643,24 @@ def _first_pass(data, sizes, context, textures, starts, n_samples, view_context,
     """The first pass over the training images: each one's textures (into `textures`, each level's
     :class:`_LevelTextures`) and detector box, and its displaced starts' views. Returns the boxes found,
     each view's offset and f ``(S, 4)``, and the views held (the first ones, up to HELD_VIEW_BYTES)."""
-    found, placed = [], np.empty((len(data) * n_samples, 4))
+    found, placed = [], np.zeros((len(data) * n_samples, 4))
     views, held_bytes = [], 0
-    start_lists = iter(starts) if starts is not None else None
+    here = jobs == 1 and client is None          # else the views are made on the pool, pass by pass
+    start_lists = iter(starts) if starts is not None and here else None
     for (i, image, _, _), (image_textures, box) in map_in_order(_training_work, _items(data, sizes), context,
                                                              jobs, client):
         for level_textures, t in zip(textures, image_textures):
             level_textures.add(t)
         found.append(box)
         # the views are made here, as the pool's work comes back: sent back, they would cost more
-        image_starts = next(start_lists) if starts is not None else []
+        image_starts = next(start_lists) if start_lists is not None else []
         gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
         for k, displaced in enumerate(image_starts, i * n_samples):
             view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
             held_bytes += view.nbytes
             if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
                 views.append(view)
-        update(len(textures) + len(image_starts) + bool(context[3]))       # (context[3]: the detector runs)
+        update(len(textures) + n_samples + bool(context[3]))       # (context[3]: the detector runs)
     return found, placed, views
 
 
@@ -747,18 +748,62 @@ class _LevelTextures:
         return self.online.model()
 
 
-def _train_start_regressor(levels, shape_model, features, data, shapes, starts, views, placed, options, update):
+def _train_start_regressor(levels, shape_model, features, data, shapes, starts, views, placed, options, update,
+                           jobs, client):
     """Learn the start regression on the displaced `starts` of every training image, each on the coarsest
-    level's view that a fit from that start sees (`views`: the first views, the rest made again on each
-    pass from `data`'s images; `placed`: each view's offset and f, ``(S, 4)``)."""
+    level's view that a fit from that start sees. Here: `views` the first views, the rest made again on
+    each pass from `data`'s images, `placed` each view's offset and f ``(S, 4)``. On a pool or a cluster
+    (`jobs`, `client`): each pass makes every image's views, moves and rows there (:func:`_stage_work`),
+    `placed` filled by the first; the rows are the same, so is the model."""
     level = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
-    view_scales = (levels[0].reference_scale, levels[-1].reference_scale)
-    if len(views) < len(placed):
-        views = _StartViews(views, data, starts, (view_scales, level.mean, features))
-    level_starts = _InViews(starts, placed)
+    view_context = ((levels[0].reference_scale, levels[-1].reference_scale), level.mean, features)
     truths = _InViews([[truth] * int(options["n_samples"]) for truth in shapes], placed)   # (the same arrays)
-    return StartRegressor.train(level, views, level_starts, truths, int(options["n_stages"]), float(options["ridge"]),
-                                update)
+    stages, ridge = int(options["n_stages"]), float(options["ridge"])
+    if jobs == 1 and client is None:
+        if len(views) < len(placed):
+            views = _StartViews(views, data, starts, view_context)
+        return StartRegressor.train(level, views, _InViews(starts, placed), truths, stages, ridge, update)
+    n_samples = int(options["n_samples"])
+    c, pose, passes = np.zeros((len(placed), level.n_shape)), np.zeros((len(placed), 4)), []
+
+    def rows_of_stage(form, c, pose):
+        context = (view_context, level, form, not passes)
+        passes.append(1)
+        # each image's gray channel is sent (a third of BGR's bytes): its views are the same
+        items = ((i, gray_channel(image, name=f"images[{i}]"), image_starts, c[i * n_samples:(i + 1) * n_samples],
+                  pose[i * n_samples:(i + 1) * n_samples])
+                 for i, (image, image_starts) in enumerate(zip(data.images(), starts)))
+        for (i, *_), (rows, c_i, pose_i, placed_i) in map_in_order(_stage_work, items, context, jobs, client):
+            k = slice(i * n_samples, (i + 1) * n_samples)
+            c[k], pose[k] = c_i, pose_i
+            if placed_i is not None:
+                placed[k] = placed_i
+            yield rows
+
+    return StartRegressor.train_on_rows(level, c, pose, rows_of_stage, truths, stages, ridge, update)
+
+
+def _stage_work(context, item):
+    """One image's part of a pass of the start regression's training (the task it maps on a pool): its
+    displaced starts' views, each start moved by the previous stage and its features there (rows of
+    :func:`aam.start_regression.stage_features`), with the starts' new coordinates; on the first pass
+    the views' placement too, and the starts' coordinates from their shapes."""
+    _, gray, image_starts, c, pose = item
+    view_context, level, form, first = context
+    placed = None
+    if first:
+        made = [_start_view(gray, start, *view_context) for start in image_starts]
+        views = [view for view, _, _ in made]
+        placed = np.array([np.concatenate([offset, f]) for _, offset, f in made])
+        level_starts = (np.asarray(image_starts) - placed[:, None, :2] + 0.5) * placed[:, None, 2:] - 0.5
+        c, pose = level.project_shape(level_starts, np.zeros_like(c))
+    else:
+        views, c, pose = _start_views_of(view_context, (gray, image_starts)), c.copy(), pose.copy()
+    rows = np.empty((len(views), level.template.size + 1), np.float32)
+    stage_features([np.ascontiguousarray(v if v.ndim == 3 else v[:, :, None], dtype=np.float32) for v in views],
+                   level.warp.pixel_vertices, level.warp.barycentric, level.template, form.stages, form.basis,
+                   form.geometry, c, pose, rows)
+    return rows, c, pose, placed
 
 
 class _InViews:

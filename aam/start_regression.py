@@ -28,7 +28,7 @@ from .shape_model import similarity_basis
 from .start_regression_loops import regress_start, stage_features
 from .validation import as_count, as_number
 
-__all__ = ["StartRegressor", "RegressionForm", "regress_start", "MAX_STAGES", "MAX_SAMPLES"]
+__all__ = ["StartRegressor", "RegressionForm", "regress_start", "stage_features", "MAX_STAGES", "MAX_SAMPLES"]
 
 #: Displaced starts per training image, at the most (the defaults use 20): past it, a typo, not a plan.
 MAX_SAMPLES = 10_000
@@ -120,32 +120,65 @@ class StartRegressor:
         progress : callable, optional
             Called with the number of samples done after each batch's features.
         """
-        n_stages = as_count(n_stages, "n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
-        ridge = as_number(ridge, "ridge", 0.0)
         n = len(starts)
         if not (len(truths) == n and n > 0):
             raise ParameterError(f"starts, truths: expected as many of each (and some), got {n} and {len(truths)}")
         c, pose = np.zeros((n, data.n_shape)), np.zeros((n, 4))
         for a, block in _batches(starts, n):
             c[a:a + len(block)], pose[a:a + len(block)] = data.project_shape(block, c[a:a + len(block)])
-        stages, dim = [], data.template.size + 1
+
+        def rows_of_stage(form, c, pose):
+            for a, batch_views in _batches(views, n, as_arrays=False):
+                b = a + len(batch_views)
+                x = np.empty((b - a, data.template.size + 1), np.float32)
+                stage_features([_as_view(v) for v in batch_views], data.warp.pixel_vertices, data.warp.barycentric,
+                               data.template, form.stages, form.basis, form.geometry, c[a:b], pose[a:b], x)
+                yield x
+
+        return cls.train_on_rows(data, c, pose, rows_of_stage, truths, n_stages, ridge, progress)
+
+    @classmethod
+    def train_on_rows(cls, data, c: np.ndarray, pose: np.ndarray, rows_of_stage, truths, n_stages: int = 3,
+                      ridge: float = 1.0, progress=None) -> StartRegressor:
+        """:meth:`train`, the starts' features made by `rows_of_stage` (on a pool, say).
+
+        Parameters
+        ----------
+        data : aam.fitting.algorithms.LevelData
+        c, pose : (S, n), (S, 4) float64
+            The starts' coordinates, updated in place by `rows_of_stage`.
+        rows_of_stage : callable
+            ``rows_of_stage(form, c, pose)`` yields, in the starts' order, blocks (of any sizes) of
+            :func:`stage_features` rows: each start moved by the :class:`RegressionForm` `form`,
+            `c` and `pose` updated, then its features. They are summed :data:`BATCH` at a time whatever
+            the blocks, so the cascade is the same, array for array, from any source of the same rows.
+        truths : re-iterable of S (N, 2) arrays
+            Each start's truth in its view's coordinates, read once a stage after that start's row.
+        n_stages, ridge, progress
+            As :meth:`train`.
+        """
+        n_stages = as_count(n_stages, "n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
+        ridge = as_number(ridge, "ridge", 0.0)
+        n, dim = len(c), data.template.size + 1
+        stages = []
         rows = np.empty((min(n, BATCH), dim), np.float32)
         for _ in range(n_stages):
             form = cls(stages[-1:], data.n_shape).compiled_form(data) if stages else cls.no_regression(data)
-            gram, xty, squares = np.zeros((dim, dim)), np.zeros((dim, data.mean_flat.size)), 0.0
-            view_batches = _batches(views, n, as_arrays=False)
-            for (a, block), (_, batch_views) in zip(_batches(truths, n), view_batches):
-                b = a + len(block)
-                x = rows[:len(block)]
-                stage_features([_as_view(v) for v in batch_views], data.warp.pixel_vertices, data.warp.barycentric,
-                               data.template, form.stages, form.basis, form.geometry, c[a:b], pose[a:b], x)
-                local = _instances(data, c[a:b])
-                y = (apply_similarities(block, invert_similarities(pose[a:b])) - local).reshape(len(block), -1)
-                gram += x.T @ x                   # float32 products of 512 rows (half the time), summed in float64
-                xty += x.T.astype(np.float64) @ y
-                squares += float(np.einsum("ij,ij->", x[:, :-1], x[:, :-1], dtype=np.float64))
+            sums = [np.zeros((dim, dim)), np.zeros((dim, data.mean_flat.size)), 0.0]
+            truth_blocks, a, filled = _batches(truths, n), 0, 0
+            for block in rows_of_stage(form, c, pose):
                 if progress is not None:
                     progress(len(block))
+                while len(block):
+                    take = min(len(rows) - filled, len(block))
+                    rows[filled:filled + take], block, filled = block[:take], block[take:], filled + take
+                    if filled == len(rows) or a + filled == n:
+                        _add_rows(data, rows[:filled], c[a:a + filled], pose[a:a + filled], next(truth_blocks)[1],
+                                  sums)
+                        a, filled = a + filled, 0
+            if a != n:
+                raise ParameterError(f"rows_of_stage: rows of {a} starts, {n} expected")
+            gram, xty, squares = sums
             penalty = ridge * squares / (dim - 1)          # ridge x S x the mean squared feature
             gram[np.arange(dim - 1), np.arange(dim - 1)] += penalty
             try:
@@ -223,6 +256,16 @@ def _kept_directions(data):
     turned = np.stack([-modes[..., 1], modes[..., 0]], axis=-1).reshape(n, -1)
     q, _ = np.linalg.qr(np.vstack([similarity_basis(data.mean), data.scaled_modes, turned]).T)
     return np.ascontiguousarray(q)
+
+
+def _add_rows(data, x, c, pose, truths, sums):
+    """Add a batch of starts (rows `x`, at `c` under `pose`, their `truths`) into the normal equations
+    ``sums = [gram, X^T Y, sum of squared features]``."""
+    local = _instances(data, c)
+    y = (apply_similarities(truths, invert_similarities(pose)) - local).reshape(len(x), -1)
+    sums[0] += x.T @ x                     # float32 products of 512 rows (half the time), summed in float64
+    sums[1] += x.T.astype(np.float64) @ y
+    sums[2] += float(np.einsum("ij,ij->", x[:, :-1], x[:, :-1], dtype=np.float64))
 
 
 def _instances(data, c):

@@ -41,7 +41,7 @@ def test_two_jobs_train_the_same_model(small, one_process, tmp_path):
     _same(one_process, _arrays(model, tmp_path / "m.npz"))
 
 
-@pytest.mark.parametrize("held_bytes, jobs", [(0, 2), (300_000, 1)])
+@pytest.mark.parametrize("held_bytes, jobs", [(0, 1), (300_000, 1)])       # (on a pool, every view is made there)
 def test_views_made_again_on_each_pass_give_the_same_model(small, one_process, tmp_path, monkeypatch, held_bytes,
                                                            jobs):
     images, shapes = small
