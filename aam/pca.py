@@ -31,9 +31,6 @@ __all__ = ["PCA", "NO_VARIATION", "modes_kept"]
 NO_VARIATION = 1e-9
 #: Slack of the checks of a model's arrays (orthonormal modes, variances within the total): float32 modes.
 _TOLERANCE = 1e-3
-#: Modes of less than this fraction of the largest variance are not taken from a Gram matrix: their
-#: directions, found through it, would not be orthonormal to float64 precision.
-_GRAM_FLOOR = 1e-10
 
 
 class PCA:
@@ -139,22 +136,11 @@ class PCA:
         if not np.sqrt(np.mean(centred ** 2)) > NO_VARIATION * size:
             raise ShapeError(f"{name}: no variation to model (every sample equals their mean to within "
                              f"{NO_VARIATION:g} of its size)")
-        if 2 * len(data) <= data.shape[1]:
-            # fewer samples than half the dimensions (textures): the eigenvectors of the samples' Gram matrix,
-            # 5-8x faster than the SVD (805 LFPW textures of 5,000 values: 0.47 against 3.6 s), the
-            # directions orthonormal to 1e-12 where their variance is more than 1e-10 of the largest
-            w, u = np.linalg.eigh(centred @ centred.T)
-            w, u = np.maximum(w[::-1], 0.0), u[:, ::-1]
-            found = int(np.sum(w > _GRAM_FLOOR * w[0]))
-            vt = (u[:, :found].T @ centred) / np.sqrt(w[:found])[:, None]
-            var = w / (len(data) - 1)
-        else:
-            _, s, vt = np.linalg.svd(centred, full_matrices=False)
-            var = s ** 2 / (len(data) - 1)
-            found = len(var)
+        _, s, vt = np.linalg.svd(centred, full_matrices=False)
+        var = s ** 2 / (len(data) - 1)
         total = var.sum()
-        n_modes = min(found, modes_kept(var, total, n_modes=n_modes, variance=variance, min_variance=min_variance,
-                                        max_modes=max_modes))
+        n_modes = modes_kept(var, total, n_modes=n_modes, variance=variance, min_variance=min_variance,
+                             max_modes=max_modes)
         return cls(mean, vt[:n_modes], var[:n_modes], total, name)
 
     @property
