@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -642,26 +643,47 @@ def _start_options(value):
 def _first_pass(data, sizes, context, textures, starts, n_samples, view_context, jobs, client, update):
     """The first pass over the training images: each one's textures (into `textures`, each level's
     :class:`_LevelTextures`) and detector box, and its displaced starts' views. Returns the boxes found,
-    each view's offset and f ``(S, 4)``, and the views held (the first ones, up to HELD_VIEW_BYTES)."""
+    each view's offset and f ``(S, 4)``, and the views held (the first ones, up to HELD_VIEW_BYTES).
+
+    In one process the detector runs on a thread beside the rest (OpenCV's network releases the GIL:
+    on IMM a third of a training, overlapped), at most :data:`DETECTIONS_AHEAD` images behind."""
     found, placed = [], np.zeros((len(data) * n_samples, 4))
     views, held_bytes = [], 0
     here = jobs == 1 and client is None          # else the views are made on the pool, pass by pass
     start_lists = iter(starts) if starts is not None and here else None
-    for (i, image, _, _), (image_textures, box) in map_in_order(_training_work, _items(data, sizes), context,
-                                                             jobs, client):
-        for level_textures, t in zip(textures, image_textures):
-            level_textures.add(t)
-        found.append(box)
-        # the views are made here, as the pool's work comes back: sent back, they would cost more
-        image_starts = next(start_lists) if start_lists is not None else []
-        gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
-        for k, displaced in enumerate(image_starts, i * n_samples):
-            view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
-            held_bytes += view.nbytes
-            if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
-                views.append(view)
-        update(len(textures) + n_samples + bool(context[3]))       # (context[3]: the detector runs)
+    detecting = here and context[3]
+    thread = ThreadPoolExecutor(1, thread_name_prefix="aam-detector") if detecting else None
+    try:
+        work = context[:3] + (False,) if detecting else context
+        for (i, image, shape, _), (image_textures, box) in map_in_order(_training_work, _items(data, sizes), work,
+                                                                     jobs, client):
+            for level_textures, t in zip(textures, image_textures):
+                level_textures.add(t)
+            if detecting:
+                found.append(thread.submit(detect_face_of, image, bounding_box(shape), detector=DEFAULT_DETECTOR))
+                if len(found) > DETECTIONS_AHEAD:
+                    found[-DETECTIONS_AHEAD - 1].result()          # (its image let go once done)
+            else:
+                found.append(box)
+            # the views are made here, as the pool's work comes back: sent back, they would cost more
+            image_starts = next(start_lists) if start_lists is not None else []
+            gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
+            for k, displaced in enumerate(image_starts, i * n_samples):
+                view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
+                held_bytes += view.nbytes
+                if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
+                    views.append(view)
+            update(len(textures) + n_samples + bool(context[3]))       # (context[3]: the detector runs)
+        if detecting:
+            found = [box.result() for box in found]
+    finally:
+        if thread is not None:
+            thread.shutdown(cancel_futures=True)
     return found, placed, views
+
+
+#: Images the training's detector thread may lag behind the rest of the first pass (each held until detected).
+DETECTIONS_AHEAD = 8
 
 
 def _texture_models(textures, held, data, sizes, context, jobs, client, update):
