@@ -90,22 +90,22 @@ def memory(args):
 
 def accuracy():
     import aam
-    import aam.model
+    import aam.training_passes
     from _common import evaluate, imm_split, lfpw_split
     print("\n| data | textures | aic | poic | training s |")
     print("| --- | --- | --- | --- | --- |")
     for name, split in (("IMM", imm_split), ("LFPW", lfpw_split)):
         train, test, boxes = split()
         images = train.images
-        saved = aam.model.HELD_TEXTURE_BYTES, aam.model.HELD_VIEW_BYTES
+        saved = aam.training_passes.HELD_TEXTURE_BYTES, aam.training_passes.HELD_VIEW_BYTES
         for label, held in (("held, exact PCA", saved), ("batched PCA, views made again", (0, 0))):
-            aam.model.HELD_TEXTURE_BYTES, aam.model.HELD_VIEW_BYTES = held
+            aam.training_passes.HELD_TEXTURE_BYTES, aam.training_passes.HELD_VIEW_BYTES = held
             try:
                 t0 = time.perf_counter()
                 model = aam.AAM.train(images, train.shapes, contours=train.contours)
                 seconds = time.perf_counter() - t0
             finally:
-                aam.model.HELD_TEXTURE_BYTES, aam.model.HELD_VIEW_BYTES = saved
+                aam.training_passes.HELD_TEXTURE_BYTES, aam.training_passes.HELD_VIEW_BYTES = saved
             errors = {m: evaluate(model, test, boxes, method=m)["mean"] for m in ("aic", "poic")}
             print(f"| {name} | {label} | {errors['aic']:.5f} | {errors['poic']:.5f} | {seconds:.1f} |", flush=True)
 

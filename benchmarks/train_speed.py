@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 import aam
-import aam.model
+import aam.training_passes
 from _common import evaluate, imm_split, lfpw_split
 from batch_fit import parallelism
 from aam.detection import best_match, detect_faces
@@ -37,9 +37,9 @@ def _old_detect_face_of(image, reference, *, detector):
 
 
 def train(data, old, threads_default=False):
-    saved = aam.model.detect_face_of, aam.model.HELD_VIEW_BYTES
-    if old:                                                   # AAM.train's per-image work calls aam.model's name
-        aam.model.detect_face_of, aam.model.HELD_VIEW_BYTES = _old_detect_face_of, 0
+    saved = aam.training_passes.detect_face_of, aam.training_passes.HELD_VIEW_BYTES
+    if old:                                      # the training's per-image work calls aam.training_passes's name
+        aam.training_passes.detect_face_of, aam.training_passes.HELD_VIEW_BYTES = _old_detect_face_of, 0
     unlimited = aam.AAM.train.__func__.__wrapped__           # AAM.train without its one BLAS thread
     try:
         t0 = time.perf_counter()
@@ -49,7 +49,7 @@ def train(data, old, threads_default=False):
             model = aam.AAM.train(data.images, data.shapes, contours=data.contours)
         return time.perf_counter() - t0, model
     finally:
-        aam.model.detect_face_of, aam.model.HELD_VIEW_BYTES = saved
+        aam.training_passes.detect_face_of, aam.training_passes.HELD_VIEW_BYTES = saved
 
 
 def same_model(a, b):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import aam
-import aam.model
+import aam.training_passes
 from aam.errors import ParameterError
 
 
@@ -45,10 +45,10 @@ def test_two_jobs_train_the_same_model(small, one_process, tmp_path):
 def test_views_made_again_on_each_pass_give_the_same_model(small, one_process, tmp_path, monkeypatch, held_bytes,
                                                            jobs):
     images, shapes = small
-    monkeypatch.setattr(aam.model, "HELD_VIEW_BYTES", held_bytes)       # past the limit: _StartViews
+    monkeypatch.setattr(aam.training_passes, "HELD_VIEW_BYTES", held_bytes)       # past the limit: _StartViews
     made = []
-    iterate = aam.model._StartViews.__iter__
-    monkeypatch.setattr(aam.model._StartViews, "__iter__", lambda self: made.append(len(self.held)) or iterate(self))
+    iterate = aam.training_passes._StartViews.__iter__
+    monkeypatch.setattr(aam.training_passes._StartViews, "__iter__", lambda self: made.append(len(self.held)) or iterate(self))
     model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, jobs=jobs)
     assert made and 0 <= made[0] < 24 * 4 and (made[0] > 0) == (held_bytes > 0)   # none, or some views held
     _same(one_process, _arrays(model, tmp_path / "m.npz"))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import aam
-import aam.model
+import aam.training_passes
 from aam.errors import ParameterTypeError, ShapeError
 from aam.incremental_pca import IncrementalPCA
 from aam.pca import PCA
@@ -105,8 +105,8 @@ def test_incremental_pca_recovers_the_exact_modes():
 
 def test_batched_texture_pca_fits_like_the_exact_one(dataset, test_set, monkeypatch):
     exact = aam.AAM.train(dataset, **OPTIONS)
-    monkeypatch.setattr(aam.model, "HELD_TEXTURE_BYTES", 0)
-    monkeypatch.setattr(aam.model, "TEXTURE_BATCH", 5)
+    monkeypatch.setattr(aam.training_passes, "HELD_TEXTURE_BYTES", 0)
+    monkeypatch.setattr(aam.training_passes, "TEXTURE_BATCH", 5)
     batched = aam.AAM.train(dataset, **OPTIONS)
     for a, b in zip(exact.levels, batched.levels):
         cosines = np.linalg.svd(a.texture.modes[:10].reshape(10, -1) @ b.texture.modes[:10].reshape(10, -1).T,
@@ -133,9 +133,9 @@ def test_training_memory_does_not_grow_with_the_images(monkeypatch):
     """With the limits a large set reaches, set for a small one: the peak of the allocations (tracemalloc)
     training on 60 images is that on 15 (measured: 1.00x; holding the textures and views gave 1.25x, the
     images 2.3x)."""
-    monkeypatch.setattr(aam.model, "HELD_TEXTURE_BYTES", 0)
-    monkeypatch.setattr(aam.model, "HELD_VIEW_BYTES", 0)
-    monkeypatch.setattr(aam.model, "TEXTURE_BATCH", 8)
+    monkeypatch.setattr(aam.training_passes, "HELD_TEXTURE_BYTES", 0)
+    monkeypatch.setattr(aam.training_passes, "HELD_VIEW_BYTES", 0)
+    monkeypatch.setattr(aam.training_passes, "TEXTURE_BATCH", 8)
     monkeypatch.setattr(aam.start_regression, "BATCH", 16)
     _peak_bytes(15)                            # the first training's own allocations (imports, caches)
     small, large = _peak_bytes(15), _peak_bytes(60)

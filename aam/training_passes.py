@@ -1,0 +1,345 @@
+"""The passes of an AAM's training over its images (:meth:`aam.AAM.train` is what calls them).
+
+The first pass samples each image's textures on every level, finds its face
+with the detector and makes its displaced starts' views; the texture models
+follow (the textures held, or learnt in batches and made again to be
+projected); each stage of the start regression is one more pass. Only the
+landmarks, each start's coordinates and what fits in :data:`HELD_TEXTURE_BYTES`
+and :data:`HELD_VIEW_BYTES` are held. The per-image work runs here, on a
+process pool or on a Dask cluster (:func:`aam.training_set.map_in_order`), with
+the same results.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from .detection import DEFAULT_DETECTOR, detect_face_of
+from .errors import ParameterError, ParameterTypeError, ShapeError
+from .evaluation import bounding_box
+from .features import compute_features, downscale, n_channels
+from .fitting.algorithms import LevelData
+from .fitting.views import fit_region, level_view
+from .start_regression import MAX_SAMPLES, MAX_STAGES, StartRegressor, stage_features
+from .texture_model import TextureAccumulator, TextureModel
+from .training_set import map_in_order
+from .validation import as_count, as_gray, as_number, gray_channel
+
+__all__ = ["START_REGRESSION", "start_options", "DisplacedStarts", "training_items", "LevelTextures", "first_pass",
+           "learn_texture_models", "train_start_regressor", "holds_textures", "sampled_texture", "HELD_TEXTURE_BYTES",
+           "TEXTURE_BATCH", "HELD_VIEW_BYTES", "DETECTIONS_AHEAD"]
+
+
+def holds_textures(n_images: int, warps, features: str) -> bool:
+    """Whether the training textures of `n_images` on every level of `warps` fit in :data:`HELD_TEXTURE_BYTES`
+    (their PCAs then exact), else they are learnt in batches."""
+    return n_images * sum(w.n_pixels for w in warps) * n_channels(features) * 8 <= HELD_TEXTURE_BYTES
+
+
+#: Defaults of the start regression (``AAM.train(start_regression=...)``).
+#: Starts are displaced like the evaluation protocol's boxes (log-normal scale,
+#: sigma 0.1; normal shift, sigma 0.05 of the box), times `perturbation`, and
+#: turned by a normal angle of `rotation` degrees. Cross-validation inside the
+#: training sets (mean error from protocol boxes; share of fits within 0.04
+#: from starts 0.2 / 0.3 face sizes off), aic with its 5 starts | poic:
+#:   perturbation 1.5: IMM 0.0274, 0.83 / 0.21 | 0.0292, 0.68 / 0.10;
+#:                     LFPW 0.0350, 0.64 / 0.08 | 0.0472, 0.30 / 0.00
+#:   perturbation 2.0: IMM 0.0274, 0.86 / 0.33 | 0.0290, 0.75 / 0.19;
+#:                     LFPW 0.0360, 0.70 / 0.15 | 0.0491, 0.37 / 0.02
+#:   perturbation 2.5: IMM 0.0274, 0.91 / 0.52 | 0.0307, 0.78 / 0.33;
+#:                     LFPW 0.0366, 0.72 / 0.19 | 0.0531, 0.45 / 0.04
+#: 2.0 gives up a little on boxes like the protocol's for much on worse ones.
+START_REGRESSION = {"n_stages": 3, "n_samples": 20, "ridge": 3.0, "perturbation": 2.0, "rotation": 5.0,
+                    "n_shape": 3, "seed": 0}
+
+
+def start_options(value):
+    """The start regression's options from ``True`` / ``False`` / a dict of overrides, checked; None if off."""
+    if value is False or value is None:
+        return None
+    options = dict(START_REGRESSION)
+    if value is not True:
+        if not isinstance(value, dict):
+            raise ParameterTypeError(f"start_regression: expected True, False or a dict, got {value!r}")
+        unknown = set(value) - set(options)
+        if unknown:
+            raise ParameterError(f"start_regression: unknown option(s) {', '.join(sorted(map(str, unknown)))}; "
+                                 f"known: {', '.join(options)}")
+        options.update(value)
+    for key in ("n_stages", "n_samples"):
+        options[key] = as_count(options[key], f"start_regression: {key}")
+        if options[key] < 1:
+            raise ParameterError(f"start_regression: {key} must be >= 1, got {options[key]!r}")
+    as_count(options["n_stages"], "start_regression: n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
+    as_count(options["n_samples"], "start_regression: n_samples", 1, MAX_SAMPLES, "aam.start_regression.MAX_SAMPLES")
+    options["n_shape"] = as_count(options["n_shape"], "start_regression: n_shape")
+    for key in ("ridge", "perturbation", "rotation"):
+        options[key] = as_number(options[key], f"start_regression: {key}", 0.0)
+    if not isinstance(options["seed"], np.random.Generator):
+        options["seed"] = as_count(options["seed"], "start_regression: seed")
+    return options
+
+
+def first_pass(data, sizes, context, textures, starts, n_samples, view_context, jobs, client, update):
+    """The first pass over the training images: each one's textures (into `textures`, each level's
+    :class:`LevelTextures`) and detector box, and its displaced starts' views. Returns the boxes found,
+    each view's offset and f ``(S, 4)``, and the views held (the first ones, up to HELD_VIEW_BYTES).
+
+    In one process the detector runs on a thread beside the rest (OpenCV's network releases the GIL:
+    on IMM a third of a training, overlapped), at most :data:`DETECTIONS_AHEAD` images behind."""
+    found, placed = [], np.zeros((len(data) * n_samples, 4))
+    views, held_bytes = [], 0
+    here = jobs == 1 and client is None          # else the views are made on the pool, pass by pass
+    start_lists = iter(starts) if starts is not None and here else None
+    detecting = here and context[3]
+    thread = ThreadPoolExecutor(1, thread_name_prefix="aam-detector") if detecting else None
+    try:
+        work = context[:3] + (False,) if detecting else context
+        for (i, image, shape, _), (image_textures, box) in map_in_order(_training_work, training_items(data, sizes), work,
+                                                                     jobs, client):
+            for level_textures, t in zip(textures, image_textures):
+                level_textures.add(t)
+            if detecting:
+                found.append(thread.submit(detect_face_of, image, bounding_box(shape), detector=DEFAULT_DETECTOR))
+                if len(found) > DETECTIONS_AHEAD:
+                    found[-DETECTIONS_AHEAD - 1].result()          # (its image let go once done)
+            else:
+                found.append(box)
+            # the views are made here, as the pool's work comes back: sent back, they would cost more
+            image_starts = next(start_lists) if start_lists is not None else []
+            gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
+            for k, displaced in enumerate(image_starts, i * n_samples):
+                view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
+                held_bytes += view.nbytes
+                if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
+                    views.append(view)
+            update(len(textures) + n_samples + bool(context[3]))       # (context[3]: the detector runs)
+        if detecting:
+            found = [box.result() for box in found]
+    finally:
+        if thread is not None:
+            thread.shutdown(cancel_futures=True)
+    return found, placed, views
+
+
+#: Images the training's detector thread may lag behind the rest of the first pass (each held until detected).
+DETECTIONS_AHEAD = 8
+
+
+def learn_texture_models(textures, held, data, sizes, context, jobs, client, update):
+    """Each level's texture model and the training textures' coordinates `b` in it: of the textures held,
+    else of the textures made again in a second pass (their models learnt in batches)."""
+    models = [t.model() for t in textures]
+    if held:
+        return models, [np.array([m.project(t) for t in level.rows]) for m, level in zip(models, textures)]
+    b_trains = [[] for _ in textures]
+    projection = context[:3] + (False,)             # the textures again, not the detector
+    for _, (image_textures, _) in map_in_order(_training_work, training_items(data, sizes), projection, jobs, client):
+        for b_train, model, t in zip(b_trains, models, image_textures):
+            b_train.append(model.project(t))
+        update(len(textures))
+    return models, [np.asarray(b) for b in b_trains]
+
+
+class DisplacedStarts:
+    """For each training image, its ``n_samples`` displaced starts (the mean in a perturbed box, turned),
+    the same on every pass: made as a pass needs them, never all held."""
+
+    def __init__(self, mean, shapes, relation, options):
+        self.mean, self.shapes, self.relation, self.options = mean, shapes, relation, options
+
+    def __iter__(self):
+        rng = np.random.default_rng(self.options["seed"])
+        k, turn = float(self.options["perturbation"]), np.deg2rad(float(self.options["rotation"]))
+        n = int(self.options["n_samples"])
+        ratio, ox, oy = self.relation
+        for truth in self.shapes:
+            # per start, as perturbed_box draws them (log scale, x and y shifts) and then its turn: one call
+            z = rng.standard_normal((n, 4 if turn > 0 else 3))
+            x, y, w, h = bounding_box(truth)
+            s = np.exp(0.1 * k * z[:, 0])                                       # perturbed_box's box ...
+            cx, cy = x + w / 2 + 0.05 * k * z[:, 1] * w, y + h / 2 + 0.05 * k * z[:, 2] * h
+            scale = ratio * 0.5 * (s * w + s * h)                               # ... and shape_in_box in it,
+            cx, cy = cx + ox * s * w, cy + oy * s * h                            # turned about its centre
+            angle = turn * z[:, 3] if turn > 0 else np.zeros(n)
+            u, v = (scale * np.cos(angle))[:, None], (scale * np.sin(angle))[:, None]
+            mx, my = self.mean[:, 0], self.mean[:, 1]
+            starts = np.stack([mx * u - my * v + cx[:, None], mx * v + my * u + cy[:, None]], axis=-1)
+            yield list(starts)
+
+
+def training_items(data, sizes):
+    """The per-image work's items ``(index, image, shape, size)``, each image read as the pass reaches it."""
+    return ((i, image, shape, size) for i, (image, shape, size) in enumerate(zip(data.images(), data.shapes, sizes)))
+
+
+def _training_work(context, item):
+    """One training image's work (the task :meth:`AAM.train` maps, see :func:`aam.batch.map_model`): its
+    texture on each level's frame, and the detector's box of its face (or None)."""
+    i, image, shape, size = item
+    warps, texture_scales, features, detector = context
+    gray = as_gray(image, name=f"images[{i}]")
+    h, w = gray.shape
+    if np.all((shape[:, 0] < 0) | (shape[:, 0] > w - 1) | (shape[:, 1] < 0) | (shape[:, 1] > h - 1)):
+        raise ShapeError(f"shapes[{i}]: all points lie outside images[{i}] ({w}x{h})")
+    textures = [sampled_texture(warp, gray, shape, scale / size, features)
+                for warp, scale in zip(warps, texture_scales)]
+    return textures, detect_face_of(image, bounding_box(shape), detector=DEFAULT_DETECTOR) if detector else None
+
+
+class LevelTextures:
+    """One level's training textures: held, for the exact PCA, when every level's fit in
+    :data:`HELD_TEXTURE_BYTES`; else taken :data:`TEXTURE_BATCH` at a time into an incremental one."""
+
+    def __init__(self, held, options):
+        self.held, self.options, self.rows = held, options, []
+        self.online = None if held else TextureAccumulator(**options)
+
+    def add(self, texture):
+        self.rows.append(texture)
+        if not self.held and len(self.rows) == TEXTURE_BATCH:
+            self.online.add(np.array(self.rows))
+            self.rows = []
+
+    def model(self):
+        if self.held:
+            return TextureModel.train(np.array(self.rows), **self.options)
+        if self.rows:
+            self.online.add(np.array(self.rows))
+            self.rows = []
+        return self.online.model()
+
+
+def train_start_regressor(levels, shape_model, features, data, shapes, starts, views, placed, options, update,
+                           jobs, client):
+    """Learn the start regression on the displaced `starts` of every training image, each on the coarsest
+    level's view that a fit from that start sees. Here: `views` the first views, the rest made again on
+    each pass from `data`'s images, `placed` each view's offset and f ``(S, 4)``. On a pool or a cluster
+    (`jobs`, `client`): each pass makes every image's views, moves and rows there (:func:`_stage_work`),
+    `placed` filled by the first; the rows are the same, so is the model."""
+    level = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
+    view_context = ((levels[0].reference_scale, levels[-1].reference_scale), level.mean, features)
+    truths = _InViews([[truth] * int(options["n_samples"]) for truth in shapes], placed)   # (the same arrays)
+    stages, ridge = int(options["n_stages"]), float(options["ridge"])
+    if jobs == 1 and client is None:
+        if len(views) < len(placed):
+            views = _StartViews(views, data, starts, view_context)
+        return StartRegressor.train(level, views, _InViews(starts, placed), truths, stages, ridge, update)
+    n_samples = int(options["n_samples"])
+    c, pose, passes = np.zeros((len(placed), level.n_shape)), np.zeros((len(placed), 4)), []
+
+    def rows_of_stage(form, c, pose):
+        context = (view_context, level, form, not passes)
+        passes.append(1)
+        # each image's gray channel is sent (a third of BGR's bytes): its views are the same
+        items = ((i, gray_channel(image, name=f"images[{i}]"), image_starts, c[i * n_samples:(i + 1) * n_samples],
+                  pose[i * n_samples:(i + 1) * n_samples])
+                 for i, (image, image_starts) in enumerate(zip(data.images(), starts)))
+        for (i, *_), (rows, c_i, pose_i, placed_i) in map_in_order(_stage_work, items, context, jobs, client):
+            k = slice(i * n_samples, (i + 1) * n_samples)
+            c[k], pose[k] = c_i, pose_i
+            if placed_i is not None:
+                placed[k] = placed_i
+            yield rows
+
+    return StartRegressor.train_on_rows(level, c, pose, rows_of_stage, truths, stages, ridge, update)
+
+
+def _stage_work(context, item):
+    """One image's part of a pass of the start regression's training (the task it maps on a pool): its
+    displaced starts' views, each start moved by the previous stage and its features there (rows of
+    :func:`aam.start_regression.stage_features`), with the starts' new coordinates; on the first pass
+    the views' placement too, and the starts' coordinates from their shapes."""
+    _, gray, image_starts, c, pose = item
+    view_context, level, form, first = context
+    placed = None
+    if first:
+        made = [_start_view(gray, start, *view_context) for start in image_starts]
+        views = [view for view, _, _ in made]
+        placed = np.array([np.concatenate([offset, f]) for _, offset, f in made])
+        level_starts = (np.asarray(image_starts) - placed[:, None, :2] + 0.5) * placed[:, None, 2:] - 0.5
+        c, pose = level.project_shape(level_starts, np.zeros_like(c))
+    else:
+        views, c, pose = _start_views_of(view_context, (gray, image_starts)), c.copy(), pose.copy()
+    rows = np.empty((len(views), level.template.size + 1), np.float32)
+    stage_features([np.ascontiguousarray(v if v.ndim == 3 else v[:, :, None], dtype=np.float32) for v in views],
+                   level.warp.pixel_vertices, level.warp.barycentric, level.template, form.stages, form.basis,
+                   form.geometry, c, pose, rows)
+    return rows, c, pose, placed
+
+
+class _InViews:
+    """Each displaced start's points (its start, or its truth; `per_image`: a list of them per image,
+    re-iterable) in its view's coordinates (`placed`: each view's offset and f, ``(S, 4)``), made as they
+    are read."""
+
+    def __init__(self, per_image, placed):
+        self.per_image, self.placed = per_image, placed
+
+    def __len__(self):
+        return len(self.placed)
+
+    def __iter__(self):
+        k = 0
+        for points in self.per_image:
+            placed = self.placed[k:k + len(points), None]
+            k += len(points)
+            yield from (np.asarray(points) - placed[..., :2] + 0.5) * placed[..., 2:] - 0.5
+
+
+#: The training textures of every level are held (and their PCAs exact) up to this many bytes; past it, they
+#: go :data:`TEXTURE_BATCH` at a time into incremental PCAs (:class:`aam.incremental_pca.IncrementalPCA`) and
+#: are made again to be projected. LFPW's 805 trainset images take 40 MB.
+HELD_TEXTURE_BYTES = 128 * 2 ** 20
+#: Textures per batch of the incremental PCAs.
+TEXTURE_BATCH = 256
+
+#: The start regression holds its displaced starts' views (each pass of its training reads them all) up to
+#: this many bytes, and makes them again on every pass past it: the IMM training set's 3,600 take 105 MB.
+HELD_VIEW_BYTES = 256 * 2 ** 20
+
+
+class _StartViews:
+    """The level view of each displaced start: the `held` ones first (up to HELD_VIEW_BYTES), the rest
+    made again on every pass from `data`'s images rather than held (20 starts of ~30 KB per image would
+    hold ~0.5 GB for 800 images). Made here: on a pool, sending the views back costs more than making
+    them (LFPW trainset, half of its 16,100 views: 1.8 s here, 2.6 to 5.7 s on 2 processes)."""
+
+    def __init__(self, held, data, starts, context):
+        self.held, self.data, self.starts, self.context = held, data, starts, context
+
+    def __len__(self):
+        return len(self.data) * int(self.starts.options["n_samples"])
+
+    def __iter__(self):
+        yield from self.held
+        skip = len(self.held)                  # views held, from the first images on
+        for image, image_starts in zip(self.data.images(), self.starts):
+            if skip >= len(image_starts):
+                skip -= len(image_starts)
+                continue
+            views = _start_views_of(self.context, (gray_channel(image), image_starts[skip:]))
+            skip = 0
+            yield from views
+
+
+def _start_views_of(context, item):
+    """The views of one image's displaced starts (`context`: the view scales, the mean and the features)."""
+    gray, starts = item
+    return [_start_view(gray, start, *context)[0] for start in starts]
+
+
+def _start_view(gray, start, view_scales, mean, features):
+    """The coarsest level's view ``(view, offset, f)`` a fit from `start` makes (as :meth:`aam.fitting.Fitter.fit`);
+    `view_scales`: the coarsest and the finest levels' reference scales."""
+    region, origin, block = fit_region(gray, start, view_scales[1], mean)
+    return level_view(region, start, view_scales[0], mean, features, origin, block)
+
+
+def sampled_texture(warp, gray, points, factor, features):
+    """Texture of `gray` at `points` on `warp`'s frame, the image first
+    downscaled by `factor` (when < 1) so the frame does not alias."""
+    small, f = downscale(gray, min(1.0, factor))
+    return warp.sample(compute_features(small, features), (points + 0.5) * f - 0.5)
