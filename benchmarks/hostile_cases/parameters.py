@@ -297,6 +297,41 @@ def cases(folder):
     add("train frame_pixels='big'", train(frame_pixels="big"))
     add("train frame_pixels=nan", train(frame_pixels=nan))
     add("train frame_pixels=3", train(frame_pixels=3))
+
+    # training sets: what AAM.train / ASM.train take instead of two lists
+    def corrupt_folder():
+        target = folder / "corrupt_training_set"
+        target.mkdir(exist_ok=True)
+        for i, (im, s) in enumerate(zip(images()[:4], shapes()[:4])):
+            cv2.imwrite(str(target / f"f{i}.png"), im)
+            aam.write_pts(target / f"f{i}.pts", s)
+        (target / "f2.png").write_bytes(b"\x89PNG\r\n\x1a\n not really")
+        return str(target)
+
+    class Changing:                   # a re-iterable whose pairs change between passes
+        def __init__(self):
+            self.passes = 0
+
+        def __iter__(self):
+            self.passes += 1
+            return iter([(im, s + self.passes) for im, s in zip(images()[:6], shapes()[:6])])
+
+    add("train from an iterator of pairs", lambda: AAM.train(iter(list(zip(images(), shapes())))))
+    add("ASM train from a generator", lambda: ASM.train((p for p in zip(images(), shapes()))))
+    add("train from a folder that does not exist", lambda: AAM.train(str(folder / "no such folder")))
+    add("train from a folder with a corrupt image", lambda: AAM.train(corrupt_folder(), detector=False))
+    add("ASM train from a folder with a corrupt image", lambda: ASM.train(corrupt_folder()))
+    add("train from pairs that are not pairs", lambda: AAM.train([images()[0]] * 3))
+    add("train from (image, points, extra) triples", lambda: AAM.train([(im, s, 0) for im, s in zip(images(), shapes())]))
+    add("train from pairs with NaN points", lambda: AAM.train([(im, s * nan) for im, s in zip(images(), shapes())]))
+    add("train from a re-iterable that changes", lambda: AAM.train(Changing(), detector=False))
+    add("train from the number 42", lambda: AAM.train(42))
+    add("train from a string that is no folder", lambda: AAM.train("not a folder at all"))
+    add("train jobs=2 from a folder with a corrupt image", lambda: AAM.train(corrupt_folder(), detector=False, jobs=2))
+    add("TextureModel train_batches of no batch", lambda: TextureModel.train_batches([]))
+    add("TextureModel train_batches of changing widths",
+        lambda: TextureModel.train_batches([np.ones((4, 10)) * np.arange(10), np.ones((4, 12))]))
+    add("TextureModel train_batches with NaN", lambda: TextureModel.train_batches([np.full((4, 10), nan)]))
     add("train shape_variance=1.5", train(shape_variance=1.5))
     add("train shape_variance='x'", train(shape_variance="x"))
     add("train texture_variance=0", train(texture_variance=0))
