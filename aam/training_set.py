@@ -115,7 +115,7 @@ def as_training_set(images, shapes=None, *, min_points: int = 2) -> TrainingSet:
 def _pair(pair, i):
     """``(image, points)`` of pair `i`, checked to be a pair."""
     if not isinstance(pair, Sequence) or isinstance(pair, (str, bytes)) or len(pair) != 2:
-        what = f"a {type(pair).__name__}" + (f" of {len(pair)}" if isinstance(pair, Sequence) else "")
+        what = type(pair).__name__ + (f" of length {len(pair)}" if isinstance(pair, Sequence) else "")
         raise ParameterTypeError(f"images[{i}]: expected an (image, points) pair, got {what}")
     return tuple(pair)
 
