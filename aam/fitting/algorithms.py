@@ -224,8 +224,18 @@ class _AppearanceAware:
         grads = np.ascontiguousarray(data.gradients.transpose(1, 2, 0, 3), dtype=np.float32)  # (P, C, m+1, 2)
         sds = np.matmul(grads, data.jacobian[:, None].astype(np.float32))              # (P, C, m+1, n_p)
         flat = sds.reshape(-1, (m + 1) * n_p)                                          # (D, (m+1) n_p)
-        gram = (flat.T @ flat).reshape(m + 1, n_p, m + 1, n_p)                         # G_ij[a, b]
-        self.gram = np.ascontiguousarray(gram.transpose(0, 2, 1, 3).reshape((m + 1) ** 2, n_p * n_p))
+        gram = (flat.T @ flat).reshape(m + 1, n_p, m + 1, n_p).transpose(0, 2, 1, 3)  # G_ij[a, b]
+        # SD^T SD = sum_ij beta_i beta_j G_ij and G_ji = G_ij^T: only the pairs i <= j (their sum
+        # G_ij + G_ij^T, symmetric) and its upper triangle a <= b are needed; the packed matrix is
+        # about a quarter of the full one (1326 x 190 for 50 modes and 19 parameters), fits in
+        # cache, and its product is the largest of an iteration (5x faster measured at K = 1)
+        self._pairs = np.triu_indices(m + 1)
+        self._upper = np.triu_indices(n_p)
+        pair_sums = gram + gram.transpose(1, 0, 2, 3)
+        i, j = self._pairs
+        packed = pair_sums[i, j][:, self._upper[0], self._upper[1]]
+        packed[i == j] *= 0.5
+        self.gram = np.ascontiguousarray(packed, dtype=np.float32)        # (pairs, upper triangle)
         cross = (data.A.astype(np.float32) @ flat).astype(np.float64)
         self.cross = cross.reshape(m, m + 1, n_p).transpose(1, 0, 2).reshape(m + 1, m * n_p)
         P = data.warp.n_pixels
@@ -243,8 +253,11 @@ class _AppearanceAware:
         k, m, n_p = len(b), d.n_appearance, d.n_params
         beta = np.hstack([np.ones((k, 1)), b])                                        # (K, m+1)
         beta32 = beta.astype(np.float32)
-        outer = (beta32[:, :, None] * beta32[:, None, :]).reshape(k, -1)              # (K, (m+1)^2)
-        sdtsd = (outer @ self.gram).reshape(k, n_p, n_p).astype(np.float64)
+        i, j = self._pairs
+        upper = (beta32[:, i] * beta32[:, j]) @ self.gram                            # (K, n_p (n_p+1) / 2)
+        sdtsd = np.empty((k, n_p, n_p))
+        sdtsd[:, self._upper[0], self._upper[1]] = upper
+        sdtsd[:, self._upper[1], self._upper[0]] = upper
         asd = (beta @ self.cross).reshape(k, m, n_p)
         grad = self.grad_template + beta32[:, 1:] @ self.grad_modes                    # (K, P*C*2)
         weighted = np.empty((k, 2 * d.warp.n_pixels), np.float32)                     # (K, P*2)
