@@ -400,7 +400,8 @@ class AAM:
 
     def fit(self, image: np.ndarray, *, box=None, initial_shape=None, method: str = "aic", criteria=None,
             prior: bool = True, n_shape=None, n_appearance=None, n_starts: int | None = None,
-            regress: bool | None = None, keep_history: bool = True, n_finalists: int | None = None) -> FitResult:
+            regress: bool | None = None, keep_history: bool = True, n_finalists: int | None = None,
+            start_scales=None) -> FitResult:
         """Fit the model to an image, coarse to fine.
 
         Parameters
@@ -442,6 +443,11 @@ class AAM:
         n_finalists : int, optional
             Hypotheses of the coarsest level fitted on the finer levels, the
             fit being the one with the least residual on the finest.
+        start_scales : float or sequence of float, optional
+            Scales of the start, each regressed and searched on its own at
+            the coarsest level; by default from a box, for aic and sic, the
+            box 15% smaller and the box 15% larger
+            (:data:`aam.fitting.fitter.BOX_START_SCALES`).
 
         Returns
         -------
@@ -454,7 +460,7 @@ class AAM:
         """
         return self.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance).fit(
             image, box=box, initial_shape=initial_shape, criteria=criteria, n_starts=n_starts, regress=regress,
-            keep_history=keep_history, n_finalists=n_finalists)
+            keep_history=keep_history, n_finalists=n_finalists, start_scales=start_scales)
 
     # -- analysis / synthesis ---------------------------------------------
     def default_pose(self, image_size: tuple[int, int] | None = None) -> tuple[np.ndarray, tuple[int, int]]:

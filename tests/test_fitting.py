@@ -248,14 +248,57 @@ def test_convergence_experiment(model, test_set):
 
 @pytest.mark.parametrize("method", ["aic", "poic"])
 def test_finalists_keep_the_least_residual(model, test_set, method):
-    # the best coarse hypothesis is among the finalists and is fitted on as with one: the pick can only be better
+    # the best coarse hypothesis is among the finalists (pruned on the finest level by residual after a few
+    # iterations, so not bound to be better, but here never worse)
     for image, truth in list(test_set)[:4]:
         box = perturbed_box(truth, np.random.default_rng(3), 0.15, 0.08)
-        one = model.fit(image, box=box, method=method, n_starts=5, keep_history=False)
-        three = model.fit(image, box=box, method=method, n_starts=5, n_finalists=3, keep_history=False)
+        one = model.fit(image, box=box, method=method, n_starts=5, n_finalists=1, start_scales=1.0,
+                        keep_history=False)
+        three = model.fit(image, box=box, method=method, n_starts=5, n_finalists=3, start_scales=1.0,
+                          keep_history=False)
         assert three.residual <= one.residual + 1e-6
     assert model.fit(image, box=box, n_finalists=1).points.tolist() == model.fit(image, box=box).points.tolist()
     with pytest.raises(aam.ParameterError, match="n_finalists"):
         model.fit(image, box=box, n_finalists=0)
     with pytest.raises(aam.ParameterTypeError, match="n_finalists"):
         model.fit(image, box=box, n_finalists="3")
+
+
+def test_start_scales_search_each_scale_and_keep_the_least_residual(model, test_set):
+    # a box 70% too large: the box alone loses some faces; the search from its smaller scales finds them all;
+    # the box default (aic: the box 15% smaller and 15% larger) is such a search
+    from aam.fitting.fitter import BOX_START_SCALES
+    errors = {"one": [], "scales": []}
+    for image, truth in list(test_set)[:8]:
+        x, y, w, h = bounding_box(truth)
+        box = (x - 0.35 * w, y - 0.35 * h, 1.7 * w, 1.7 * h)
+        one = model.fit(image, box=box, start_scales=1.0, n_finalists=1, keep_history=False)
+        scales = model.fit(image, box=box, start_scales=(1.0, 0.75, 0.6), keep_history=False)
+        errors["one"].append(one.error(truth))
+        errors["scales"].append(scales.error(truth))
+    assert max(errors["one"]) > 0.05 and max(errors["scales"]) < 0.03
+    assert model.fit(image, box=box, start_scales=BOX_START_SCALES["aic"]).points.tolist() == \
+        model.fit(image, box=box).points.tolist()
+    # from landmarks, one start; the history begins at the start, then the regressed start
+    start = model.fit(image, initial_shape=truth, keep_history=True)
+    assert start.points.tolist() == model.fit(image, initial_shape=truth, start_scales=1.0).points.tolist()
+    assert np.array_equal(scales.initial_points, model.shape_from_box(box))
+    for bad, kind in [(0.2, aam.ParameterError), ((1.0, 3.0), aam.ParameterError), ("1", aam.ParameterTypeError),
+                      ((), aam.ParameterError)]:
+        with pytest.raises(kind, match="start_scales"):
+            model.fit(image, box=box, start_scales=bad)
+
+
+def test_search_starts_keeps_the_best_of_each_scale(model, test_set):
+    from aam.fitting.fitter import search_starts
+    image, truth = test_set[0]
+    fitter = model.fitter(method="aic")
+    gray, origin, block = fit_region(image, model.shape_from_box(bounding_box(truth)), fitter.reference_scales[-1],
+                                     model.shape_model.mean)
+    algo = fitter.algorithms[0]
+    feat, offset, f = level_view(gray, truth, fitter.reference_scales[0], algo.d.mean, model.features, origin, block)
+    start = (truth - offset + 0.5) * f - 0.5
+    hyp = search_starts(algo, feat, start, None, (1.0, 0.8, 1.2), 5, 2, 30, 0.2)
+    assert sorted(hyp.labels.tolist()) == [0, 0, 1, 1, 2, 2]       # two of each scale's five
+    res, _ = hyp.residuals()
+    assert np.all(np.diff(res) >= 0)                                 # best first

@@ -37,8 +37,8 @@ from ..boxes import detected_faces
 from ..limits import MAX_STARTS
 from ..shape_model import project_shapes
 from ..start_regression import StartRegressor
-from ..validation import (as_bool, as_choice, as_count, as_index, as_list, as_points, check_image, check_on_image,
-                          on_image, per_level_counts)
+from ..validation import (as_bool, as_choice, as_count, as_index, as_list, as_number, as_points, check_image,
+                          check_on_image, on_image, per_level_counts)
 from .algorithms import ALGORITHMS, LevelData
 from .criteria import check_history_size, parse_criteria
 from .hypotheses import STATUS_NAMES, Hypotheses
@@ -46,8 +46,10 @@ from .project_out import fit_single_start, project_out_levels
 from .result import FitResult
 from .views import fit_region, level_view
 
-__all__ = ["Fitter", "FitterSettings", "fitter_settings", "fit", "fit_levels", "run_level", "start_offsets",
-           "REGRESSED_STARTS", "SEARCH_STARTS", "FINALISTS", "DEFAULT_FIT_SHAPE_MODES", "DEFAULT_FIT_APPEARANCE_MODES"]
+__all__ = ["Fitter", "FitterSettings", "fitter_settings", "fit", "fit_levels", "run_level", "search_starts",
+           "start_offsets",
+           "REGRESSED_STARTS", "SEARCH_STARTS", "FINALISTS", "BOX_START_SCALES",
+           "DEFAULT_FIT_SHAPE_MODES", "DEFAULT_FIT_APPEARANCE_MODES"]
 
 #: Shape modes fitted by default: (coarsest level, the others).
 DEFAULT_FIT_SHAPE_MODES = (3, 15)
@@ -73,9 +75,24 @@ DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)
 #: poic 0.0292 / 0.0291, 0.0472 / 0.0430. The 45-start search without the
 #: regression: aic 0.0375 and 0.0381, poic 0.0438 and 0.0501.
 REGRESSED_STARTS = {"aic": 5, "sic": 5, "poic": 1}
-#: Hypotheses of the coarsest level fitted on the finer levels, the fit being the one with the least
-#: residual on the finest (``Fitter.fit(n_finalists=...)``).
+#: Hypotheses of the coarsest level (of each start scale) fitted on the finer levels, the fit being
+#: the one with the least residual on the finest (``Fitter.fit(n_finalists=...)``).
 FINALISTS = {"aic": 1, "sic": 1, "poic": 1}
+#: Scales of a start from a box (about its centre), each regressed and searched at the coarsest level
+#: on its own, the best of each fitted together on the finer levels (the best third kept every few
+#: iterations) and the least residual on the finest kept (``Fitter.fit(start_scales=...)``): a box
+#: says little of the face's scale. Chosen on held-out training faces, never the test set: three
+#: folds of the face68 training set (``benchmarks/cv_face68_search.py``: every fifth HELEN face, two
+#: folds of 174, and every fifth LFPW trainset face, 161, each fold's model trained on the rest), aic
+#: mean error, folds 1 / 2 / 3 (their mean): the box alone 0.0327 / 0.0365 / 0.0334 (0.0342);
+#: (0.85, 1.15) 0.0304 / 0.0320 / 0.0317 (0.0314); (1, 0.85) 0.0300 / 0.0333 / 0.0330 (0.0321);
+#: (1, 0.9, 1.1) 0.0302 / 0.0344 / 0.0316 (0.0321); (1, 0.8, 1.2) 0.0297 / 0.0326 / 0.0320 (0.0314);
+#: (1, 0.85, 1.15) 0.0297 / 0.0319 / 0.0310 (0.0309), with 2 finalists 0.0297 / 0.0310 / 0.0300
+#: (0.0302); the box alone with 3 finalists 0.0315 / 0.0346 / 0.0311 (0.0324). The two-scale search
+#: is the one within 1.5x the one-start time (1.4x; three scales 1.8x, with 2 finalists 2.3x).
+#: A shape-prior term in the choice (residual + 0.001-0.004 |c|^2) did not help. Project-out, the
+#: fast rule, keeps its one start.
+BOX_START_SCALES = {"aic": (0.85, 1.15), "sic": (0.85, 1.15), "poic": (1.0,)}
 SEARCH_STARTS = 45
 
 
@@ -211,7 +228,8 @@ class Fitter:
         return float(np.sqrt(d.noise_var)), float(np.sqrt(1.0 + np.mean(d.template.astype(np.float64) ** 2)))
 
     def fit(self, image: np.ndarray, *, box=None, initial_shape=None, criteria=None, n_starts: int | None = None,
-            regress: bool | None = None, keep_history: bool = True, n_finalists: int | None = None) -> FitResult:
+            regress: bool | None = None, keep_history: bool = True, n_finalists: int | None = None,
+            start_scales=None) -> FitResult:
         """Fit the model to `image`, coarse to fine.
 
         Parameters
@@ -242,10 +260,17 @@ class Fitter:
         keep_history : bool
             Record the landmarks after every iteration.
         n_finalists : int, optional
-            The best this many hypotheses of the coarsest level are each
-            fitted on the finer levels, and the one with the least texture
-            residual on the finest level is the fit (at most `n_starts`). By
-            default :data:`FINALISTS` of the method.
+            The best this many hypotheses of the coarsest level (of each
+            start scale) go on to the finer levels, fitted together (the best
+            third kept every few iterations); the one with the least texture
+            residual on the finest level is the fit. By default
+            :data:`FINALISTS` of the method (1).
+        start_scales : float or sequence of float, optional
+            Scales of the start about its centre (each in [0.5, 2]): each is
+            moved by the start regression and searched at the coarsest level
+            on its own. By default, from a box, :data:`BOX_START_SCALES` of the
+            method (aic, sic: the box 15% smaller and the box 15% larger);
+            from an `initial_shape`, that shape alone.
 
         Returns
         -------
@@ -276,9 +301,18 @@ class Fitter:
                                  "regress=False")
         n_starts = (REGRESSED_STARTS[method] if regress else SEARCH_STARTS) if n_starts is None \
             else as_count(n_starts, "n_starts", 1, MAX_STARTS, "aam.limits.MAX_STARTS")
+        from_box = initial_shape is None
         n_finalists = FINALISTS[method] if n_finalists is None else \
             as_count(n_finalists, "n_finalists", 1, MAX_STARTS, "aam.limits.MAX_STARTS")
         n_finalists = min(n_finalists, n_starts)
+        if start_scales is None:
+            start_scales = BOX_START_SCALES[method] if from_box else (1.0,)
+        else:
+            start_scales = tuple(as_number(v, "start_scales", 0.5, 2.0)
+                                 for v in as_list(start_scales, "start_scales", scalar=True))
+        if not 1 <= len(start_scales) * n_starts <= MAX_STARTS:
+            raise ParameterError(f"start_scales: expected 1 to {MAX_STARTS} starts in all (aam.limits.MAX_STARTS), "
+                                 f"got {len(start_scales)} scales of {n_starts} starts")
         check_image(image)
         if initial_shape is not None:
             start = as_points(initial_shape, n_points=model.n_points, name="initial_shape", spread=True)
@@ -292,7 +326,7 @@ class Fitter:
         gray, origin, block = fit_region(image, start, self.reference_scales[-1], mean)
 
         algos = self.algorithms
-        if method == "poic" and n_starts == 1:
+        if method == "poic" and n_starts == 1 and len(start_scales) == 1:
             levels = self._project_out_levels.get(eps)
             if levels is None:
                 levels = self._project_out_levels[eps] = project_out_levels(algos, self.reference_scales, eps)
@@ -303,7 +337,7 @@ class Fitter:
             refine = self._refine_start if regress else None
             shape, history, costs, n_iter, status, c, settled = fit_levels(
                 algos, self.reference_scales, refine, model.features, gray, origin, block, start, max_iter, eps,
-                n_starts, keep_history, n_finalists)
+                n_starts, keep_history, n_finalists, start_scales)
 
         # plausibility: texture residual after the best appearance at the finest level
         algo = algos[-1]
@@ -380,32 +414,79 @@ def start_offsets(n_starts: int) -> list[tuple[float, float, float, float]]:
 
 
 def run_level(algo, feat: np.ndarray, shapes: np.ndarray, c: np.ndarray, max_iter: int, eps: float,
-              to_image=None, keep: int = 1, prune: bool = True) -> Hypotheses:
+              to_image=None, keep: int = 1, prune: bool = True, groups=None) -> Hypotheses:
     """Fit K hypotheses on one level; with several, keep the best third by
     texture residual every few iterations (`prune`) until `keep` are left,
-    and the best `keep` at the end, best first."""
+    and the best `keep` at the end, best first. With `groups` (K labels),
+    all that within each group: `keep` of each are left."""
     hyp = Hypotheses(algo, feat, shapes, c, max_iter)
+    if groups is not None:
+        hyp.labels = np.asarray(groups, np.int64)
+    n_groups = len(np.unique(hyp.labels))
     it = 0
     round_len = max(2, max_iter // 6)
     while it < max_iter and hyp.active.any():
         hyp.step(eps, to_image)
         it += 1
-        if prune and len(hyp.c) > keep and (it % round_len == 0 or not hyp.active.any()):
+        if prune and len(hyp.c) > keep * n_groups and (it % round_len == 0 or not hyp.active.any()):
             res, _ = hyp.residuals()
             res[hyp.is_diverged()] = np.inf
-            order = np.argsort(res, kind="stable")
-            n = keep if not hyp.active.any() else max(keep, len(order) // 3)
-            hyp.keep(order[:n])
+            done = not hyp.active.any()
+            hyp.keep(_best_of_groups(res, hyp.labels, lambda n: keep if done else max(keep, n // 3)))
     res = hyp.settle()
     if len(hyp.c) > 1:
         res[hyp.is_diverged()] = np.inf
-        hyp.keep(np.argsort(res, kind="stable")[:keep])
+        hyp.keep(_best_of_groups(res, hyp.labels, lambda n: keep))
+    return hyp
+
+
+def _best_of_groups(res: np.ndarray, labels: np.ndarray, count) -> np.ndarray:
+    """Indices of the `count(n)` least residuals of each group of n (by `labels`), best first."""
+    groups = np.unique(labels)
+    if len(groups) == 1:
+        return np.argsort(res, kind="stable")[:count(len(res))]
+    kept = np.concatenate([idx[np.argsort(res[idx], kind="stable")[:count(len(idx))]]
+                           for idx in (np.flatnonzero(labels == g) for g in groups)])
+    return kept[np.argsort(res[kept], kind="stable")]
+
+
+def search_starts(algo, feat: np.ndarray, start: np.ndarray, refine, scales, n_starts: int, keep: int,
+                  max_iter: int, eps: float, to_image=None) -> Hypotheses:
+    """The coarsest level's search: for each of `scales` of `start` (about its centre, in the view),
+    the start regression (`refine`, None: none) and `n_starts` around it (:func:`start_offsets`),
+    all fitted in one batch, pruned within each scale's group (:func:`run_level`): the best `keep`
+    of each, best first by residual."""
+    d = algo.d
+    centre = start.mean(axis=0)
+    regressed = [(start - centre) * k + centre for k in scales]
+    if refine is not None:
+        regressed = [refine(feat, s) for s in regressed]
+    groups = np.repeat(np.arange(len(scales)), n_starts)
+    if n_starts > 1:
+        offsets = np.array(start_offsets(n_starts))
+        starts = []
+        for s0 in regressed:
+            size = float(np.mean(s0.max(axis=0) - s0.min(axis=0)))
+            middle = s0.mean(axis=0)
+            starts += [(s0 - middle) * m + middle + np.array([dx, dy]) * size for dx, dy, m, _ in offsets]
+        starts = np.stack(starts)
+        c0, pose0 = d.project_shape(starts, np.zeros((len(starts), d.n_shape)))
+        if d.n_shape:
+            c0[:, 0] += np.tile(offsets[:, 3], len(scales))
+            starts = d.shape_of(c0, pose0)
+        hyp = run_level(algo, feat, starts, c0, max_iter, eps, to_image, keep=keep, groups=groups)
+    else:
+        hyp = run_level(algo, feat, np.stack(regressed), np.zeros((len(scales), d.n_shape)), max_iter, eps,
+                        to_image, groups=groups)
+    if to_image is not None and refine is not None:
+        for h, g in zip(hyp.history, hyp.labels):     # the regressed start begins each one's history
+            h.insert(0, to_image(regressed[g]))
     return hyp
 
 
 def fit_levels(algos, ref_scales, refine, features: str, gray: np.ndarray, origin: np.ndarray, block: int,
                start: np.ndarray, max_iter: int, eps: float, n_starts: int, keep_history: bool,
-               n_finalists: int = 1):
+               n_finalists: int = 1, start_scales=(1.0,)):
     """The levels of a fit, coarse to fine, from `start` (image coordinates), for any update rule.
 
     Parameters
@@ -426,9 +507,14 @@ def fit_levels(algos, ref_scales, refine, features: str, gray: np.ndarray, origi
         Starts at the coarsest level (:func:`start_offsets`).
     keep_history : bool
     n_finalists : int
-        The best this many hypotheses of the coarsest level are each fitted
-        on the finer levels, and the one with the least residual on the
+        The best this many hypotheses of the coarsest level (of each start
+        scale) are fitted together on the finer levels, the best third kept
+        every few iterations, and the one with the least residual on the
         finest is the fit.
+    start_scales : sequence of float
+        Scales of the start about its centre, each regressed and searched on
+        its own at the coarsest level (:func:`search_starts`); the best
+        `n_finalists` of each go on to the finer levels.
 
     Returns
     -------
@@ -449,28 +535,15 @@ def fit_levels(algos, ref_scales, refine, features: str, gray: np.ndarray, origi
         feat, offset, f = level_view(gray, shape, scale, d.mean, features, origin, block)
         to_image = (lambda p, f=f, offset=offset: (p + 0.5) / f - 0.5 + offset) if keep_history else None
         s0 = (shape - offset + 0.5) * f - 0.5
-        if i == 0 and refine is not None:
-            s0 = refine(feat, s0)
-            if keep_history:
-                history.append(to_image(s0))
-        if i == 0 and n_starts > 1:
-            size = float(np.mean(s0.max(axis=0) - s0.min(axis=0)))
-            centre = s0.mean(axis=0)
-            offsets = np.array(start_offsets(n_starts))
-            starts = np.stack([(s0 - centre) * k + centre + np.array([dx, dy]) * size
-                               for dx, dy, k, _ in offsets])
-            c0, pose0 = d.project_shape(starts, np.zeros((len(starts), d.n_shape)))
-            if d.n_shape:
-                c0[:, 0] += offsets[:, 3]
-                starts = d.shape_of(c0, pose0)
-            hyp = run_level(algo, feat, starts, c0, max_iter, eps, to_image, keep=n_finalists)
-        elif i > 0 and len(c) > 1:
-            # the finalists: each fitted on this level (in the view around the best), pruned only on the
-            # last level's final residuals
+        if i == 0:
+            hyp = search_starts(algo, feat, s0, refine, start_scales, n_starts, n_finalists, max_iter, eps,
+                                to_image)
+        elif len(c) > 1:
+            # the finalists: fitted together on this level (in the view around the best), the best third
+            # kept every few iterations, the best one on the last level
             finer = np.stack([(s - offset + 0.5) * f - 0.5 for s in finalists])
             last = i == len(algos) - 1
-            hyp = run_level(algo, feat, finer, c, max_iter, eps, to_image, keep=1 if last else len(c),
-                            prune=not last)
+            hyp = run_level(algo, feat, finer, c, max_iter, eps, to_image, keep=1 if last else len(c))
         else:
             hyp = run_level(algo, feat, s0[None], c, max_iter, eps, to_image)
         c = hyp.c

@@ -122,6 +122,7 @@ class Hypotheses:
         self.search = Search(current, Point(*(a.copy() for a in current)), Point(*(a.copy() for a in current)),
                              progress)
         self.history = [[] for _ in range(k)]
+        self.labels = np.zeros(k, np.int64)              # each one's group (the start it came from)
 
     # -- views of the state ----------------------------------------------------
     @property
@@ -221,3 +222,4 @@ class Hypotheses:
         self.textures = np.ascontiguousarray(self.textures[which])
         self.fresh = np.ascontiguousarray(self.fresh[which])
         self.history = [self.history[i] for i in which]
+        self.labels = self.labels[which]
