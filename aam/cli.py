@@ -439,8 +439,8 @@ def _add_fit_options(p):
     p.add_argument("--starts", type=_integer(1, MAX_STARTS), default=None,
                    help="starts tried at the coarsest level")
     p.add_argument("--finalists", type=_integer(1, MAX_STARTS), default=None,
-                   help="best coarse-level starts each fitted to the end, the least residual kept "
-                        "(slower; face68 from LFPW test boxes: 3 gives 0.0304 against 0.0316 at 2.7x the time)")
+                   help="best coarse-level starts (of each start scale) fitted on the finer levels, the least "
+                        "residual kept (slower; face68 from LFPW test boxes, aic: 2 gives 0.0304 against 0.0311)")
     p.add_argument("--no-prior", action="store_true", help="switch the shape/appearance prior off")
 
 
