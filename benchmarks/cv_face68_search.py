@@ -38,6 +38,7 @@ VARIANTS = {
     "scales 1, 0.85": {"start_scales": (1.0, 0.85), "n_finalists": 1},
     "scales 1, 0.9, 1.1": {"start_scales": (1.0, 0.9, 1.1), "n_finalists": 1},
     "scales 0.85, 1.15": {"start_scales": (0.85, 1.15), "n_finalists": 1},
+    "scales 0.85, 1.15, 2 finalists": {"start_scales": (0.85, 1.15), "n_finalists": 2},
     "scales 1, 0.85, 1.15": {"start_scales": (1.0, 0.85, 1.15), "n_finalists": 1},
     "scales 1, 0.85, 1.15, 2 finalists": {"start_scales": (1.0, 0.85, 1.15), "n_finalists": 2},
     "default": {},                      # the library's (aam.fitting.fitter.BOX_START_SCALES)
