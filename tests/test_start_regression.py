@@ -43,11 +43,14 @@ def test_regressed_single_start_matches_the_search(model, test_set):
 def test_history_records_the_regressed_start(model, test_set):
     image, truth = test_set[0]
     box = perturbed_box(truth, np.random.default_rng(2))
-    result = model.fit(image, box=box)
+    one_scale = {"start_scales": (1.0,)}       # (of two box scales, a fit without iterations may keep the other)
+    result = model.fit(image, box=box, **one_scale)
     assert result.regressed and len(result.history) == 2 + sum(result.n_iter)
-    moved = model.fit(image, box=box, criteria=NO_ITERATIONS)
+    moved = model.fit(image, box=box, criteria=NO_ITERATIONS, **one_scale)
     # a fit without iterations ends there, up to the finest level's projection onto its shape modes
     np.testing.assert_allclose(result.history[1], moved.points, atol=0.1)
+    two = model.fit(image, box=box)            # the default, two scales: the history starts at the winner's
+    assert two.regressed and len(two.history) == 2 + sum(two.n_iter)
     assert np.abs(result.history[1] - result.history[0]).max() > 1.0
     plain = model.fit(image, box=box, regress=False)
     assert not plain.regressed and len(plain.history) == 1 + sum(plain.n_iter)
