@@ -47,8 +47,9 @@ from .shape_model import ShapeModel
 from .start_regression import StartRegressor
 from .texture_model import TextureModel
 from .threads import on_one_blas_thread
-from .training_passes import (START_REGRESSION, DisplacedStarts, LevelTextures, first_pass, holds_textures,
-                              learn_texture_models, sampled_texture, start_options, train_start_regressor)
+from .training_passes import (START_REGRESSION, BackgroundDetections, DisplacedStarts, LevelTextures, first_pass,
+                              holds_textures, learn_texture_models, sampled_texture, start_options,
+                              train_start_regressor)
 from .training_set import as_training_set
 from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
                          as_points, as_positive, check_image)
@@ -291,24 +292,34 @@ class AAM:
         n_work = (len(scales) * len(shapes) * (1 if held else 2) + n_samples * (n_stages + 1) * len(shapes)
                   + (len(shapes) if detector else 0))
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
-        context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses], features, detector)
-        texture_options = {"n_modes": counts["n_texture_modes"], "variance": texture_variance,
-                           "max_modes": counts["max_texture_modes"]}
-        textures = [LevelTextures(held, texture_options) for _ in scales]
-        view_context = ((similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features)
-        found, placed, views = first_pass(data, sizes, context, textures, starts, n_samples, view_context,
-                                           jobs, client, bar.update)
-        texture_models, b_trains = learn_texture_models(textures, held, data, sizes, context, jobs, client, bar.update)
-        del textures
-        levels = []
-        for scale, warp, ref_pose, texture, b_train in zip(scales, warps, ref_poses, texture_models, b_trains):
-            appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
-                                               variance=appearance_variance)
-            levels.append(AAMLevel(scale, warp, texture, appearance, ref_pose))
-        regressor = None
-        if options:
-            regressor = train_start_regressor(levels, shape_model, features, data, shapes, starts, views,
-                                               placed, options, bar.update, jobs, client)
+        background = BackgroundDetections(data) if detector and jobs == 1 and client is None else None
+        context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses], features,
+                   detector and background is None)         # (the detector here, or on the pool)
+        try:
+            texture_options = {"n_modes": counts["n_texture_modes"], "variance": texture_variance,
+                               "max_modes": counts["max_texture_modes"]}
+            textures = [LevelTextures(held, texture_options) for _ in scales]
+            view_context = ((similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features)
+            found, placed, views = first_pass(data, sizes, context, textures, starts, n_samples, view_context,
+                                               jobs, client, bar.update)
+            texture_models, b_trains = learn_texture_models(textures, held, data, sizes, context, jobs, client,
+                                                            bar.update)
+            del textures
+            levels = []
+            for scale, warp, ref_pose, texture, b_train in zip(scales, warps, ref_poses, texture_models, b_trains):
+                appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
+                                                   variance=appearance_variance)
+                levels.append(AAMLevel(scale, warp, texture, appearance, ref_pose))
+            regressor = None
+            if options:
+                regressor = train_start_regressor(levels, shape_model, features, data, shapes, starts, views,
+                                                   placed, options, bar.update, jobs, client)
+            if background is not None:
+                found = background.result()
+                bar.update(len(shapes))
+        finally:
+            if background is not None:
+                background.stop()          # (a training that failed: the detector's pass ends too)
         detected = detector_relation(mean, None, shapes, found=found) if detector else None
         bar.close()
         meta = {

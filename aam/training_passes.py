@@ -12,6 +12,7 @@ the same results.
 
 from __future__ import annotations
 
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -29,7 +30,7 @@ from .validation import as_count, as_gray, as_number, gray_channel
 
 __all__ = ["START_REGRESSION", "start_options", "DisplacedStarts", "training_items", "LevelTextures", "first_pass",
            "learn_texture_models", "train_start_regressor", "holds_textures", "sampled_texture", "HELD_TEXTURE_BYTES",
-           "TEXTURE_BATCH", "HELD_VIEW_BYTES", "DETECTIONS_AHEAD"]
+           "TEXTURE_BATCH", "HELD_VIEW_BYTES", "BackgroundDetections"]
 
 
 def holds_textures(n_images: int, warps, features: str) -> bool:
@@ -84,48 +85,57 @@ def start_options(value):
 
 def first_pass(data, sizes, context, textures, starts, n_samples, view_context, jobs, client, update):
     """The first pass over the training images: each one's textures (into `textures`, each level's
-    :class:`LevelTextures`) and detector box, and its displaced starts' views. Returns the boxes found,
-    each view's offset and f ``(S, 4)``, and the views held (the first ones, up to HELD_VIEW_BYTES).
-
-    In one process the detector runs on a thread beside the rest (OpenCV's network releases the GIL:
-    on IMM a third of a training, overlapped), at most :data:`DETECTIONS_AHEAD` images behind."""
+    :class:`LevelTextures`) and detector box (when ``context[3]``), and its displaced starts' views.
+    Returns the boxes found, each view's offset and f ``(S, 4)``, and the views held (the first ones,
+    up to HELD_VIEW_BYTES)."""
     found, placed = [], np.zeros((len(data) * n_samples, 4))
     views, held_bytes = [], 0
     here = jobs == 1 and client is None          # else the views are made on the pool, pass by pass
     start_lists = iter(starts) if starts is not None and here else None
-    detecting = here and context[3]
-    thread = ThreadPoolExecutor(1, thread_name_prefix="aam-detector") if detecting else None
-    try:
-        work = context[:3] + (False,) if detecting else context
-        for (i, image, shape, _), (image_textures, box) in map_in_order(_training_work, training_items(data, sizes), work,
-                                                                     jobs, client):
-            for level_textures, t in zip(textures, image_textures):
-                level_textures.add(t)
-            if detecting:
-                found.append(thread.submit(detect_face_of, image, bounding_box(shape), detector=DEFAULT_DETECTOR))
-                if len(found) > DETECTIONS_AHEAD:
-                    found[-DETECTIONS_AHEAD - 1].result()          # (its image let go once done)
-            else:
-                found.append(box)
-            # the views are made here, as the pool's work comes back: sent back, they would cost more
-            image_starts = next(start_lists) if start_lists is not None else []
-            gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
-            for k, displaced in enumerate(image_starts, i * n_samples):
-                view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
-                held_bytes += view.nbytes
-                if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
-                    views.append(view)
-            update(len(textures) + n_samples + bool(context[3]))       # (context[3]: the detector runs)
-        if detecting:
-            found = [box.result() for box in found]
-    finally:
-        if thread is not None:
-            thread.shutdown(cancel_futures=True)
+    for (i, image, _, _), (image_textures, box) in map_in_order(_training_work, training_items(data, sizes), context,
+                                                             jobs, client):
+        for level_textures, t in zip(textures, image_textures):
+            level_textures.add(t)
+        found.append(box)
+        # the views are made here, as the pool's work comes back: sent back, they would cost more
+        image_starts = next(start_lists) if start_lists is not None else []
+        gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
+        for k, displaced in enumerate(image_starts, i * n_samples):
+            view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
+            held_bytes += view.nbytes
+            if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
+                views.append(view)
+        update(len(textures) + n_samples + bool(context[3]))       # (context[3]: the detector runs)
     return found, placed, views
 
 
-#: Images the training's detector thread may lag behind the rest of the first pass (each held until detected).
-DETECTIONS_AHEAD = 8
+class BackgroundDetections:
+    """The detector's box of each training face, found on a thread of its own pass over the images while
+    the training goes on (OpenCV's network and reading runs without the GIL, the rest of the training
+    mostly in compiled code and BLAS): on IMM a third of a training's time, hidden.
+
+    :meth:`result` waits for the boxes (and raises what the detector raised); :meth:`stop` ends the pass
+    early (a training that failed)."""
+
+    def __init__(self, data):
+        self._stopped = threading.Event()
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="aam-detector")
+        self._future = self._pool.submit(self._detect_all, data)
+        self._pool.shutdown(wait=False)
+
+    def _detect_all(self, data):
+        found = []
+        for image, shape in zip(data.images(), data.shapes):
+            if self._stopped.is_set():
+                return None
+            found.append(detect_face_of(image, bounding_box(shape), detector=DEFAULT_DETECTOR))
+        return found
+
+    def result(self) -> list:
+        return self._future.result()
+
+    def stop(self) -> None:
+        self._stopped.set()
 
 
 def learn_texture_models(textures, held, data, sizes, context, jobs, client, update):
