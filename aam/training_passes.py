@@ -30,7 +30,8 @@ from .validation import as_count, as_gray, as_number, gray_channel
 
 __all__ = ["START_REGRESSION", "start_options", "DisplacedStarts", "training_items", "LevelTextures", "first_pass",
            "learn_texture_models", "train_start_regressor", "holds_textures", "sampled_texture", "HELD_TEXTURE_BYTES",
-           "TEXTURE_BATCH", "HELD_VIEW_BYTES", "BackgroundDetections"]
+           "TEXTURE_BATCH", "HELD_VIEW_BYTES", "BackgroundDetections",
+           "REGRESSION_POOL_JOBS", "regression_on_pool"]
 
 
 def holds_textures(n_images: int, warps, features: str) -> bool:
@@ -83,6 +84,18 @@ def start_options(value):
     return options
 
 
+#: Workers from which the start regression's passes go to the pool too. There each image's views are
+#: made again on every pass (no worker holds them), half as much work again as here, where the first
+#: views are held: on 2 cores, LFPW's 805 images trained in 33.0 s that way with 2 jobs, against
+#: 28.3 s in one process (quiet machine, the same model).
+REGRESSION_POOL_JOBS = 3
+
+
+def regression_on_pool(jobs: int, client=None) -> bool:
+    """Whether the start regression's passes run on the pool (:data:`REGRESSION_POOL_JOBS`) or the cluster."""
+    return client is not None or jobs >= REGRESSION_POOL_JOBS
+
+
 def first_pass(data, sizes, context, textures, starts, n_samples, view_context, jobs, client, update):
     """The first pass over the training images: each one's textures (into `textures`, each level's
     :class:`LevelTextures`) and detector box (when ``context[3]``), and its displaced starts' views.
@@ -90,7 +103,7 @@ def first_pass(data, sizes, context, textures, starts, n_samples, view_context, 
     up to HELD_VIEW_BYTES)."""
     found, placed = [], np.zeros((len(data) * n_samples, 4))
     views, held_bytes = [], 0
-    here = jobs == 1 and client is None          # else the views are made on the pool, pass by pass
+    here = not regression_on_pool(jobs, client)   # else the views are made on the pool, pass by pass
     start_lists = iter(starts) if starts is not None and here else None
     for (i, image, _, _), (image_textures, box) in map_in_order(_training_work, training_items(data, sizes), context,
                                                              jobs, client):
@@ -226,14 +239,14 @@ def train_start_regressor(levels, shape_model, features, data, shapes, starts, v
                            jobs, client):
     """Learn the start regression on the displaced `starts` of every training image, each on the coarsest
     level's view that a fit from that start sees. Here: `views` the first views, the rest made again on
-    each pass from `data`'s images, `placed` each view's offset and f ``(S, 4)``. On a pool or a cluster
-    (`jobs`, `client`): each pass makes every image's views, moves and rows there (:func:`_stage_work`),
-    `placed` filled by the first; the rows are the same, so is the model."""
+    each pass from `data`'s images, `placed` each view's offset and f ``(S, 4)``. On a cluster or a pool of
+    :data:`REGRESSION_POOL_JOBS` or more: each pass makes every image's views, moves and rows there
+    (:func:`_stage_work`), `placed` filled by the first; the rows are the same, so is the model."""
     level = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
     view_context = ((levels[0].reference_scale, levels[-1].reference_scale), level.mean, features)
     truths = _InViews([[truth] * int(options["n_samples"]) for truth in shapes], placed)   # (the same arrays)
     stages, ridge = int(options["n_stages"]), float(options["ridge"])
-    if jobs == 1 and client is None:
+    if not regression_on_pool(jobs, client):
         if len(views) < len(placed):
             views = _StartViews(views, data, starts, view_context)
         return StartRegressor.train(level, views, _InViews(starts, placed), truths, stages, ridge, update)

@@ -35,9 +35,10 @@ def one_process(small, tmp_path_factory):
     return _arrays(model, tmp_path_factory.mktemp("one") / "m.npz")
 
 
-def test_two_jobs_train_the_same_model(small, one_process, tmp_path):
+@pytest.mark.parametrize("jobs", [2, aam.training_passes.REGRESSION_POOL_JOBS])    # the regression here, there
+def test_jobs_train_the_same_model(small, one_process, tmp_path, jobs):
     images, shapes = small
-    model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, jobs=2)
+    model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, jobs=jobs)
     _same(one_process, _arrays(model, tmp_path / "m.npz"))
 
 
