@@ -37,6 +37,8 @@ def trial(model, folder, out, jobs):
     proc = subprocess.run([sys.executable, "-m", "aam", "fit", model, str(folder), "--out", str(out),
                            "--jobs", str(jobs), "--quiet"], capture_output=True, text=True)
     seconds = time.perf_counter() - t0
+    if proc.returncode:
+        print(f"--jobs {jobs}: exit {proc.returncode}: {proc.stderr.strip()[-400:]}", file=sys.stderr)
     return seconds, proc.returncode, proc.stdout.strip().splitlines()[-1:], (load, os.getloadavg()[0])
 
 
