@@ -341,7 +341,7 @@ class _Report:
             self.file.close()
 
 
-def _run_batch(task, items, names, model, done, report, *, jobs, client, progress, desc, unit):
+def _run_batch(task, items, names, model, done, report, *, out, jobs, client, progress, desc, unit):
     """`map_model` over the items not `done`; each outcome (skipped ones too) recorded in `report`."""
     report_file = _Report(report)
     todo = [i for i, name in enumerate(names) if not done(i)]
@@ -357,6 +357,7 @@ def _run_batch(task, items, names, model, done, report, *, jobs, client, progres
             else:
                 report_file.write(names[i], "failed", error=o.error)
             yield o._replace(index=i, item=items[i])
+        remove_partial_files(out)          # what a worker killed while writing left (its item was done again)
     finally:
         report_file.close()
 
@@ -471,7 +472,7 @@ def fit_images(model, paths: Sequence[str | os.PathLike], out: str | os.PathLike
     items = [(p, None if b is None else [tuple(map(float, x)) for x in b]) for p, b in zip(paths, boxes)]
     task = functools.partial(_fit_one, out=out, options=dict(fit_options))
     model = _with_fitters(model, fit_options, jobs=jobs, client=client)
-    return _run_batch(task, items, [os.path.basename(p) for p in paths], model, done, report, jobs=jobs,
+    return _run_batch(task, items, [os.path.basename(p) for p in paths], model, done, report, out=out, jobs=jobs,
                       client=client, progress=progress, desc="fitting", unit="img")
 
 
@@ -539,5 +540,5 @@ def track_videos(model, videos: Sequence[str | os.PathLike], out: str | os.PathL
     task = functools.partial(_track_one, out=out, options=dict(tracker_options),
                              confidence=as_bool(confidence, "confidence"))
     model = _with_fitters(model, tracker_options=tracker_options, jobs=jobs, client=client)
-    return _run_batch(task, list(zip(videos, csvs)), videos, model, done, report, jobs=jobs, client=client,
-                      progress=progress, desc="tracking", unit="video")
+    return _run_batch(task, list(zip(videos, csvs)), videos, model, done, report, out=out, jobs=jobs,
+                      client=client, progress=progress, desc="tracking", unit="video")
