@@ -187,6 +187,28 @@ class TextureModel:
             b = coef[2:] / (gain * self.sigmas)
         return (b, (float(gain), float(bias))) if return_photometric else b
 
+    def project_many(self, textures: ArrayLike) -> np.ndarray:
+        """:meth:`project` of each of M raw textures ``(M,) + texture_shape``, as an ``(M, K)`` array, in one
+        product (training projects every training texture).
+
+        >>> rng = np.random.default_rng(0)
+        >>> model = TextureModel.train(rng.normal(size=(30, 40)), max_modes=5)
+        >>> t = rng.normal(size=(3, 40))
+        >>> bool(np.allclose(model.project_many(t), [model.project(x) for x in t]))
+        True
+        """
+        try:
+            textures = np.asarray(textures, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ShapeError("textures: not a numeric array") from None
+        if textures.shape[1:] != self.texture_shape:
+            raise ShapeError(f"textures: expected shape (M,) + {self.texture_shape}, got {textures.shape}")
+        coef = textures.reshape(len(textures), -1) @ self._photometric_pinv().T
+        b = coef[:, 2:] / (np.maximum(coef[:, 1:2], 1e-300) * self.sigmas)
+        for i in np.flatnonzero(coef[:, 1] < 1e-6):        # no sensible contrast: as project() does it
+            b[i] = self.project(textures[i])
+        return b
+
     def _photometric_pinv(self):
         if self._pinv is None:
             basis = np.vstack([np.ones(self.pca.mean.size), self.pca.mean, self.pca.components])

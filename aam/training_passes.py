@@ -156,7 +156,7 @@ def learn_texture_models(textures, held, data, sizes, context, jobs, client, upd
     else of the textures made again in a second pass (their models learnt in batches)."""
     models = [t.model() for t in textures]
     if held:
-        return models, [np.array([m.project(t) for t in level.rows]) for m, level in zip(models, textures)]
+        return models, [m.project_many(np.array(level.rows)) for m, level in zip(models, textures)]
     b_trains = [[] for _ in textures]
     projection = context[:3] + (False,)             # the textures again, not the detector
     for _, (image_textures, _) in map_in_order(_training_work, training_items(data, sizes), projection, jobs, client):
