@@ -192,7 +192,7 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
     pending = {}                               # the items in flight, by index
     numbered = _numbered(items, pending)
     if client is not None:
-        runs = _on_dask(client, task, numbered, load_model(payload) if how == "file" else payload, jobs)
+        runs = _on_dask(client, task, numbered, load_model(payload) if how == "file" else payload)
     elif jobs == 1 or (total is not None and total <= 1):
         runs = _here(task, numbered, load_model(payload) if how == "file" else payload)
     else:
@@ -261,7 +261,7 @@ def _finished(futures, when):
             yield index, None, _DIED
 
 
-def _on_dask(client, task, numbered, model, jobs):
+def _on_dask(client, task, numbered, model):
     try:
         from distributed import as_completed
     except ImportError:

@@ -312,7 +312,7 @@ class AAM:
                 levels.append(AAMLevel(scale, warp, texture, appearance, ref_pose))
             regressor = None
             if options:
-                regressor = train_start_regressor(levels, shape_model, features, data, shapes, starts, views,
+                regressor = train_start_regressor(levels, shape_model, view_context, data, shapes, starts, views,
                                                    placed, options, bar.update, jobs, client)
             if background is not None:
                 found = background.result()

@@ -131,7 +131,7 @@ class StartRegressor:
             for a, batch_views in _batches(views, n, as_arrays=False):
                 b = a + len(batch_views)
                 x = np.empty((b - a, data.template.size + 1), np.float32)
-                stage_features([_as_view(v) for v in batch_views], data.warp.pixel_vertices, data.warp.barycentric,
+                stage_features(batch_views, data.warp.pixel_vertices, data.warp.barycentric,
                                data.template, form.stages, form.basis, form.geometry, c[a:b], pose[a:b], x)
                 yield x
 
@@ -283,7 +283,3 @@ def _batches(items, n, as_arrays=True):
             raise ParameterError(f"views, starts, truths: {a + len(block)} given, {n} expected")
         yield a, (np.asarray(block, dtype=np.float64) if as_arrays else block)
 
-
-def _as_view(view):
-    """A view as the compiled loops read it: float32 ``(H, W, C)``, C-contiguous."""
-    return np.ascontiguousarray(view if view.ndim == 3 else view[:, :, None], dtype=np.float32)

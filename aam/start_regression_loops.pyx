@@ -114,8 +114,8 @@ def stage_features(list views, const int64_t[:, ::1] vertices, const double[:, :
 
     Parameters
     ----------
-    views : list of K (H, W, C) float32 arrays
-        Each start's view, C-contiguous.
+    views : list of K (H, W, C) or (H, W) arrays
+        Each start's view (made float32, C-contiguous and 3-D here when it is not).
     vertices, weights, template, stages, basis, geometry
         As :func:`regress_start`.
     c, pose : (K, n), (K, 4) float64, updated in place
@@ -136,7 +136,8 @@ def stage_features(list views, const int64_t[:, ::1] vertices, const double[:, :
             or out.shape[1] != dim + 1:
         raise ValueError("stage_features: views, c, pose and out disagree in length or width")
     for k in range(c.shape[0]):
-        view = views[k]
+        v = views[k]
+        view = np.ascontiguousarray(v if v.ndim == 3 else v[:, :, None], dtype=np.float32)
         with nogil:
             if stages.shape[0] > 0:
                 c_regress_start(view, vertices, weights, template, stages, basis, mean_flat, scaled_modes,

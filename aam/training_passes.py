@@ -235,15 +235,15 @@ class LevelTextures:
         return self.online.model()
 
 
-def train_start_regressor(levels, shape_model, features, data, shapes, starts, views, placed, options, update,
+def train_start_regressor(levels, shape_model, view_context, data, shapes, starts, views, placed, options, update,
                            jobs, client):
     """Learn the start regression on the displaced `starts` of every training image, each on the coarsest
-    level's view that a fit from that start sees. Here: `views` the first views, the rest made again on
-    each pass from `data`'s images, `placed` each view's offset and f ``(S, 4)``. On a cluster or a pool of
+    level's view that a fit from that start sees (`view_context`: as :func:`first_pass` made them). Here:
+    `views` the first views, the rest made again on each pass from `data`'s images, `placed` each view's
+    offset and f ``(S, 4)``. On a cluster or a pool of
     :data:`REGRESSION_POOL_JOBS` or more: each pass makes every image's views, moves and rows there
     (:func:`_stage_work`), `placed` filled by the first; the rows are the same, so is the model."""
     level = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
-    view_context = ((levels[0].reference_scale, levels[-1].reference_scale), level.mean, features)
     truths = _InViews([[truth] * int(options["n_samples"]) for truth in shapes], placed)   # (the same arrays)
     stages, ridge = int(options["n_stages"]), float(options["ridge"])
     if not regression_on_pool(jobs, client):
@@ -282,12 +282,12 @@ def _stage_work(context, item):
         made = [_start_view(gray, start, *view_context) for start in image_starts]
         views = [view for view, _, _ in made]
         placed = np.array([np.concatenate([offset, f]) for _, offset, f in made])
-        level_starts = (np.asarray(image_starts) - placed[:, None, :2] + 0.5) * placed[:, None, 2:] - 0.5
+        level_starts = _in_views(image_starts, placed)
         c, pose = level.project_shape(level_starts, np.zeros_like(c))
     else:
         views, c, pose = _start_views_of(view_context, (gray, image_starts)), c.copy(), pose.copy()
     rows = np.empty((len(views), level.template.size + 1), np.float32)
-    stage_features([np.ascontiguousarray(v if v.ndim == 3 else v[:, :, None], dtype=np.float32) for v in views],
+    stage_features(views,
                    level.warp.pixel_vertices, level.warp.barycentric, level.template, form.stages, form.basis,
                    form.geometry, c, pose, rows)
     return rows, c, pose, placed
@@ -307,9 +307,13 @@ class _InViews:
     def __iter__(self):
         k = 0
         for points in self.per_image:
-            placed = self.placed[k:k + len(points), None]
+            yield from _in_views(points, self.placed[k:k + len(points)])
             k += len(points)
-            yield from (np.asarray(points) - placed[..., :2] + 0.5) * placed[..., 2:] - 0.5
+
+
+def _in_views(points, placed):
+    """K point sets ``(K, N, 2)`` in the coordinates of their views (`placed`: each one's offset and f, ``(K, 4)``)."""
+    return (np.asarray(points) - placed[:, None, :2] + 0.5) * placed[:, None, 2:] - 0.5
 
 
 #: The training textures of every level are held (and their PCAs exact) up to this many bytes; past it, they
