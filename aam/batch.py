@@ -31,7 +31,6 @@ import concurrent.futures as cf
 import functools
 import inspect
 import json
-import multiprocessing
 import os
 import pickle
 import re
@@ -49,6 +48,7 @@ from .files import write_atomic
 from .landmarks import write_pts
 from .loading import load_model
 from .outputs import output_file, output_folder
+from .process_pool import pool_context
 from .progress import progress as progress_bar
 from .threads import one_blas_thread
 from .tracking import Tracker, track_video
@@ -131,20 +131,6 @@ def _init_worker(how: str, payload) -> None:
 
 def _call_in_worker(task, index, item):
     return _call(task, _WORKER_MODEL, index, item)
-
-
-def _pool_context(start: bool = False):
-    """Processes started from a clean server (``forkserver``, with `aam` imported once) where the
-    platform has one, else spawned: never forked from a parent that may hold threads. `start`: start
-    the server now (it imports `aam` while this process goes on, building the fitters, say)."""
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["aam.batch"])
-        if start:
-            from multiprocessing import forkserver
-            forkserver.ensure_running()
-        return ctx
-    return multiprocessing.get_context("spawn")
 
 
 def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1, client=None,
@@ -232,7 +218,7 @@ def _here(task, numbered, model):
 
 
 def _on_pool(task, numbered, how, payload, jobs):
-    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=_pool_context(),
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=pool_context(),
                                   initializer=_init_worker, initargs=(how, payload))
     futures = {}
     try:
@@ -368,7 +354,7 @@ def _with_fitters(model, fit_options=None, tracker_options=None, *, jobs=1, clie
     if isinstance(model, (str, os.PathLike)):
         model = load_model(model)
     if n_jobs(jobs) > 1 and client is None:
-        _pool_context(start=True)
+        pool_context(start=True)
     with one_blas_thread():
         if tracker_options is not None:
             Tracker(model, **tracker_options)
