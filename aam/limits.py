@@ -39,3 +39,5 @@ MAX_STARTS = 1_000
 MAX_FRAME_PIXELS = 10 ** 6
 #: Levels of a model (resolutions of an AAM, pyramid levels of an ASM).
 MAX_LEVELS = 16
+#: The largest shape-prior weight of a fit (``prior_weight``): far past it a fit is the mean shape, posed.
+MAX_PRIOR_WEIGHT = 1e6

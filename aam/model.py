@@ -370,7 +370,7 @@ class AAM:
         return shape_in_box(self.shape_model.mean, box, relations[kind])
 
     def fitter(self, *, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
-               levels=None) -> Fitter:
+               levels=None, prior_weight=None) -> Fitter:
         """The :class:`~aam.fitting.Fitter` of these settings, built once and kept by the model.
 
         See :class:`aam.fitting.Fitter` for the parameters.
@@ -378,13 +378,14 @@ class AAM:
         # arguments of plain types (where equal means equally valid: True == 1, but a bool is no count)
         # that asked for a fitter before are answered without the checks
         simple = (type(method) is str and type(prior) is bool and (n_shape is None or type(n_shape) is int)
-                  and (n_appearance is None or type(n_appearance) is int) and (levels is None or type(levels) is int))
-        asked = (method, prior, n_shape, n_appearance, levels)
+                  and (n_appearance is None or type(n_appearance) is int) and (levels is None or type(levels) is int)
+                  and (prior_weight is None or type(prior_weight) in (int, float)))
+        asked = (method, prior, n_shape, n_appearance, levels, prior_weight)
         if simple:
             fitter = self._asked.get(asked)
             if fitter is not None:
                 return fitter
-        settings = fitter_settings(self, method, prior, n_shape, n_appearance, levels)
+        settings = fitter_settings(self, method, prior, n_shape, n_appearance, levels, prior_weight)
         if settings not in self._fitters:
             self._fitters[settings] = Fitter(self, **settings._asdict())
         fitter = self._fitters[settings]
@@ -395,7 +396,7 @@ class AAM:
     def fit(self, image: np.ndarray, *, box=None, initial_shape=None, method: str = "aic", criteria=None,
             prior: bool = True, n_shape=None, n_appearance=None, n_starts: int | None = None,
             regress: bool | None = None, keep_history: bool = True, n_finalists: int | None = None,
-            start_scales=None) -> FitResult:
+            start_scales=None, prior_weight=None) -> FitResult:
         """Fit the model to an image, coarse to fine.
 
         Parameters
@@ -414,6 +415,10 @@ class AAM:
             pixels of mean landmark motion. Default ``(COUNT|EPS, 30, 0.2)``.
         prior : bool
             Use the shape prior (and appearance prior for sic/aic).
+        prior_weight : float, optional
+            The shape prior's weight, a factor on the residual noise
+            variance: by default the model's own for `method`, else 1 (see
+            :class:`aam.fitting.Fitter`).
         n_shape, n_appearance : int or sequence of int, optional
             At most this many shape / appearance modes are used, for every
             level or per level (coarse to fine). By default the coarsest
@@ -452,7 +457,8 @@ class AAM:
         FitError
             When less than a quarter of the start lies on the image; see :meth:`aam.fitting.Fitter.fit`.
         """
-        return self.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance).fit(
+        return self.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance,
+                           prior_weight=prior_weight).fit(
             image, box=box, initial_shape=initial_shape, criteria=criteria, n_starts=n_starts, regress=regress,
             keep_history=keep_history, n_finalists=n_finalists, start_scales=start_scales)
 

@@ -6,9 +6,17 @@ similarity basis, then the shape coordinates in sigma units), which the
 fitter composes with the current warp as ``W <- W o W(delta)^-1``. With
 ``r = I(W(x)) - template`` and steepest-descent images ``SD = grad(T) dW/dp``
 each solves the Gauss-Newton system, optionally with the shape prior
-``sum c_k^2`` weighted by the residual noise variance ``sigma2``::
+``sum c_k^2`` weighted by the residual noise variance ``sigma2`` times a factor
+``w`` (``prior_weight``, 1 by default)::
 
-    (SD^T SD + sigma2 L) delta = SD^T r + sigma2 L c      L = diag(0,0,0,0,1,...,1)
+    (SD^T SD + w sigma2 L) delta = SD^T r + w sigma2 L c      L = diag(0,0,0,0,1,...,1)
+
+``sigma2``, the variance per texture value the kept appearance modes leave
+unexplained in the training textures, is what a training face's texture
+misses; a face the model never saw misses more, and its residual's values
+are not independent, so the weight that fits best on held-out faces is
+larger (``w`` of 12 for the bundled face68 model, chosen on held-out
+training faces: see :data:`aam.fitting.fitter.DEFAULT_PRIOR_WEIGHT`).
 
 - :class:`ProjectOut` (Matthews & Baker 2004): the appearance variation is
   projected out of ``SD``; template, Hessian and update matrix are fixed, so
@@ -183,13 +191,13 @@ class ProjectOut:
 
     name = "poic"
 
-    def __init__(self, data, prior=True):
+    def __init__(self, data, prior=True, prior_weight=1.0):
         self.d = data
         sd = data.steepest_descent(data.gradients[0])
         a = data.A.astype(np.float64)
         sd -= a.T @ (a @ sd)
         hessian = sd.T @ sd
-        weight = data.noise_var * data.prior if prior else np.zeros(data.n_params)
+        weight = prior_weight * data.noise_var * data.prior if prior else np.zeros(data.n_params)
         inv = np.linalg.inv(hessian + np.diag(weight))
         # one product gives the update and the appearance projection (for the cost)
         self.update_and_appearance = np.vstack([inv @ sd.T, data.A]).astype(np.float32)   # (n_p + m, D)
@@ -215,7 +223,7 @@ class ProjectOut:
 class _AppearanceAware:
     """Shared precomputation of the simultaneous and alternating rules."""
 
-    def __init__(self, data, prior=True):
+    def __init__(self, data, prior=True, prior_weight=1.0):
         self.d = data
         m, n_p = data.n_appearance, data.n_params
         # steepest-descent images of the template and every mode at once: per pixel and channel,
@@ -242,7 +250,7 @@ class _AppearanceAware:
         self.grad_template = data.gradients[0].reshape(1, -1).astype(np.float32)      # (1, P*C*2)
         self.grad_modes = data.gradients[1:].reshape(m, -1).astype(np.float32)        # (m, P*C*2)
         self.jacobian = data.jacobian.reshape(P * 2, n_p).astype(np.float32)
-        self.shape_weight = data.noise_var * data.prior if prior else np.zeros(n_p)
+        self.shape_weight = prior_weight * data.noise_var * data.prior if prior else np.zeros(n_p)
         self.app_weight = data.noise_var / data.tau ** 2 if prior else np.zeros(m)   # on raw b
         self.app_scale = 1.0 / (1.0 + self.app_weight)
         self._unit_weights = np.ones(m)

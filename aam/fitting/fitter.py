@@ -34,7 +34,7 @@ import numpy as np
 
 from ..errors import ParameterError, ParameterTypeError
 from ..boxes import detected_faces
-from ..limits import MAX_STARTS
+from ..limits import MAX_PRIOR_WEIGHT, MAX_STARTS
 from ..shape_model import project_shapes
 from ..start_regression import StartRegressor
 from ..validation import (as_bool, as_choice, as_count, as_index, as_list, as_number, as_points, check_image,
@@ -65,6 +65,18 @@ DEFAULT_FIT_SHAPE_MODES = (3, 15)
 DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)}
 #: (A model's ``meta["fit_defaults"]["appearance_modes"]`` may replace these per method: the
 #: bundled face68 model's cross-validation chose (5, 50) for aic.)
+
+#: The shape prior's weight, a factor on the residual noise variance (see
+#: :mod:`aam.fitting.algorithms`), for a model that carries none of its own
+#: (``meta["fit_defaults"]["prior_weight"]``, per method). The bundled face68
+#: model's, chosen on three held-out folds of its training set (aic mean error
+#: from the perturbed boxes, folds 1 / 2 / 3, ``benchmarks/cv_face68_search.py``):
+#: 1: 0.0304 / 0.0320 / 0.0317; 4: 0.0292 / 0.0305 / 0.0306; 8: 0.0291 / 0.0302 /
+#: 0.0306; 12: 0.0288 / 0.0298 / 0.0303; 16: 0.0287 / 0.0310 / 0.0299; 24: 0.0292 /
+#: 0.0317 / 0.0292. From the true landmarks the fit drifts less too (fold 1: 0.0286
+#: with 1, 0.0270 with 12): the weight the training textures give is too small for
+#: faces the model never saw.
+DEFAULT_PRIOR_WEIGHT = 1.0
 
 #: Starts at the coarsest level by default: after the start regression, the
 #: regressed start and its 4 diagonal neighbours for the appearance-aware
@@ -104,10 +116,11 @@ class FitterSettings(NamedTuple):
     levels: tuple          # indices of the model's levels used, coarse to fine
     n_shape: tuple         # shape modes per used level
     n_appearance: tuple    # appearance modes per used level
+    prior_weight: float    # the shape prior's factor on the noise variance
 
 
 def fitter_settings(model, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
-                    levels=None) -> FitterSettings:
+                    levels=None, prior_weight=None) -> FitterSettings:
     """The settings of :class:`Fitter` checked against `model` and expanded per level.
 
     Raises
@@ -133,12 +146,16 @@ def fitter_settings(model, method: str = "aic", prior: bool = True, n_shape=None
     shape_default = [DEFAULT_FIT_SHAPE_MODES[0]] + [DEFAULT_FIT_SHAPE_MODES[1]] * (n - 1)
     shape_counts = per_level_counts(n_shape, n, model.shape_model.n_modes, "n_shape", shape_default)
     # a model may carry its own (coarsest, finer) defaults per method, chosen when it was built
-    own = ((model.meta or {}).get("fit_defaults") or {}).get("appearance_modes") or {}
+    defaults = (model.meta or {}).get("fit_defaults") or {}
+    own = defaults.get("appearance_modes") or {}
     coarse, finer = own.get(method, DEFAULT_FIT_APPEARANCE_MODES[method])
     # a one-level fit's only level is also its finest: all its appearance modes
     app_default = [coarse] + [finer] * (n - 1) if n > 1 else [finer]
     app_counts = per_level_counts(n_appearance, n, None, "n_appearance", app_default)
-    return FitterSettings(method, prior, indices, tuple(shape_counts), tuple(app_counts))
+    if prior_weight is None:
+        prior_weight = (defaults.get("prior_weight") or {}).get(method, DEFAULT_PRIOR_WEIGHT)
+    prior_weight = as_number(prior_weight, "prior_weight", 0.0, MAX_PRIOR_WEIGHT, limit="aam.limits.MAX_PRIOR_WEIGHT")
+    return FitterSettings(method, prior, indices, tuple(shape_counts), tuple(app_counts), float(prior_weight))
 
 
 class Fitter:
@@ -167,6 +184,10 @@ class Fitter:
         Which of the model's levels to fit, coarse to fine (default: all).
         The start regression, learnt on the model's coarsest level, is
         available only when that level is among them.
+    prior_weight : float, optional
+        The shape prior's weight, a factor on the residual noise variance (:data:`aam.limits.MAX_PRIOR_WEIGHT` at most); by default the model's own
+        (``meta["fit_defaults"]["prior_weight"][method]``), else
+        :data:`DEFAULT_PRIOR_WEIGHT`.
 
     Attributes
     ----------
@@ -179,13 +200,14 @@ class Fitter:
     """
 
     def __init__(self, model, *, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
-                 levels=None):
+                 levels=None, prior_weight=None):
         self.model = model
-        self.settings = s = fitter_settings(model, method, prior, n_shape, n_appearance, levels)
+        self.settings = s = fitter_settings(model, method, prior, n_shape, n_appearance, levels, prior_weight)
         shape_model = model.shape_model
         used = [model.levels[i] for i in s.levels]
         self.algorithms = tuple(
-            ALGORITHMS[s.method](LevelData(lv, shape_model, ks, min(m, lv.texture.n_modes)), prior=s.prior)
+            ALGORITHMS[s.method](LevelData(lv, shape_model, ks, min(m, lv.texture.n_modes)), prior=s.prior,
+                                 prior_weight=s.prior_weight)
             for lv, ks, m in zip(used, s.n_shape, s.n_appearance))
         self.reference_scales = tuple(lv.reference_scale for lv in used)
         regressor = model.start_regressor if s.levels[0] == 0 else None
@@ -213,7 +235,7 @@ class Fitter:
     def __repr__(self):
         s = self.settings
         return (f"Fitter(method={s.method!r}, prior={s.prior}, levels={list(s.levels)}, "
-                f"n_shape={list(s.n_shape)}, n_appearance={list(s.n_appearance)})")
+                f"n_shape={list(s.n_shape)}, n_appearance={list(s.n_appearance)}, prior_weight={s.prior_weight:g})")
 
     def residual_range(self) -> tuple[float, float]:
         """Typical RMS texture residuals at the finest level: ``(good, unrelated)``.
@@ -382,12 +404,12 @@ def _coordinates(shape_model, shape, c):
 
 
 def fit(model, image: np.ndarray, *, method: str = "aic", prior: bool = True, n_shape=None, n_appearance=None,
-        **fit_options) -> FitResult:
+        prior_weight=None, **fit_options) -> FitResult:
     """Fit `model` to `image`: :meth:`aam.AAM.fit` (the model's :class:`Fitter` for these settings)."""
     if getattr(model, "kind", None) != "AAM":
         raise ParameterTypeError(f"model: expected an aam.AAM, got {type(model).__name__}")
-    return model.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance).fit(
-        image, **fit_options)
+    return model.fitter(method=method, prior=prior, n_shape=n_shape, n_appearance=n_appearance,
+                        prior_weight=prior_weight).fit(image, **fit_options)
 
 
 def start_offsets(n_starts: int) -> list[tuple[float, float, float, float]]:

@@ -30,6 +30,7 @@ import numpy as np
 from ..boxes import BOX_KINDS, check_relation
 from ..detection import DETECTORS
 from ..errors import AAMError, ModelFileError, ParameterError, ParameterTypeError
+from ..limits import MAX_PRIOR_WEIGHT
 from ..validation import as_count, as_number
 from .result import FitResult
 
@@ -147,6 +148,13 @@ def check_model_meta(meta, name: str = "meta") -> dict:
                                  f"known: {', '.join(DETECTORS)}")
     defaults = meta.get("fit_defaults")
     if defaults is not None:
+        weights = defaults.get("prior_weight", {}) if isinstance(defaults, Mapping) else {}
+        if not isinstance(weights, Mapping):
+            raise ParameterError(f"{name}: fit_defaults: prior_weight: expected {{method: weight}}, got {weights!r:.80}")
+        for method, weight in weights.items():
+            if method not in ("aic", "sic", "poic"):
+                raise ParameterError(f"{name}: fit_defaults: prior_weight: unknown method {method!r:.20}")
+            as_number(weight, f"{name}: fit_defaults: prior_weight[{method!r}]", 0.0, MAX_PRIOR_WEIGHT)
         modes = defaults.get("appearance_modes", {}) if isinstance(defaults, Mapping) else None
         if not isinstance(modes, Mapping):
             raise ParameterError(f"{name}: fit_defaults: expected {{'appearance_modes': {{method: [coarsest, finer]}}}}, "

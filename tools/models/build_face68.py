@@ -70,7 +70,12 @@ def training_set(limit, mirror):
 #: (coarsest / finer levels) 0.0327 against 0.0344 with the library's 5 / 30. More starts after
 #: the regression (9 instead of 5: 0.0316) were not kept: within the noise of 174 faces, at twice
 #: the time, and on the LFPW test set 0.0324 against 0.0316.
-FIT_DEFAULTS = {"appearance_modes": {"aic": [5, 50]}}
+#: The shape prior's weight (``prior_weight``, a factor on the residual noise variance), 12 for every
+#: method, chosen on three held-out folds of the training set (``benchmarks/cv_face68_search.py``'s,
+#: each fold's model trained on the rest; mean error over the folds from perturbed boxes): aic 0.0314
+#: with 1, 0.0301 with 4, 0.0300 with 8, 0.0296 with 12, 0.0299 with 16, 0.0300 with 24; sic 0.0333,
+#: 0.0310 with 8, 0.0306 with 12; poic 0.0510, 0.0488 with 4, 0.0467 with 12.
+FIT_DEFAULTS = {"appearance_modes": {"aic": [5, 50]}, "prior_weight": {"aic": 12.0, "sic": 12.0, "poic": 12.0}}
 
 
 def evaluate(model, test, boxes, method):
