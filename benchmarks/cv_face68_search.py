@@ -10,7 +10,7 @@ is trained, mirrored, on the rest (as ``tools/models/build_face68.py``
 trains the bundled one; kept in ``--cache`` and reused, about 5-10 minutes
 each here), and fits its held-out faces from perturbed boxes drawn as the
 evaluation protocol draws them (seed 1), aic with the model's fit defaults.
-Each variant is a set of ``Fitter.fit`` options; the table gives the mean,
+Each variant is a set of ``Fitter.fit`` options (the start search's, or the shape prior's weight); the table gives the mean,
 median and failure rate (> 0.05) per fold and the median fit time (the
 variants alternate on every face; times are for comparing within a run).
 """
@@ -41,8 +41,10 @@ VARIANTS = {
     "scales 0.85, 1.15, 2 finalists": {"start_scales": (0.85, 1.15), "n_finalists": 2},
     "scales 1, 0.85, 1.15": {"start_scales": (1.0, 0.85, 1.15), "n_finalists": 1},
     "scales 1, 0.85, 1.15, 2 finalists": {"start_scales": (1.0, 0.85, 1.15), "n_finalists": 2},
-    "default": {},                      # the library's (aam.fitting.fitter.BOX_START_SCALES)
+    "default": {},                      # the library's (aam.fitting.fitter.BOX_START_SCALES), the model's prior weight
 }
+# the shape prior's weight (a factor on the noise variance; "default" is the bundled model's, which the folds carry)
+VARIANTS.update({f"prior weight {w:g}": {"prior_weight": w} for w in (1.0, 4.0, 8.0, 12.0, 16.0, 24.0)})
 
 
 

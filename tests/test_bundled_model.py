@@ -36,6 +36,9 @@ def test_face68_loads_by_name_and_says_what_it_is(face68):
     assert bundled["code_version"].startswith("aam ")
     assert face68.meta["box_init"]["detector_name"] == "blazeface"
     assert aam.loading.bundled_model_path("face68").stat().st_size < 15 * 2 ** 20
+    # the shape prior's weight chosen on held-out training faces (tools/models/build_face68.py)
+    assert {m: face68.fitter(method=m).settings.prior_weight for m in ("aic", "sic", "poic")} == \
+        {"aic": 12.0, "sic": 12.0, "poic": 12.0}
 
 
 def test_an_unknown_name_lists_the_bundled_models():

@@ -241,6 +241,15 @@ def cases(folder):
     add("fit n_finalists='3'", fit(n_starts=5, n_finalists="3"))
     add("fit n_finalists=10**6", fit(n_starts=5, n_finalists=10 ** 6))
     add("fit n_finalists=9 of 5 starts", fit(n_starts=5, n_finalists=9), "ok")
+    add("fit prior_weight=-1", fit(prior_weight=-1))
+    add("fit prior_weight=nan", fit(prior_weight=nan))
+    add("fit prior_weight=inf", fit(prior_weight=float("inf")))
+    add("fit prior_weight=1e9", fit(prior_weight=1e9))
+    add("fit prior_weight='12'", fit(prior_weight="12"))
+    add("fit prior_weight=True", fit(prior_weight=True))
+    add("fit prior_weight=0", fit(prior_weight=0), "ok")
+    add("fit prior_weight=np.float32(12)", fit(prior_weight=np.float32(12)), "ok")
+    add("fit prior_weight=1e6", fit(prior_weight=1e6), "ok")
     add("fit initial_shape 3 points", lambda: model().fit(image(), initial_shape=np.zeros((3, 2))))
     add("fit initial_shape with nan", lambda: model().fit(image(), initial_shape=with_nan(shapes()[0])))
     add("fit initial_shape 'shape'", lambda: model().fit(image(), initial_shape="shape"))
@@ -465,6 +474,10 @@ def cases(folder):
     add("AAM file: mean_training_scale nan", broken("AAM", set_meta(["training", "mean_training_scale"], nan)))
     add("AAM file: mean_training_scale a string", broken("AAM", set_meta(["training", "mean_training_scale"], "x")))
     add("AAM file: n_points a string", broken("AAM", set_meta(["n_points"], "x")))
+    for label, weights in (("-1", {"aic": -1}), ("nan", {"aic": nan}), ("a string", {"aic": "12"}),
+                           ("of a method 'hog'", {"hog": 12}), ("a list", [12])):
+        add(f"AAM file: fit_defaults prior_weight {label}",
+            broken("AAM", set_meta(["training", "fit_defaults"], {"prior_weight": weights})))
     add("AAM file: start regression stage nan", broken("AAM", set_array("start_stage0", with_nan)))
     add("AAM file: start regression n_shape past the modes", broken("AAM", set_meta(["start_regression", "n_shape"],
                                                                                    999)))
