@@ -417,7 +417,7 @@ class AAM:
             Use the shape prior (and appearance prior for sic/aic).
         prior_weight : float, optional
             The shape prior's weight, a factor on the residual noise
-            variance: by default the model's own for `method`, else 1 (see
+            variance: by default the model's own for `method`, else 12 (see
             :class:`aam.fitting.Fitter`).
         n_shape, n_appearance : int or sequence of int, optional
             At most this many shape / appearance modes are used, for every

@@ -305,6 +305,7 @@ def test_search_starts_keeps_the_best_of_each_scale(model, test_set):
 
 
 def test_prior_weight_pulls_towards_the_mean_and_comes_from_the_model(model, test_set, tmp_path):
+    from aam.fitting.fitter import DEFAULT_PRIOR_WEIGHT
     # a heavier shape prior: every fit nearer the mean shape (in sigma units); the model's own weight per method
     # (meta fit_defaults) is the default, an explicit one wins, a bad one is a named error
     image, truth = test_set[2]
@@ -313,14 +314,16 @@ def test_prior_weight_pulls_towards_the_mean_and_comes_from_the_model(model, tes
         free, weighted = (model.fit(image, box=box, method=method, prior_weight=w, keep_history=False)
                           for w in (1.0, 1e4))
         assert weighted.mahalanobis < 0.5 * free.mahalanobis
-        assert model.fit(image, box=box, method=method, prior_weight=1.0).points.tolist() == \
+        assert model.fit(image, box=box, method=method, prior_weight=DEFAULT_PRIOR_WEIGHT).points.tolist() == \
             model.fit(image, box=box, method=method).points.tolist()
     model.save(tmp_path / "own.npz")
     own = aam.load_model(tmp_path / "own.npz")
     own.meta["fit_defaults"] = {"prior_weight": {"aic": 1e4}}
-    assert own.fitter().settings.prior_weight == 1e4 and own.fitter(method="poic").settings.prior_weight == 1.0
+    assert own.fitter().settings.prior_weight == 1e4
+    assert own.fitter(method="poic").settings.prior_weight == DEFAULT_PRIOR_WEIGHT
     assert own.fit(image, box=box).points.tolist() == model.fit(image, box=box, prior_weight=1e4).points.tolist()
-    assert own.fit(image, box=box, prior_weight=1.0).points.tolist() == model.fit(image, box=box).points.tolist()
+    assert own.fit(image, box=box, prior_weight=DEFAULT_PRIOR_WEIGHT).points.tolist() == \
+        model.fit(image, box=box).points.tolist()
     for bad, kind in [(-1, aam.ParameterError), (float("nan"), aam.ParameterError), ("12", aam.ParameterTypeError),
                       (True, aam.ParameterTypeError)]:
         with pytest.raises(kind, match="prior_weight"):

@@ -7,7 +7,7 @@ fitter composes with the current warp as ``W <- W o W(delta)^-1``. With
 ``r = I(W(x)) - template`` and steepest-descent images ``SD = grad(T) dW/dp``
 each solves the Gauss-Newton system, optionally with the shape prior
 ``sum c_k^2`` weighted by the residual noise variance ``sigma2`` times a factor
-``w`` (``prior_weight``, 1 by default)::
+``w`` (``prior_weight``)::
 
     (SD^T SD + w sigma2 L) delta = SD^T r + w sigma2 L c      L = diag(0,0,0,0,1,...,1)
 
@@ -15,8 +15,7 @@ each solves the Gauss-Newton system, optionally with the shape prior
 unexplained in the training textures, is what a training face's texture
 misses; a face the model never saw misses more, and its residual's values
 are not independent, so the weight that fits best on held-out faces is
-larger (``w`` of 12 for the bundled face68 model, chosen on held-out
-training faces: see :data:`aam.fitting.fitter.DEFAULT_PRIOR_WEIGHT`).
+larger: 12 by default (:data:`aam.fitting.fitter.DEFAULT_PRIOR_WEIGHT`).
 
 - :class:`ProjectOut` (Matthews & Baker 2004): the appearance variation is
   projected out of ``SD``; template, Hessian and update matrix are fixed, so

@@ -68,15 +68,18 @@ DEFAULT_FIT_APPEARANCE_MODES = {"aic": (5, 30), "sic": (5, 30), "poic": (30, 30)
 
 #: The shape prior's weight, a factor on the residual noise variance (see
 #: :mod:`aam.fitting.algorithms`), for a model that carries none of its own
-#: (``meta["fit_defaults"]["prior_weight"]``, per method). The bundled face68
-#: model's, chosen on three held-out folds of its training set (aic mean error
-#: from the perturbed boxes, folds 1 / 2 / 3, ``benchmarks/cv_face68_search.py``):
-#: 1: 0.0304 / 0.0320 / 0.0317; 4: 0.0292 / 0.0305 / 0.0306; 8: 0.0291 / 0.0302 /
-#: 0.0306; 12: 0.0288 / 0.0298 / 0.0303; 16: 0.0287 / 0.0310 / 0.0299; 24: 0.0292 /
-#: 0.0317 / 0.0292. From the true landmarks the fit drifts less too (fold 1: 0.0286
-#: with 1, 0.0270 with 12): the weight the training textures give is too small for
-#: faces the model never saw.
-DEFAULT_PRIOR_WEIGHT = 1.0
+#: (``meta["fit_defaults"]["prior_weight"]``, per method). From the true
+#: landmarks a held-out face drifts less with it (face68, a held-out fold:
+#: 0.0286 with 1, 0.0270 with 12): the weight the training textures give is too
+#: small for faces the model never saw. Chosen on held-out faces, never the test
+#: sets: cross-validation inside the training sets (``benchmarks/cv_defaults.py``,
+#: mean error from perturbed boxes, weight 1 / 4 / 12): aic IMM 0.0273 / 0.0271 /
+#: 0.0266, LFPW 0.0325 / 0.0311 / 0.0296; poic IMM 0.0287 / 0.0274 (12), LFPW
+#: 0.0486 / 0.0439 (12); and three folds of the face68 training set
+#: (``benchmarks/cv_face68_search.py``, aic, folds 1 / 2 / 3): 1: 0.0304 / 0.0320 /
+#: 0.0317; 4: 0.0292 / 0.0305 / 0.0306; 8: 0.0291 / 0.0302 / 0.0306; 12: 0.0288 /
+#: 0.0298 / 0.0303; 16: 0.0287 / 0.0310 / 0.0299; 24: 0.0292 / 0.0317 / 0.0292.
+DEFAULT_PRIOR_WEIGHT = 12.0
 
 #: Starts at the coarsest level by default: after the start regression, the
 #: regressed start and its 4 diagonal neighbours for the appearance-aware
