@@ -31,7 +31,7 @@ from .figures import write_figures
 from .fitting.result import FitResult
 from .landmarks import IMAGE_EXTENSIONS, Dataset, load_dataset, write_pts
 from .landmarks.text import write_text_atomic
-from .limits import MAX_FRAME_PIXELS, MAX_IMAGE_PIXELS, MAX_STARTS
+from .limits import MAX_FRAME_PIXELS, MAX_IMAGE_PIXELS, MAX_PRIOR_WEIGHT, MAX_STARTS
 from .loading import load_model
 from .model import AAM
 from .outputs import output_file, output_folder
@@ -71,6 +71,10 @@ def _number(text, *, low=0.0, high=math.inf, low_open=False, what="a number >= 0
 
 def _nonnegative(text):
     return _number(text)
+
+
+def _prior_weight(text):
+    return _number(text, high=MAX_PRIOR_WEIGHT, what=f"a weight in [0, {MAX_PRIOR_WEIGHT:g}]")
 
 
 def _fraction(text):
@@ -208,6 +212,8 @@ def _fit_options(args, model=None):
         opts["n_starts"] = args.starts
     if args.finalists is not None:
         opts["n_finalists"] = args.finalists
+    if args.prior_weight is not None:
+        opts["prior_weight"] = args.prior_weight
     return opts
 
 
@@ -440,8 +446,10 @@ def _add_fit_options(p):
                    help="starts tried at the coarsest level")
     p.add_argument("--finalists", type=_integer(1, MAX_STARTS), default=None,
                    help="best coarse-level starts (of each start scale) fitted on the finer levels, the least "
-                        "residual kept (slower; face68 from LFPW test boxes, aic: 2 gives 0.0304 against 0.0311)")
+                        "residual kept (slower)")
     p.add_argument("--no-prior", action="store_true", help="switch the shape/appearance prior off")
+    p.add_argument("--prior-weight", type=_prior_weight, default=None, metavar="W",
+                   help="the shape prior's weight, a factor on the noise variance (default: the model's, else 12)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -33,6 +33,27 @@ def test_fit_writes_pts_and_overlay(model_path, tmp_path, capsys):
     assert (out / "face_0000_fit.png").stat().st_size > 1000
 
 
+def test_fit_takes_the_prior_weight(model_path, tmp_path, capsys):
+    # --prior-weight reaches the fit: a huge one gives the posed mean shape's neighbourhood, the default another fit
+    truth = aam.read_pts(SYNTHETIC / "test" / "face_0001.pts")
+    x, y = truth.min(axis=0)
+    w, h = truth.max(axis=0) - truth.min(axis=0)
+    common = ["fit", str(model_path), str(SYNTHETIC / "test" / "face_0001.jpg"), "--box",
+              f"{x:.1f},{y:.1f},{w:.1f},{h:.1f}", "--quiet"]
+    model = aam.load_model(model_path)
+    for weight, out in ((None, tmp_path / "default"), ("1e6", tmp_path / "heavy")):
+        assert main(common + ["--out", str(out)] + (["--prior-weight", weight] if weight else [])) == 0
+    default, heavy = (aam.read_pts(tmp_path / f / "face_0001.pts") for f in ("default", "heavy"))
+    assert not (default == heavy).all()
+    c_default, c_heavy = (model.shape_model.project(p)[0] for p in (default, heavy))
+    assert (c_heavy ** 2).sum() < 0.1 * (c_default ** 2).sum()
+    capsys.readouterr()
+    for bad in ("-1", "nan", "x", "1e9"):
+        with pytest.raises(SystemExit):
+            main(common + ["--out", str(tmp_path / "bad"), "--prior-weight", bad])
+        assert "--prior-weight" in capsys.readouterr().err
+
+
 def test_eval_prints_table_and_writes_ced(model_path, tmp_path, capsys):
     js, ced = tmp_path / "e.json", tmp_path / "ced.png"
     assert main(["eval", str(model_path), str(SYNTHETIC / "test"), "--perturb", "0.1", "0.05", "--seed", "3",
