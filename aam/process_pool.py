@@ -16,6 +16,8 @@ Examples
 True
 >>> asks_for_pool(["fit", "face68", "photos/", "--out", "fits/"])
 False
+>>> asks_for_pool(["track", "face68", "a.mp4", "--jobs", "2", "--scheduler", "tcp://host:8786"])   # Dask's
+False
 """
 
 from __future__ import annotations
