@@ -224,6 +224,23 @@ def test_calibration_is_saved_with_the_model(model, tmp_path):
     assert Tracker(loaded, method="aic").thresholds["source"] == "default"   # calibrated for poic only
 
 
+def test_a_calibration_is_for_its_prior_weight(model, tmp_path):
+    # the thresholds hold for the fits they were measured on: another shape-prior weight is another
+    # calibration; one stored before fits had a weight (no "prior_weight" in its config) was weight 1's
+    path = tmp_path / "m.npz"
+    model.save(path)
+    loaded = aam.load_model(path)
+    entry = next(e for e in loaded.meta["tracking"]["calibrations"] if e["config"]["method"] == "poic")
+    assert entry["config"]["prior_weight"] == Tracker(loaded).track_fitter.settings.prior_weight
+    loaded.meta["fit_defaults"] = {"prior_weight": {"poic": 3.0}}
+    assert Tracker(loaded).thresholds["source"] == "default"
+    old = {k: v for k, v in entry["config"].items() if k != "prior_weight"}
+    loaded.meta["tracking"]["calibrations"] = [{**entry, "config": old}]
+    assert Tracker(loaded).thresholds["source"] == "default"               # weight 1's, not 3's
+    loaded.meta["fit_defaults"] = {"prior_weight": {"poic": 1.0}}
+    assert Tracker(loaded).thresholds["source"] == "calibrated"
+
+
 def test_bad_arguments(model):
     with pytest.raises(ValueError, match="method"):
         Tracker(model, method="nope")

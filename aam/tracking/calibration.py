@@ -24,7 +24,7 @@ from ..evaluation import face_size, normalised_error
 from ..geometry import apply_similarity
 from ..validation import as_bool, as_count, as_gray, as_number, as_points
 from .confidence import PointConfidence
-from .tracker import Tracker, quality_score
+from .tracker import Tracker, quality_score, stored_config
 
 #: A calibration fit with an error (in face sizes) of at most this is good, above BAD_ERROR wrong.
 GOOD_ERROR = 0.05
@@ -187,7 +187,8 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
         block = model.meta.get("tracking")
         if not isinstance(block, dict):
             block = {}
-        calibrations = [e for e in block.get("calibrations", []) if e.get("config") != entry["config"]]
+        calibrations = [e for e in block.get("calibrations", [])
+                        if stored_config(e.get("config"), entry["config"]) != entry["config"]]
         model.meta["tracking"] = {**block, "calibrations": calibrations + [entry]}
         tracker.thresholds = tracker._thresholds(None)
     return entry

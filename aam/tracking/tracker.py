@@ -163,11 +163,22 @@ def default_track_levels(model) -> tuple:
     return (small[-1] if small else 0,)
 
 
-def _config_key(levels, method, n_shape, n_appearance, criteria):
-    return {"levels": None if levels is None else list(levels), "method": method,
-            "n_shape": None if n_shape is None else int(n_shape),
-            "n_appearance": None if n_appearance is None else int(n_appearance),
-            "max_iter": int(criteria[1])}
+def _config_key(levels, method, n_shape, n_appearance, criteria, prior_weight=None):
+    key = {"levels": None if levels is None else list(levels), "method": method,
+           "n_shape": None if n_shape is None else int(n_shape),
+           "n_appearance": None if n_appearance is None else int(n_appearance),
+           "max_iter": int(criteria[1])}
+    if prior_weight is not None:                # an AAM's: its fits' residuals and distances depend on it
+        key["prior_weight"] = float(prior_weight)
+    return key
+
+
+def stored_config(stored, current: dict):
+    """A stored calibration's ``config`` as `current` (a :meth:`Tracker.config`) would read: an AAM's
+    calibrated before fits had a prior weight was calibrated with weight 1."""
+    if isinstance(stored, dict) and "prior_weight" in current and "prior_weight" not in stored:
+        return {**stored, "prior_weight": 1.0}
+    return stored
 
 
 #: Good frames a track's typical residual and Mahalanobis distance average over (see :meth:`Tracker.quality`).
@@ -346,7 +357,8 @@ class Tracker:
         """The settings that the plausibility thresholds depend on (as stored by calibration)."""
         n_shape = self.n_shape if self.is_aam else None
         n_app = self.n_appearance if self.is_aam else None
-        return _config_key(self.levels, self.method, n_shape, n_app, self.criteria)
+        weight = self.track_fitter.settings.prior_weight if self.is_aam else None
+        return _config_key(self.levels, self.method, n_shape, n_app, self.criteria, weight)
 
     def _thresholds(self, given):
         self._scorer, self._point_levels = None, (None, None)     # the per-point levels follow the thresholds
@@ -367,7 +379,7 @@ class Tracker:
         stored = getattr(self.model, "meta", {}).get("tracking")
         if isinstance(stored, dict):
             for i, entry in enumerate(stored.get("calibrations", [])):
-                if isinstance(entry, dict) and entry.get("config") == self.config():
+                if isinstance(entry, dict) and stored_config(entry.get("config"), self.config()) == self.config():
                     name = f"model.meta['tracking'] calibration {i}"
                     entry = check_calibration(entry, name)
                     out = {key: float(entry[key]) for key in ("residual", "mahalanobis", "residual_typical")}
