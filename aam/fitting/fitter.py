@@ -188,8 +188,9 @@ class Fitter:
         The start regression, learnt on the model's coarsest level, is
         available only when that level is among them.
     prior_weight : float, optional
-        The shape prior's weight, a factor on the residual noise variance (:data:`aam.limits.MAX_PRIOR_WEIGHT` at most); by default the model's own
-        (``meta["fit_defaults"]["prior_weight"][method]``), else
+        The shape prior's weight, a factor on the residual noise variance
+        (:data:`aam.limits.MAX_PRIOR_WEIGHT` at most); by default the model's
+        own (``meta["fit_defaults"]["prior_weight"][method]``), else
         :data:`DEFAULT_PRIOR_WEIGHT`.
 
     Attributes
