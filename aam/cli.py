@@ -39,7 +39,7 @@ from .plots import check_plot_path, plot_ced
 from .progress import progress
 from .synthetic import write_dataset
 from .tracking import calibrate_tracking, track_video
-from .validation import read_image
+from .tracking.calibration import calibration_picks
 from .video import CODECS
 
 __all__ = ["main", "build_parser", "summary"]
@@ -135,8 +135,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         model = AAM.train(data, scales=args.scales, frame_pixels=args.frame_pixels,
                           shape_variance=args.shape_variance, texture_variance=args.texture_variance,
                           features=args.features, progress=not args.quiet, jobs=args.jobs)
-    if args.tracking:              # on 200 images evenly spread, as calibrate_tracking picks them: only those read
-        spread = data.subset(np.unique(np.linspace(0, len(data) - 1, min(200, len(data))).round().astype(int)))
+    if args.tracking:              # only the images calibrate_tracking fits are read
+        spread = data.subset(calibration_picks(len(data)))
         calibrate_tracking(model, spread.images, spread.shapes)   # thresholds go into model.meta
     with _writing(args.out):
         model.save(args.out)

@@ -244,13 +244,12 @@ def train_start_regressor(levels, shape_model, view_context, data, shapes, start
     :data:`REGRESSION_POOL_JOBS` or more: each pass makes every image's views, moves and rows there
     (:func:`_stage_work`), `placed` filled by the first; the rows are the same, so is the model."""
     level = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
-    truths = _InViews([[truth] * int(options["n_samples"]) for truth in shapes], placed)   # (the same arrays)
-    stages, ridge = int(options["n_stages"]), float(options["ridge"])
+    n_samples, stages, ridge = int(options["n_samples"]), int(options["n_stages"]), float(options["ridge"])
+    truths = _InViews([[truth] * n_samples for truth in shapes], placed)   # (the same arrays)
     if not regression_on_pool(jobs, client):
         if len(views) < len(placed):
             views = _StartViews(views, data, starts, view_context)
         return StartRegressor.train(level, views, _InViews(starts, placed), truths, stages, ridge, update)
-    n_samples = int(options["n_samples"])
     c, pose, passes = np.zeros((len(placed), level.n_shape)), np.zeros((len(placed), 4)), []
 
     def rows_of_stage(form, c, pose):

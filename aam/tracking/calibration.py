@@ -30,10 +30,19 @@ from .tracker import Tracker, quality_score, stored_config
 GOOD_ERROR = 0.05
 BAD_ERROR = 0.08
 
-__all__ = ["calibrate_tracking", "TRACKER_OPTIONS"]
+__all__ = ["calibrate_tracking", "calibration_picks", "TRACKER_OPTIONS"]
 
 #: The options a :class:`Tracker` takes (its parameters after the model), which `tracker_options` may give.
 TRACKER_OPTIONS = tuple(list(inspect.signature(Tracker).parameters)[1:])
+
+
+def calibration_picks(n: int, n_images: int = 200) -> np.ndarray:
+    """The indices of the images :func:`calibrate_tracking` fits of `n`: at most `n_images`, evenly spread.
+
+    >>> calibration_picks(10, 4).tolist()
+    [0, 3, 6, 9]
+    """
+    return np.unique(np.linspace(0, n - 1, min(n_images, n)).round().astype(int))
 
 
 def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None, n_images: int = 200,
@@ -120,7 +129,7 @@ def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None,
     elif tracker.model is not model:
         raise ParameterError("tracker: it tracks another model")
     rng = np.random.default_rng(seed)
-    pick = np.unique(np.linspace(0, len(images) - 1, min(n_images, len(images))).round().astype(int))
+    pick = calibration_picks(len(images), n_images)
     pos_r, pos_m, neg_r, pos_pts, neg_pts = [], [], [], [], []
     fits = []                   # (residual, mahalanobis, error) of the positives and the displaced fits
     scorer = PointConfidence(tracker.track_fitter) if tracker.is_aam else None
