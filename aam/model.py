@@ -47,9 +47,9 @@ from .shape_model import ShapeModel
 from .start_regression import StartRegressor
 from .texture_model import TextureModel
 from .threads import on_one_blas_thread
-from .training_passes import (START_REGRESSION, BackgroundDetections, DisplacedStarts, LevelTextures, first_pass,
-                              holds_textures, learn_texture_models, sampled_texture, start_options,
-                              train_start_regressor)
+from .training_passes import (START_REGRESSION, BackgroundDetections, DisplacedStarts, LevelTextures, detector_picks,
+                              first_pass, holds_textures, learn_texture_models, regression_on_pool, sampled_texture,
+                              start_options, train_start_regressor)
 from .training_set import as_training_set
 from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
                          as_points, as_positive, check_image)
@@ -232,8 +232,12 @@ class AAM:
         progress : bool
             Show a progress bar.
         jobs : int
-            Processes for the per-image work (its textures, detector box and displaced starts' views;
-            :func:`aam.batch.map_model`): 1 here, 0 one per core. The model is the same whatever `jobs`.
+            Cores for the work: 1 one thread here (and the detector's on a thread beside it); below
+            :data:`aam.training_passes.REGRESSION_POOL_JOBS` (3), threads of this process, on what it
+            holds (the images, the views and textures; the level PCAs and the start regression's
+            batches); from it, processes for the per-image work (textures, detector box, displaced
+            starts' views, :func:`aam.batch.map_model`); 0 is one per core. The model is the same
+            whatever `jobs`.
         client : dask.distributed.Client, optional
             Do the per-image work on this Dask cluster instead.
 
@@ -289,19 +293,20 @@ class AAM:
         ref_poses = [fit_similarity(mean, warp.reference_shape) for warp in warps]
         held = holds_textures(len(shapes), warps, features)   # else the texture PCAs in batches, and a pass to project
         n_samples, n_stages = (options["n_samples"], options["n_stages"]) if options else (0, 0)
+        picks = detector_picks(len(shapes)) if detector else []      # the images of the detector relation
         n_work = (len(scales) * len(shapes) * (1 if held else 2) + n_samples * (n_stages + 1) * len(shapes)
-                  + (len(shapes) if detector else 0))
+                  + len(picks))
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
-        background = BackgroundDetections(data) if detector and jobs == 1 and client is None else None
+        background = BackgroundDetections(data, picks) if detector and not regression_on_pool(jobs, client) else None
         context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses], features,
-                   detector and background is None)         # (the detector here, or on the pool)
+                   frozenset(int(i) for i in picks) if background is None else frozenset())   # (here, or on the pool)
         try:
             texture_options = {"n_modes": counts["n_texture_modes"], "variance": texture_variance,
                                "max_modes": counts["max_texture_modes"]}
             textures = [LevelTextures(held, texture_options) for _ in scales]
             view_context = ((similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features)
             found, placed, views = first_pass(data, sizes, context, textures, starts, n_samples, view_context,
-                                               jobs, client, bar.update)
+                                               jobs, client, bar.update, busy=background is not None)
             texture_models, b_trains = learn_texture_models(textures, held, data, sizes, context, jobs, client,
                                                             bar.update)
             del textures
@@ -316,11 +321,13 @@ class AAM:
                                                    placed, options, bar.update, jobs, client)
             if background is not None:
                 found = background.result()
-                bar.update(len(shapes))
+                bar.update(len(picks))
+            else:
+                found = [found[i] for i in picks]
         finally:
             if background is not None:
                 background.stop()          # (a training that failed: the detector's pass ends too)
-        detected = detector_relation(mean, None, shapes, found=found) if detector else None
+        detected = detector_relation(mean, None, [shapes[i] for i in picks], found=found) if detector else None
         bar.close()
         meta = {
             "n_training_images": len(shapes),

@@ -26,6 +26,7 @@ from .errors import ModelFileError, ParameterError
 from .geometry import apply_similarities, invert_similarities
 from .shape_model import similarity_basis
 from .start_regression_loops import regress_start, stage_features
+from .threads import map_on_threads
 from .validation import as_count, as_number
 
 __all__ = ["StartRegressor", "RegressionForm", "regress_start", "stage_features", "MAX_STAGES", "MAX_SAMPLES"]
@@ -98,7 +99,8 @@ class StartRegressor:
         return len(self.stages)
 
     @classmethod
-    def train(cls, data, views, starts, truths, n_stages: int = 3, ridge: float = 1.0, progress=None) -> StartRegressor:
+    def train(cls, data, views, starts, truths, n_stages: int = 3, ridge: float = 1.0, progress=None, *,
+              make=None, threads: int = 1) -> StartRegressor:
         """Learn the cascade from displaced starts on training images.
 
         Each stage is one pass over the starts, :data:`BATCH` at a time: the previous stage moves them
@@ -109,8 +111,9 @@ class StartRegressor:
         ----------
         data : aam.fitting.algorithms.LevelData
             The coarsest level (frame, mean texture, shape projection).
-        views : sequence or re-iterable of ndarray
-            The feature image each start is fitted on (as the fitter crops it), read once a stage.
+        views : sequence or re-iterable
+            The feature image each start is fitted on (as the fitter crops it), or what `make` makes
+            it of; read once a stage.
         starts, truths : (S, N, 2) array_like, or sequences of S (N, 2) arrays
             Each start and its ground truth, in the coordinates of its view; `truths` read once a stage.
         n_stages : int
@@ -119,23 +122,43 @@ class StartRegressor:
             number of samples.
         progress : callable, optional
             Called with the number of samples done after each batch's features.
+        make : callable, optional
+            ``make(item)``: the view of an item of `views` (by default the item is the view).
+        threads : int
+            Threads of this process the batches are worked on (:func:`aam.threads.map_on_threads`):
+            each batch's views, features and sums made on one, the sums added in the batches' order,
+            so the cascade is the same, array for array, whatever the number.
         """
         n = len(starts)
         if not (len(truths) == n and n > 0):
             raise ParameterError(f"starts, truths: expected as many of each (and some), got {n} and {len(truths)}")
+        n_stages = as_count(n_stages, "n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
+        ridge = as_number(ridge, "ridge", 0.0)
         c, pose = np.zeros((n, data.n_shape)), np.zeros((n, 4))
         for a, block in _batches(starts, n):
             c[a:a + len(block)], pose[a:a + len(block)] = data.project_shape(block, c[a:a + len(block)])
+        stages = []
+        for _ in range(n_stages):
+            form = cls(stages[-1:], data.n_shape).compiled_form(data) if stages else cls.no_regression(data)
 
-        def rows_of_stage(form, c, pose):
-            for a, batch_views in _batches(views, n, as_arrays=False):
-                b = a + len(batch_views)
+            def batch_sums(batch, form=form):
+                a, items, batch_truths = batch
+                b = a + len(items)
                 x = np.empty((b - a, data.template.size + 1), np.float32)
-                stage_features(batch_views, data.warp.pixel_vertices, data.warp.barycentric,
-                               data.template, form.stages, form.basis, form.geometry, c[a:b], pose[a:b], x)
-                yield x
+                stage_features(items if make is None else [make(item) for item in items], data.warp.pixel_vertices,
+                               data.warp.barycentric, data.template, form.stages, form.basis, form.geometry, c[a:b],
+                               pose[a:b], x)
+                return b - a, _row_sums(data, x, c[a:b], pose[a:b], batch_truths)
 
-        return cls.train_on_rows(data, c, pose, rows_of_stage, truths, n_stages, ridge, progress)
+            batches = ((a, items, batch_truths) for (a, items), (_, batch_truths)
+                       in zip(_batches(views, n, as_arrays=False), _batches(truths, n)))
+            sums = _no_sums(data)
+            for done, batch in map_on_threads(batch_sums, batches, threads):
+                _add(sums, batch)
+                if progress is not None:
+                    progress(done)
+            stages.append(_solved(sums, ridge))
+        return cls(stages, data.n_shape)
 
     @classmethod
     def train_on_rows(cls, data, c: np.ndarray, pose: np.ndarray, rows_of_stage, truths, n_stages: int = 3,
@@ -151,7 +174,8 @@ class StartRegressor:
             ``rows_of_stage(form, c, pose)`` yields, in the starts' order, blocks (of any sizes) of
             :func:`stage_features` rows: each start moved by the :class:`RegressionForm` `form`,
             `c` and `pose` updated, then its features. They are summed :data:`BATCH` at a time whatever
-            the blocks, so the cascade is the same, array for array, from any source of the same rows.
+            the blocks, so the cascade is the same, array for array, from any source of the same rows
+            (and as :meth:`train`'s).
         truths : re-iterable of S (N, 2) arrays
             Each start's truth in its view's coordinates, read once a stage after that start's row.
         n_stages, ridge, progress
@@ -164,8 +188,7 @@ class StartRegressor:
         rows = np.empty((min(n, BATCH), dim), np.float32)
         for _ in range(n_stages):
             form = cls(stages[-1:], data.n_shape).compiled_form(data) if stages else cls.no_regression(data)
-            sums = [np.zeros((dim, dim)), np.zeros((dim, data.mean_flat.size)), 0.0]
-            truth_blocks, a, filled = _batches(truths, n), 0, 0
+            truth_blocks, a, filled, sums = _batches(truths, n), 0, 0, _no_sums(data)
             for block in rows_of_stage(form, c, pose):
                 if progress is not None:
                     progress(len(block))
@@ -173,18 +196,12 @@ class StartRegressor:
                     take = min(len(rows) - filled, len(block))
                     rows[filled:filled + take], block, filled = block[:take], block[take:], filled + take
                     if filled == len(rows) or a + filled == n:
-                        _add_rows(data, rows[:filled], c[a:a + filled], pose[a:a + filled], next(truth_blocks)[1],
-                                  sums)
+                        _add(sums, _row_sums(data, rows[:filled], c[a:a + filled], pose[a:a + filled],
+                                             next(truth_blocks)[1]))
                         a, filled = a + filled, 0
             if a != n:
                 raise ParameterError(f"rows_of_stage: rows of {a} starts, {n} expected")
-            gram, xty, squares = sums
-            penalty = ridge * squares / (dim - 1)          # ridge x S x the mean squared feature
-            gram[np.arange(dim - 1), np.arange(dim - 1)] += penalty
-            try:
-                stages.append(np.linalg.solve(gram, xty))
-            except np.linalg.LinAlgError:         # ridge 0 on fewer starts than features: the least-squares one
-                stages.append(np.linalg.lstsq(gram, xty, rcond=None)[0])
+            stages.append(_solved(sums, ridge))
         return cls(stages, data.n_shape)
 
     def refine(self, data, view: np.ndarray, shape: np.ndarray, form: RegressionForm | None = None) -> np.ndarray:
@@ -258,14 +275,39 @@ def _kept_directions(data):
     return np.ascontiguousarray(q)
 
 
-def _add_rows(data, x, c, pose, truths, sums):
-    """Add a batch of starts (rows `x`, at `c` under `pose`, their `truths`) into the normal equations
-    ``sums = [gram, X^T Y, sum of squared features]``."""
+def _row_sums(data, x, c, pose, truths):
+    """A batch of starts' terms of the normal equations, ``[X^T X, X^T Y, sum of squared features]``
+    (rows `x`, at `c` under `pose`, their `truths`)."""
     local = _instances(data, c)
     y = (apply_similarities(truths, invert_similarities(pose)) - local).reshape(len(x), -1)
-    sums[0] += x.T @ x                     # float32 products of 512 rows (half the time), summed in float64
-    sums[1] += x.T.astype(np.float64) @ y
-    sums[2] += float(np.einsum("ij,ij->", x[:, :-1], x[:, :-1], dtype=np.float64))
+    # float32 products of 512 rows (half the time), summed in float64 by _add
+    return x.T @ x, x.T.astype(np.float64) @ y, float(np.einsum("ij,ij->", x[:, :-1], x[:, :-1], dtype=np.float64))
+
+
+def _no_sums(data):
+    """The normal equations' terms of no start (float64 zeros), which :func:`_add` adds batches into."""
+    dim = data.template.size + 1
+    return [np.zeros((dim, dim)), np.zeros((dim, data.mean_flat.size)), 0.0]
+
+
+def _add(sums, batch):
+    """Add a batch's terms (:func:`_row_sums`) into `sums`, in place."""
+    sums[0] += batch[0]
+    sums[1] += batch[1]
+    sums[2] += batch[2]
+
+
+def _solved(sums, ridge):
+    """A stage's map from the normal equations' terms (`sums`' Gram matrix changed): the ridge solution
+    (ridge x S x the mean squared feature on the diagonal but the bias'), or the least-squares one when
+    that is singular."""
+    gram, xty, squares = sums
+    dim = len(gram)
+    gram[np.arange(dim - 1), np.arange(dim - 1)] += ridge * squares / (dim - 1)
+    try:
+        return np.linalg.solve(gram, xty)
+    except np.linalg.LinAlgError:         # ridge 0 on fewer starts than features: the least-squares one
+        return np.linalg.lstsq(gram, xty, rcond=None)[0]
 
 
 def _instances(data, c):

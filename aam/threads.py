@@ -1,20 +1,29 @@
-"""Threads of the linear algebra (BLAS) under numpy: one, where the parallelism is elsewhere.
+"""Threads: BLAS (under numpy) on one, where the parallelism is elsewhere; and a map on a few of this
+process's own threads, for work on what it holds.
 
 A sum over a large basis is split over the BLAS threads, so their number changes its last bits
 (a Dask worker has one by default, a laptop eight); and on a busy machine, or with one process
 per core, BLAS threads only fight over the cores: training on IMM took 20-22 s with OpenBLAS's
 two threads and 11-13 s with one on this project's loaded 2-core machine (the same test errors to
 1e-16). Training and every item of a batch run on one thread.
+
+Work whose data this process holds (a training's views, its textures) is split instead into
+pieces each computed the same way on one BLAS thread, which :func:`map_on_threads` runs on a few
+threads of this process (OpenCV, BLAS and the compiled loops run without the GIL), and whose
+results are then combined in the same order whatever the number of threads: the same bits.
 """
 
 from __future__ import annotations
 
 import functools
 import sys
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["one_blas_thread", "on_one_blas_thread"]
+__all__ = ["one_blas_thread", "on_one_blas_thread", "map_on_threads"]
 
 _CONTROLLER = None
 _MODULES = 0                      # len(sys.modules) when the controller was made
@@ -43,3 +52,27 @@ def on_one_blas_thread(func):
         with one_blas_thread():
             return func(*args, **kwargs)
     return run
+
+
+def map_on_threads(function: Callable, items: Iterable, threads: int = 1, ahead: int = 2) -> Iterator:
+    """``function(item)`` of each item, in order, computed on `threads` threads of this process (here,
+    one after the other, when 1); the items are read as the work goes, at most `ahead` per thread in
+    flight. The first error raised by `function` is raised here, in order.
+
+    >>> list(map_on_threads(lambda x: x * x, range(5), threads=2))
+    [0, 1, 4, 9, 16]
+    """
+    if threads <= 1:
+        yield from map(function, items)
+        return
+    pool = ThreadPoolExecutor(threads, thread_name_prefix="aam-work")
+    pending = deque()
+    try:
+        for item in items:
+            pending.append(pool.submit(function, item))
+            if len(pending) >= threads * ahead:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)

@@ -12,6 +12,9 @@ the same results.
 
 from __future__ import annotations
 
+import functools
+import itertools
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
@@ -23,15 +26,17 @@ from .evaluation import bounding_box
 from .features import compute_features, downscale, n_channels
 from .fitting.algorithms import LevelData
 from .fitting.views import fit_region, level_view
+from .landmarks.dataset import evenly_spread
 from .start_regression import MAX_SAMPLES, MAX_STAGES, StartRegressor, stage_features
 from .texture_model import TextureAccumulator, TextureModel
+from .threads import map_on_threads
 from .training_set import map_in_order
 from .validation import as_count, as_gray, as_number, gray_channel
 
 __all__ = ["START_REGRESSION", "start_options", "DisplacedStarts", "training_items", "LevelTextures", "first_pass",
            "learn_texture_models", "train_start_regressor", "holds_textures", "sampled_texture", "HELD_TEXTURE_BYTES",
-           "TEXTURE_BATCH", "HELD_VIEW_BYTES", "BackgroundDetections",
-           "REGRESSION_POOL_JOBS", "regression_on_pool"]
+           "TEXTURE_BATCH", "HELD_VIEW_BYTES", "BackgroundDetections", "DETECTOR_IMAGES", "detector_picks",
+           "REGRESSION_POOL_JOBS", "regression_on_pool", "threads_here"]
 
 
 def holds_textures(n_images: int, warps, features: str) -> bool:
@@ -91,57 +96,80 @@ def start_options(value):
 REGRESSION_POOL_JOBS = 3
 
 
+def threads_here(jobs: int, client=None) -> int:
+    """Threads of this process for the training's work on what it holds (each level's PCA, the start
+    regression when not on the pool): `jobs` (0: one per core), one when a cluster does the work."""
+    return 1 if client is not None else jobs or os.cpu_count() or 1
+
+
 def regression_on_pool(jobs: int, client=None) -> bool:
     """Whether the start regression's passes run on the pool (:data:`REGRESSION_POOL_JOBS`) or the cluster."""
     return client is not None or jobs >= REGRESSION_POOL_JOBS
 
 
-def first_pass(data, sizes, context, textures, starts, n_samples, view_context, jobs, client, update):
+def first_pass(data, sizes, context, textures, starts, n_samples, view_context, jobs, client, update, busy=0):
     """The first pass over the training images: each one's textures (into `textures`, each level's
-    :class:`LevelTextures`) and detector box (when ``context[3]``), and its displaced starts' views.
+    :class:`LevelTextures`) and detector box (the images ``context[3]`` names), and its displaced starts' views.
     Returns the boxes found, each view's offset and f ``(S, 4)``, and the views held (the first ones,
-    up to HELD_VIEW_BYTES)."""
+    up to HELD_VIEW_BYTES). Below :data:`REGRESSION_POOL_JOBS` (and with no cluster), the images are worked
+    on `jobs` threads of this process (:func:`threads_here`) less the `busy` ones (a
+    :class:`BackgroundDetections`'), views and all; else on the pool, where the views are made again
+    on each pass of the regression."""
     found, placed = [], np.zeros((len(data) * n_samples, 4))
     views, held_bytes = [], 0
-    here = not regression_on_pool(jobs, client)   # else the views are made on the pool, pass by pass
-    start_lists = iter(starts) if starts is not None and here else None
-    for (i, image, _, _), (image_textures, box) in map_in_order(_training_work, training_items(data, sizes), context,
-                                                             jobs, client):
+    if regression_on_pool(jobs, client):
+        results = (value + ([],) for _, value in map_in_order(_training_work, training_items(data, sizes), context,
+                                                                jobs, client))
+    else:
+        start_lists = iter(starts) if starts is not None else itertools.repeat([])
+        results = map_on_threads(functools.partial(_image_work, context, view_context),
+                                 ((item, next(start_lists)) for item in training_items(data, sizes)),
+                                 max(1, threads_here(jobs, client) - busy))
+    detect = context[3]
+    for i, (image_textures, box, made) in enumerate(results):
         for level_textures, t in zip(textures, image_textures):
             level_textures.add(t)
         found.append(box)
-        # the views are made here, as the pool's work comes back: sent back, they would cost more
-        image_starts = next(start_lists) if start_lists is not None else []
-        gray = gray_channel(image) if image_starts else None     # (checked by the work): a fit's views
-        for k, displaced in enumerate(image_starts, i * n_samples):
-            view, placed[k, :2], placed[k, 2:] = _start_view(gray, displaced, *view_context)
+        for k, (view, placed[k, :2], placed[k, 2:]) in enumerate(made, i * n_samples):
             held_bytes += view.nbytes
             if held_bytes <= HELD_VIEW_BYTES and len(views) == k:
                 views.append(view)
-        update(len(textures) + n_samples + bool(context[3]))       # (context[3]: the detector runs)
+        update(len(textures) + n_samples + (i in detect))
     return found, placed, views
 
 
+def _image_work(context, view_context, item):
+    """One training image's work in this process: :func:`_training_work`'s, and its displaced starts' views
+    ``(view, offset, f)`` (each made as a fit from that start makes it)."""
+    item, image_starts = item
+    image_textures, box = _training_work(context, item)
+    gray = gray_channel(item[1]) if image_starts else None     # (checked by the work): a fit's views
+    return image_textures, box, [_start_view(gray, start, *view_context) for start in image_starts]
+
+
 class BackgroundDetections:
-    """The detector's box of each training face, found on a thread of its own pass over the images while
-    the training goes on (OpenCV's network and reading runs without the GIL, the rest of the training
-    mostly in compiled code and BLAS): on IMM a third of a training's time, hidden.
+    """The detector's box of each face of the training images `picks` names, found on a thread of its own
+    pass over the images while the training goes on (OpenCV's network and reading runs without the
+    GIL, the rest of the training mostly in compiled code and BLAS).
 
     :meth:`result` waits for the boxes (and raises what the detector raised); :meth:`stop` ends the pass
     early (a training that failed)."""
 
-    def __init__(self, data):
+    def __init__(self, data, picks):
         self._stopped = threading.Event()
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="aam-detector")
-        self._future = self._pool.submit(self._detect_all, data)
+        self._future = self._pool.submit(self._detect_all, data, frozenset(int(i) for i in picks))
         self._pool.shutdown(wait=False)
 
-    def _detect_all(self, data):
+    def _detect_all(self, data, picks):
         found = []
-        for image, shape in zip(data.images(), data.shapes):
+        for i, (image, shape) in enumerate(zip(data.images(), data.shapes)):
             if self._stopped.is_set():
                 return None
-            found.append(detect_face_of(image, bounding_box(shape), detector=DEFAULT_DETECTOR))
+            if i in picks:
+                found.append(detect_face_of(image, bounding_box(shape), detector=DEFAULT_DETECTOR))
+            if len(found) == len(picks):
+                break
         return found
 
     def result(self) -> list:
@@ -151,14 +179,33 @@ class BackgroundDetections:
         self._stopped.set()
 
 
+#: The detector's relation to the landmarks (:func:`aam.boxes.detector_relation`, three medians) is learnt
+#: on at most this many training images, evenly spread (:func:`aam.landmarks.dataset.evenly_spread`). On LFPW's
+#: trainset, 300 images give its scale within 0.2 % and its offsets within 0.4 % of the box of all 805's
+#: (standard deviations over random subsets), far inside a detector box's own spread; the detector, 11 ms
+#: of CPU a 320-pixel image, a third of a training's, then costs at most 3.5 s whatever the set's size.
+DETECTOR_IMAGES = 300
+
+
+def detector_picks(n_images: int) -> np.ndarray:
+    """The indices of the training images the detector's relation is learnt on (:data:`DETECTOR_IMAGES`).
+
+    >>> detector_picks(4).tolist(), len(detector_picks(1000))
+    ([0, 1, 2, 3], 300)
+    """
+    return evenly_spread(n_images, DETECTOR_IMAGES)
+
+
 def learn_texture_models(textures, held, data, sizes, context, jobs, client, update):
     """Each level's texture model and the training textures' coordinates `b` in it: of the textures held,
     else of the textures made again in a second pass (their models learnt in batches)."""
-    models = [t.model() for t in textures]
+    threads = threads_here(jobs, client)
+    models = list(map_on_threads(LevelTextures.model, textures, threads))      # a level's PCA on each thread
     if held:
-        return models, [m.project_many(np.array(level.rows)) for m, level in zip(models, textures)]
+        return models, list(map_on_threads(lambda pair: pair[0].project_many(np.array(pair[1].rows)),
+                                           zip(models, textures), threads))
     b_trains = [[] for _ in textures]
-    projection = context[:3] + (False,)             # the textures again, not the detector
+    projection = context[:3] + (frozenset(),)       # the textures again, not the detector
     for _, (image_textures, _) in map_in_order(_training_work, training_items(data, sizes), projection, jobs, client):
         for b_train, model, t in zip(b_trains, models, image_textures):
             b_train.append(model.project(t))
@@ -200,16 +247,17 @@ def training_items(data, sizes):
 
 def _training_work(context, item):
     """One training image's work (the task :meth:`AAM.train` maps, see :func:`aam.batch.map_model`): its
-    texture on each level's frame, and the detector's box of its face (or None)."""
+    texture on each level's frame, and the detector's box of its face (or None; only on the images
+    ``context[3]`` names)."""
     i, image, shape, size = item
-    warps, texture_scales, features, detector = context
+    warps, texture_scales, features, detect = context
     gray = as_gray(image, name=f"images[{i}]")
     h, w = gray.shape
     if np.all((shape[:, 0] < 0) | (shape[:, 0] > w - 1) | (shape[:, 1] < 0) | (shape[:, 1] > h - 1)):
         raise ShapeError(f"shapes[{i}]: all points lie outside images[{i}] ({w}x{h})")
     textures = [sampled_texture(warp, gray, shape, scale / size, features)
                 for warp, scale in zip(warps, texture_scales)]
-    return textures, detect_face_of(image, bounding_box(shape), detector=DEFAULT_DETECTOR) if detector else None
+    return textures, detect_face_of(image, bounding_box(shape), detector=DEFAULT_DETECTOR) if i in detect else None
 
 
 class LevelTextures:
@@ -247,9 +295,11 @@ def train_start_regressor(levels, shape_model, view_context, data, shapes, start
     n_samples, stages, ridge = int(options["n_samples"]), int(options["n_stages"]), float(options["ridge"])
     truths = _InViews([[truth] * n_samples for truth in shapes], placed)   # (the same arrays)
     if not regression_on_pool(jobs, client):
+        make = None
         if len(views) < len(placed):
-            views = _StartViews(views, data, starts, view_context)
-        return StartRegressor.train(level, views, _InViews(starts, placed), truths, stages, ridge, update)
+            views, make = _StartViews(views, data, starts), functools.partial(_made_view, view_context)
+        return StartRegressor.train(level, views, _InViews(starts, placed), truths, stages, ridge, update, make=make,
+                                    threads=threads_here(jobs, client))
     c, pose, passes = np.zeros((len(placed), level.n_shape)), np.zeros((len(placed), 4)), []
 
     def rows_of_stage(form, c, pose):
@@ -328,13 +378,14 @@ HELD_VIEW_BYTES = 256 * 2 ** 20
 
 
 class _StartViews:
-    """The level view of each displaced start: the `held` ones first (up to HELD_VIEW_BYTES), the rest
-    made again on every pass from `data`'s images rather than held (20 starts of ~30 KB per image would
-    hold ~0.5 GB for 800 images). Made here: on a pool, sending the views back costs more than making
-    them (LFPW trainset, half of its 16,100 views: 1.8 s here, 2.6 to 5.7 s on 2 processes)."""
+    """What :meth:`StartRegressor.train` makes each displaced start's view of (:func:`_made_view`): the `held`
+    views first (up to HELD_VIEW_BYTES), then, for the rest, the gray image and the start, the view made
+    again on every pass rather than held (20 starts of ~30 KB per image would hold ~0.5 GB for 800
+    images). Made here, on this process's threads: on a pool, sending the views back costs more than
+    making them (LFPW trainset, half of its 16,100 views: 1.8 s here, 2.6 to 5.7 s on 2 processes)."""
 
-    def __init__(self, held, data, starts, context):
-        self.held, self.data, self.starts, self.context = held, data, starts, context
+    def __init__(self, held, data, starts):
+        self.held, self.data, self.starts = held, data, starts
 
     def __len__(self):
         return len(self.data) * int(self.starts.options["n_samples"])
@@ -346,9 +397,14 @@ class _StartViews:
             if skip >= len(image_starts):
                 skip -= len(image_starts)
                 continue
-            views = _start_views_of(self.context, (gray_channel(image), image_starts[skip:]))
+            gray = gray_channel(image)
+            yield from ((gray, start) for start in image_starts[skip:])
             skip = 0
-            yield from views
+
+
+def _made_view(context, item):
+    """The view of an item of :class:`_StartViews`: a view held, or made of its ``(gray, start)``."""
+    return item if isinstance(item, np.ndarray) else _start_view(*item, *context)[0]
 
 
 def _start_views_of(context, item):

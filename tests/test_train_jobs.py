@@ -5,7 +5,10 @@ import pytest
 
 import aam
 import aam.training_passes
+from aam.boxes import detector_relation
 from aam.errors import ParameterError
+from aam.evaluation import bounding_box
+from aam.landmarks.dataset import evenly_spread
 
 
 def _arrays(model, path):
@@ -60,3 +63,20 @@ def test_bad_jobs_refused_before_work(small, jobs):
     images, shapes = small
     with pytest.raises(ParameterError, match="jobs"):
         aam.AAM.train(images, shapes, jobs=jobs)
+
+
+@pytest.mark.parametrize("jobs", [1, aam.training_passes.REGRESSION_POOL_JOBS])     # a thread here, the pool
+def test_detector_relation_learnt_on_evenly_spread_images(small, monkeypatch, jobs):
+    images, shapes = small
+    monkeypatch.setattr(aam.training_passes, "DETECTOR_IMAGES", 6)
+    picks = evenly_spread(len(images), 6)
+    seen, detect = [], aam.training_passes.detect_face_of
+    monkeypatch.setattr(aam.training_passes, "detect_face_of",
+                        lambda image, reference, **kw: seen.append(tuple(reference)) or detect(image, reference, **kw))
+    model = aam.AAM.train(images, shapes, start_regression=False, jobs=jobs)
+    if jobs == 1:                              # (a pool's workers detect with their own detect_face_of)
+        assert seen == [tuple(bounding_box(shapes[i])) for i in picks]
+    expected = detector_relation(model.shape_model.mean, [images[i] for i in picks], [shapes[i] for i in picks])
+    assert model.meta["box_init"]["detector"] == expected
+    every = detector_relation(model.shape_model.mean, images, shapes)
+    assert expected != every and np.allclose(expected, every, rtol=0.05, atol=0.01)   # another sample, near

@@ -24,7 +24,7 @@ from .contours import default_contours
 from .ljson import read_ljson
 from .pts import read_pts
 
-__all__ = ["IMAGE_EXTENSIONS", "LANDMARK_EXTENSIONS", "Dataset", "load_dataset", "read_landmarks"]
+__all__ = ["IMAGE_EXTENSIONS", "LANDMARK_EXTENSIONS", "Dataset", "load_dataset", "read_landmarks", "evenly_spread"]
 
 #: Image file extensions `load_dataset` looks for (compared lower-case).
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
@@ -376,3 +376,13 @@ def _agreement(samples):
             problems.append(f"{s.landmark_path}: its paths (contours) differ from those of {agree} of "
                             f"{len(asf_samples)} .asf files")
     return contours, problems
+
+
+def evenly_spread(n: int, count: int) -> np.ndarray:
+    """The indices of at most `count` of `n` samples, evenly spread from the first to the last (for
+    :meth:`Dataset.subset`): the images a step that needs only some of a set's reads.
+
+    >>> evenly_spread(10, 4).tolist()
+    [0, 3, 6, 9]
+    """
+    return np.unique(np.linspace(0, n - 1, min(count, n)).round().astype(int))

@@ -22,6 +22,7 @@ from ..errors import ParameterError, ParameterTypeError
 from ..errors import FitError
 from ..evaluation import face_size, normalised_error
 from ..geometry import apply_similarity
+from ..landmarks.dataset import evenly_spread
 from ..validation import as_bool, as_count, as_gray, as_number, as_points
 from .confidence import PointConfidence
 from .tracker import Tracker, quality_score, stored_config
@@ -42,7 +43,7 @@ def calibration_picks(n: int, n_images: int = 200) -> np.ndarray:
     >>> calibration_picks(10, 4).tolist()
     [0, 3, 6, 9]
     """
-    return np.unique(np.linspace(0, n - 1, min(n_images, n)).round().astype(int))
+    return evenly_spread(n, n_images)
 
 
 def calibrate_tracking(model, images, shapes, *, tracker: Tracker | None = None, n_images: int = 200,
