@@ -373,8 +373,10 @@ HELD_TEXTURE_BYTES = 128 * 2 ** 20
 TEXTURE_BATCH = 256
 
 #: The start regression holds its displaced starts' views (each pass of its training reads them all) up to
-#: this many bytes, and makes them again on every pass past it: the IMM training set's 3,600 take 105 MB.
-HELD_VIEW_BYTES = 256 * 2 ** 20
+#: this many bytes, and makes them again on every pass past it: the IMM training set's 3,600 take 105 MB,
+#: LFPW's 16,100 420 MB, which held make its regression 6.7 s against 11.5 s at 256 MB (a third of
+#: them made again on each pass).
+HELD_VIEW_BYTES = 512 * 2 ** 20
 
 
 class _StartViews:
