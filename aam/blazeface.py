@@ -25,6 +25,7 @@ Examples
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import cv2
@@ -56,14 +57,15 @@ def anchor_centres(size: int, layout) -> np.ndarray:
 
 
 class BlazeFace:
-    """One BlazeFace network; :meth:`load` gives the shared instance of each.
+    """One BlazeFace network; :meth:`load` gives each thread its instance of each (an OpenCV network
+    runs one forward pass at a time: two threads on one failed its ``buf.u == m.u`` assertion).
 
     Parameters
     ----------
     variant : {"front", "back"}
     """
 
-    _loaded: dict = {}
+    _loaded = threading.local()
 
     def __init__(self, variant: str = "front"):
         self.variant = as_choice(variant, tuple(NETWORKS), "variant")
@@ -79,10 +81,11 @@ class BlazeFace:
 
     @classmethod
     def load(cls, variant: str = "front") -> "BlazeFace":
-        """The network `variant`, loaded once per process."""
-        if variant not in cls._loaded:
-            cls._loaded[variant] = cls(variant)
-        return cls._loaded[variant]
+        """The network `variant`, loaded once per thread."""
+        loaded = cls._loaded.__dict__.setdefault("networks", {})
+        if variant not in loaded:
+            loaded[variant] = cls(variant)
+        return loaded[variant]
 
     def detect(self, image: np.ndarray, *, min_score: float = 0.5, overlap: float = 0.3
                ) -> tuple[np.ndarray, np.ndarray]:

@@ -28,6 +28,7 @@ Examples
 from __future__ import annotations
 
 import os
+import threading
 
 import cv2
 import numpy as np
@@ -54,18 +55,20 @@ _SAME_FACE_IOU = 0.3
 #: the long-range network: above ``1 - (1 - _SAME_FACE_IOU) / 2`` (with a margin), see there.
 _SURE_MATCH_IOU = 0.66
 
-_CASCADES = {}
+_CASCADES = threading.local()
 
 
 def _cascade(name):
-    """The loaded cascade of file `name` in ``cv2.data.haarcascades`` (loaded once)."""
-    if name not in _CASCADES:
+    """The loaded cascade of file `name` in ``cv2.data.haarcascades`` (loaded once per thread, as OpenCV
+    does not promise that two threads may search with one)."""
+    loaded = _CASCADES.__dict__.setdefault("cascades", {})
+    if name not in loaded:
         path = os.path.join(cv2.data.haarcascades, name)
         cascade = cv2.CascadeClassifier(path)
         if cascade.empty():
             raise AAMError(f"{path}: cannot load the Haar cascade")
-        _CASCADES[name] = cascade
-    return _CASCADES[name]
+        loaded[name] = cascade
+    return loaded[name]
 
 
 def detect_faces(image: np.ndarray, *, detector: str = DEFAULT_DETECTOR, min_score: float = 0.5,

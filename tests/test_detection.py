@@ -1,6 +1,7 @@
 """Face detection (BlazeFace and Haar) and fits without a box (issue 15)."""
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -43,6 +44,17 @@ def test_blazeface_finds_every_synthetic_face(test_set):
 
 
 @pytest.mark.skipif(not LFPW_TEST.is_dir(), reason="needs ../shared/data")
+@pytest.mark.parametrize("detector", ["blazeface", "haar"])
+def test_detectors_on_several_threads_at_once(test_set, detector):
+    """Each thread has its own network (two threads on one OpenCV network failed an assertion)."""
+    images = [test_set.images[i % 4] for i in range(16)]
+    alone = [detect_faces(image, detector=detector) for image in images[:4]]
+    with ThreadPoolExecutor(4) as pool:
+        together = list(pool.map(lambda image: detect_faces(image, detector=detector), images))
+    for k, boxes in enumerate(together):
+        assert np.array_equal(boxes, alone[k % 4])
+
+
 def test_blazeface_on_real_faces_and_small_ones():
     data = aam.load_dataset(LFPW_TEST, read_images=False)
     found = small_found = 0
