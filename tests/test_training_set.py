@@ -140,3 +140,19 @@ def test_training_memory_does_not_grow_with_the_images(monkeypatch):
     _peak_bytes(15)                            # the first training's own allocations (imports, caches)
     small, large = _peak_bytes(15), _peak_bytes(60)
     assert large <= 1.1 * small, (small, large)
+
+
+@pytest.mark.parametrize("rank", [30, 6])             # full, and fewer directions than samples
+def test_pca_of_fewer_samples_than_values_is_the_svds(rank):
+    """PCA.fit takes the samples' Gram matrix when they are fewer than their values (textures): the
+    variances and modes of the SVD of the centred data."""
+    rng = np.random.default_rng(1)
+    data = rng.normal(size=(40, rank)) * np.geomspace(10, 0.1, rank) @ rng.normal(size=(rank, 500)) + 3.0
+    pca = PCA.fit(data, variance=1.0)
+    _, s, vt = np.linalg.svd(data - data.mean(axis=0), full_matrices=False)
+    exact = s ** 2 / 39
+    assert pca.n_modes == min(rank, 39)                   # the rank of the centred data, no rounding noise
+    assert np.allclose(pca.variances, exact[:pca.n_modes], rtol=1e-9)
+    assert np.allclose(np.abs(np.sum(pca.components * vt[:pca.n_modes], axis=1)), 1.0, atol=1e-9)
+    assert np.allclose(pca.components @ pca.components.T, np.eye(pca.n_modes), atol=1e-9)
+    assert np.isclose(pca.total_variance, exact.sum(), rtol=1e-12)
