@@ -49,6 +49,7 @@ __all__ = [
     "similarity_matrix",
     "apply_similarity",
     "apply_similarities",
+    "fit_similarities",
     "invert_similarity",
     "invert_similarities",
     "compose_similarity",
@@ -158,6 +159,32 @@ def compose_similarity(first: ArrayLike, then: ArrayLike) -> np.ndarray:
         a2 * tx1 - b2 * ty1 + tx2,
         b2 * tx1 + a2 * ty1 + ty2,
     ])
+
+
+def fit_similarities(sources: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The least-squares similarity ``(a, b, tx, ty)`` taking each of ``(K, N, 2)`` `sources` onto the
+    ``(N, 2)`` `target`, ``(K, 4)``: :func:`fit_similarity` of each, in one pass (unchecked as it is).
+
+    >>> square = np.array([[0.0, 0], [1, 0], [1, 1], [0, 1]])
+    >>> fit_similarities(np.stack([square, 2 * square + 1]), square).round(12).tolist()
+    [[1.0, 0.0, 0.0, 0.0], [0.5, 0.0, -0.5, -0.5]]
+
+    Raises
+    ------
+    ShapeError
+        When a source is degenerate (all its points coincide).
+    """
+    ms, mt = sources.mean(axis=1), target.mean(axis=0)
+    s, t = sources - ms[:, None], target - mt
+    norm = np.sum(s * s, axis=(1, 2))
+    if not np.all(norm > 1e-300):
+        raise ShapeError(f"sources[{int(np.argmin(norm > 1e-300))}]: cannot align a degenerate shape "
+                         f"(all points coincide)")
+    a = np.sum(s * t, axis=(1, 2)) / norm
+    b = np.sum(s[..., 0] * t[:, 1] - s[..., 1] * t[:, 0], axis=1) / norm
+    tx = mt[0] - (a * ms[:, 0] - b * ms[:, 1])
+    ty = mt[1] - (b * ms[:, 0] + a * ms[:, 1])
+    return np.stack([a, b, tx, ty], axis=1)
 
 
 def similarity_scale(params: ArrayLike) -> float:

@@ -14,7 +14,8 @@ from numpy.typing import ArrayLike
 
 from .errors import ShapeError
 # apply / invert / compose are imported here too, where they were defined before aam.geometry
-from .geometry import apply_similarity, compose_similarity, fit_similarity, invert_similarity  # noqa: F401
+from .geometry import (apply_similarities, apply_similarity, compose_similarity, fit_similarities,  # noqa: F401
+                       fit_similarity, invert_similarity)
 from .limits import MAX_ITERATIONS
 from .validation import as_count, as_number, as_points, as_vector
 
@@ -128,8 +129,7 @@ def generalized_procrustes(shapes, *, max_iter: int = 100, tol: float = 1e-10) -
     mean = reference
     converged = False
     for it in range(1, max_iter + 1):
-        transforms = np.array([fit_similarity(s, mean) for s in stack])
-        aligned = np.stack([apply_similarity(s, t) for s, t in zip(stack, transforms)])
+        aligned = apply_similarities(stack, fit_similarities(stack, mean))     # (each as fit_similarity's)
         new_mean = _normalise(aligned.mean(axis=0))
         new_mean = apply_similarity(new_mean, fit_similarity(new_mean, reference))
         new_mean = _normalise(new_mean)
@@ -138,6 +138,6 @@ def generalized_procrustes(shapes, *, max_iter: int = 100, tol: float = 1e-10) -
         if change < tol:
             converged = True
             break
-    transforms = np.array([fit_similarity(s, mean) for s in stack])
-    aligned = np.stack([apply_similarity(s, t) for s, t in zip(stack, transforms)])
+    transforms = fit_similarities(stack, mean)
+    aligned = apply_similarities(stack, transforms)
     return GPAResult(mean=mean, aligned=aligned, transforms=transforms, n_iter=it, converged=converged)

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 import aam
-from aam.geometry import apply_similarity, compose_similarity, invert_similarity, similarity_matrix
+from aam.geometry import (apply_similarity, compose_similarity, fit_similarities, fit_similarity, invert_similarity,
+                          similarity_matrix)
 from aam.procrustes import align, generalized_procrustes
 
 
@@ -108,3 +109,14 @@ def test_gpa_converges_on_imm(imm_shapes):
     # aligning again to the mean changes nothing: a fixed point
     again = generalized_procrustes(list(res.aligned))
     np.testing.assert_allclose(again.mean, res.mean, atol=1e-6)
+
+
+def test_similarities_fitted_in_one_pass_are_each_fit_similarity_bit_for_bit():
+    rng = np.random.default_rng(3)
+    sources = rng.normal(size=(50, 68, 2)) * rng.uniform(0.1, 100, size=(50, 1, 1)) + rng.normal(size=(50, 1, 2))
+    target = rng.normal(size=(68, 2))
+    each = np.array([fit_similarity(s, target) for s in sources])
+    assert np.array_equal(fit_similarities(sources, target), each)
+    sources[7] = 3.0                           # all points coincide
+    with pytest.raises(aam.ShapeError, match=r"sources\[7\].*degenerate"):
+        fit_similarities(sources, target)
