@@ -57,6 +57,10 @@ def test_recovers_a_model_instance_exactly(intensity_model):
     c = rng.uniform(-1, 1, model.shape_model.n_modes) * (np.arange(model.shape_model.n_modes) < 4)
     b = np.zeros(lv.texture.n_modes)
     b[:3] = rng.uniform(-1, 1, 3)
+    # the same instance whatever sign each mode came out of its PCA with: each coordinate along its mode
+    # turned so that the mode's largest value is positive
+    for k, modes in ((c, model.shape_model.pca.components), (b, lv.texture.pca.components)):
+        k *= np.sign(modes[np.arange(len(modes)), np.abs(modes).argmax(axis=1)])[:len(k)]
     pose = np.array([model.meta["mean_training_scale"], 0.0, 128.0, 128.0])
     background = cv2.GaussianBlur(rng.uniform(0, 255, (256, 256)).astype(np.float32), (0, 0), 4)
     image, truth = model.synthesize(c, b, pose=pose, image=background)
