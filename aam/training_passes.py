@@ -1,13 +1,14 @@
 """The passes of an AAM's training over its images (:meth:`aam.AAM.train` is what calls them).
 
 The first pass samples each image's textures on every level, finds its face
-with the detector and makes its displaced starts' views; the texture models
-follow (the textures held, or learnt in batches and made again to be
-projected); each stage of the start regression is one more pass. Only the
-landmarks, each start's coordinates and what fits in :data:`HELD_TEXTURE_BYTES`
-and :data:`HELD_VIEW_BYTES` are held. The per-image work runs here, on a
-process pool or on a Dask cluster (:func:`aam.training_set.map_in_order`), with
-the same results.
+with the detector (on :data:`DETECTOR_IMAGES` of them) and makes its displaced
+starts' views; the texture models follow (the textures held, or learnt in
+batches and made again to be projected); each stage of the start regression is
+one more pass. Only the landmarks, each start's coordinates and what fits in
+:data:`HELD_TEXTURE_BYTES` and :data:`HELD_VIEW_BYTES` are held. The work runs
+here, on a few threads of this process (:func:`aam.threads.map_on_threads`,
+below :data:`REGRESSION_POOL_JOBS` jobs), on a process pool or on a Dask
+cluster (:func:`aam.training_set.map_in_order`), with the same results.
 """
 
 from __future__ import annotations

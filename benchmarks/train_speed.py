@@ -14,6 +14,10 @@ Run: ``python benchmarks/train_speed.py [--rounds 1]``, or
 - *now*: one BLAS thread, :func:`aam.detection.detect_face_of` (the long-range network
   only where the short-range match is not sure) and the views held (up to ``HELD_VIEW_BYTES``).
 
+All three share what this tree does without a switch: the texture PCAs through the samples' Gram
+matrix, Procrustes analysis in one pass over the shapes, the detector's relation on at most
+``DETECTOR_IMAGES`` images (IMM's 180 are all of them).
+
 The last two give the same model, array for array, which the script checks; against
 *before* the arrays differ in their last bits (the BLAS threads), and the IMM test errors
 from the shared perturbed boxes are compared.
