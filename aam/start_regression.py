@@ -123,7 +123,8 @@ class StartRegressor:
         progress : callable, optional
             Called with the number of samples done after each batch's features.
         make : callable, optional
-            ``make(item)``: the view of an item of `views` (by default the item is the view).
+            ``make(items)``: the views of a batch's list of items of `views` (by default the items are
+            the views).
         threads : int
             Threads of this process the batches are worked on (:func:`aam.threads.map_on_threads`):
             each batch's views, features and sums made on one, the sums added in the batches' order,
@@ -145,7 +146,7 @@ class StartRegressor:
                 a, items, batch_truths = batch
                 b = a + len(items)
                 x = np.empty((b - a, data.template.size + 1), np.float32)
-                stage_features(items if make is None else [make(item) for item in items], data.warp.pixel_vertices,
+                stage_features(items if make is None else make(items), data.warp.pixel_vertices,
                                data.warp.barycentric, data.template, form.stages, form.basis, form.geometry, c[a:b],
                                pose[a:b], x)
                 return b - a, _row_sums(data, x, c[a:b], pose[a:b], batch_truths)

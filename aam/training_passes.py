@@ -26,7 +26,7 @@ from .errors import ParameterError, ParameterTypeError, ShapeError
 from .evaluation import bounding_box
 from .features import compute_features, downscale, n_channels
 from .fitting.algorithms import LevelData
-from .fitting.views import fit_region, level_view
+from .fitting.views import start_views
 from .landmarks.dataset import evenly_spread
 from .start_regression import MAX_SAMPLES, MAX_STAGES, StartRegressor, stage_features
 from .texture_model import TextureAccumulator, TextureModel
@@ -145,7 +145,7 @@ def _image_work(context, view_context, item):
     item, image_starts = item
     image_textures, box = _training_work(context, item)
     gray = gray_channel(item[1]) if image_starts else None     # (checked by the work): a fit's views
-    return image_textures, box, [_start_view(gray, start, *view_context) for start in image_starts]
+    return image_textures, box, _start_views(gray, image_starts, view_context) if image_starts else []
 
 
 class BackgroundDetections:
@@ -298,7 +298,7 @@ def train_start_regressor(levels, shape_model, view_context, data, shapes, start
     if not regression_on_pool(jobs, client):
         make = None
         if len(views) < len(placed):
-            views, make = _StartViews(views, data, starts), functools.partial(_made_view, view_context)
+            views, make = _StartViews(views, data, starts), functools.partial(_made_views, view_context)
         return StartRegressor.train(level, views, _InViews(starts, placed), truths, stages, ridge, update, make=make,
                                     threads=threads_here(jobs, client))
     c, pose, passes = np.zeros((len(placed), level.n_shape)), np.zeros((len(placed), 4)), []
@@ -329,13 +329,13 @@ def _stage_work(context, item):
     view_context, level, form, first = context
     placed = None
     if first:
-        made = [_start_view(gray, start, *view_context) for start in image_starts]
+        made = _start_views(gray, image_starts, view_context)
         views = [view for view, _, _ in made]
         placed = np.array([np.concatenate([offset, f]) for _, offset, f in made])
         level_starts = _in_views(image_starts, placed)
         c, pose = level.project_shape(level_starts, np.zeros_like(c))
     else:
-        views, c, pose = _start_views_of(view_context, (gray, image_starts)), c.copy(), pose.copy()
+        views, c, pose = [view for view, _, _ in _start_views(gray, image_starts, view_context)], c.copy(), pose.copy()
     rows = np.empty((len(views), level.template.size + 1), np.float32)
     stage_features(views,
                    level.warp.pixel_vertices, level.warp.barycentric, level.template, form.stages, form.basis,
@@ -381,7 +381,7 @@ HELD_VIEW_BYTES = 512 * 2 ** 20
 
 
 class _StartViews:
-    """What :meth:`StartRegressor.train` makes each displaced start's view of (:func:`_made_view`): the `held`
+    """What :meth:`StartRegressor.train` makes each displaced start's view of (:func:`_made_views`): the `held`
     views first (up to HELD_VIEW_BYTES), then, for the rest, the gray image and the start, the view made
     again on every pass rather than held (20 starts of ~30 KB per image would hold ~0.5 GB for 800
     images). Made here, on this process's threads: on a pool, sending the views back costs more than
@@ -405,22 +405,29 @@ class _StartViews:
             skip = 0
 
 
-def _made_view(context, item):
-    """The view of an item of :class:`_StartViews`: a view held, or made of its ``(gray, start)``."""
-    return item if isinstance(item, np.ndarray) else _start_view(*item, *context)[0]
+def _made_views(context, items):
+    """The views of a batch of :class:`_StartViews`' items: the views held as they are, the others made
+    of their ``(gray, start)``, each image's together (:func:`_start_views`)."""
+    views, k = [], 0
+    while k < len(items):
+        if isinstance(items[k], np.ndarray):
+            views.append(items[k])
+            k += 1
+            continue
+        gray, j = items[k][0], k
+        while j < len(items) and not isinstance(items[j], np.ndarray) and items[j][0] is gray:
+            j += 1
+        views.extend(view for view, _, _ in _start_views(gray, [start for _, start in items[k:j]], context))
+        k = j
+    return views
 
 
-def _start_views_of(context, item):
-    """The views of one image's displaced starts (`context`: the view scales, the mean and the features)."""
-    gray, starts = item
-    return [_start_view(gray, start, *context)[0] for start in starts]
-
-
-def _start_view(gray, start, view_scales, mean, features):
-    """The coarsest level's view ``(view, offset, f)`` a fit from `start` makes (as :meth:`aam.fitting.Fitter.fit`);
-    `view_scales`: the coarsest and the finest levels' reference scales."""
-    region, origin, block = fit_region(gray, start, view_scales[1], mean)
-    return level_view(region, start, view_scales[0], mean, features, origin, block)
+def _start_views(gray, starts, context):
+    """The coarsest level's views ``(view, offset, f)`` fits from `starts` make (as :meth:`aam.fitting.Fitter.fit`,
+    :func:`aam.fitting.views.start_views`); `context`: the coarsest and the finest levels' reference scales,
+    the mean and the features."""
+    (coarse_scale, fine_scale), mean, features = context
+    return start_views(gray, starts, fine_scale, coarse_scale, mean, features)
 
 
 def sampled_texture(warp, gray, points, factor, features):

@@ -10,7 +10,7 @@ from aam.fitting.algorithms import LevelData, channel_products, row_rms, schur_s
 from aam.fitting.fitter import fit_levels
 from aam.fitting.hypotheses import Point, Progress, Search, advance_hypotheses, mean_distances, step_limits
 from aam.fitting.project_out import fit_single_start, project_out_levels
-from aam.fitting.views import fit_region, level_view
+from aam.fitting.views import fit_region, level_view, start_views
 from aam.geometry import apply_similarity, fit_similarity, fitted_scale
 from aam.texture_model import normalise_rows
 from aam.warp.sampling import sample_texture, warp_maps
@@ -433,3 +433,34 @@ def test_regress_start_matches_the_numpy_stages(rng):
         slow = regress_start_numpy(model.start_regressor, data, view, s0)
         assert np.abs(fast - s0).max() > 0.1                                    # it moved the start
         np.testing.assert_allclose(fast, slow, atol=1e-4)
+
+
+@pytest.mark.parametrize("features", ["igo", "intensity"])
+def test_start_views_are_fit_region_then_level_view_bit_for_bit(rng, features):
+    """The training's compiled start views (no GIL but to allocate) against the fitter's own two steps, on
+    every gray dtype, from starts of every size (block 1 to 4), near the border and off the image."""
+    data = aam.load_dataset(SYNTHETIC / "test")
+    mean = aam.ShapeModel.train(data.shapes).mean
+    fine, coarse = 90.0, 45.0
+    for image, truth in list(data)[:3]:
+        gray8 = aam.validation.gray_channel(image)
+        grays = [gray8, gray8.astype(np.uint16) * 257 + rng.integers(0, 256, gray8.shape).astype(np.uint16),
+                 (gray8 * 0.7).astype(np.float32)]
+        centre = truth.mean(axis=0)
+        starts = [(truth - centre) * s + centre + rng.normal(0, 20, 2) for s in (0.2, 0.6, 1.0, 1.5, 2.5)]
+        starts += [truth + [-centre[0], 0.0], truth + 5000.0]          # at the left border; off the image
+        for gray in grays:
+            views = start_views(gray, starts, fine, coarse, mean, features)
+            for start, (view, offset, f) in zip(starts, views):
+                region, origin, block = fit_region(gray, start, fine, mean)
+                expected = level_view(region, start, coarse, mean, features, origin, block)
+                assert view.dtype == expected[0].dtype and np.array_equal(view, expected[0])
+                assert np.array_equal(offset, expected[1]) and np.array_equal(f, expected[2])
+    with pytest.raises(aam.ShapeError, match="starts"):
+        start_views(gray8, [truth[:10]], fine, coarse, mean, features)
+    with pytest.raises(aam.ShapeError, match="starts"):
+        start_views(gray8, [np.full_like(truth, np.nan)], fine, coarse, mean, features)
+    with pytest.raises(aam.ImageError, match="NaN or inf"):
+        start_views(np.full((64, 64), np.nan, np.float32), [truth], fine, coarse, mean, features)
+    with pytest.raises(aam.ImageError, match="smaller than 2 x 2"):
+        start_views(gray8[:1, :1], [truth], fine, coarse, mean, features)

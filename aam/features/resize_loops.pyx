@@ -66,6 +66,11 @@ cdef void c_block_average(const pixel[:, ::1] rows, Py_ssize_t x0, Py_ssize_t k,
     free(column)
 
 
+cdef void c_block_average_float(const float[:, ::1] rows, Py_ssize_t x0, Py_ssize_t k, double scale,
+                                float[:, ::1] out) noexcept nogil:
+    c_block_average(rows, x0, k, scale, out)
+
+
 cdef Py_ssize_t _area_taps(Py_ssize_t n_src, Py_ssize_t n_out, size_t** index, float** weight) noexcept nogil:
     """Per output pixel, the source pixels its box ``[j s, (j + 1) s)`` (``s = n_src / n_out``)
     overlaps and the overlaps' lengths over ``s``, `taps` of each (returned), into two new

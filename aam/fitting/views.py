@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ImageError
+from ..errors import ImageError, ShapeError
 from ..geometry import fitted_scale
 from ..validation import as_gray_region
-from .views_loops import crop_box, make_view
+from .views_loops import crop_box, make_start_views, make_view
 
-__all__ = ["fit_region", "level_view", "crop_box", "make_view", "VIEW_PAD", "FIT_SLACK"]
+__all__ = ["fit_region", "level_view", "start_views", "crop_box", "make_view", "VIEW_PAD", "FIT_SLACK"]
 
 #: Margin of a level's view around the shape, in face sizes (plus 8 pixels).
 VIEW_PAD = 0.6
@@ -80,3 +80,47 @@ def level_view(gray: np.ndarray, shape: np.ndarray, ref_scale: float, model_mean
     view, x0, y0, fx, fy = make_view(gray, local, model_mean, ref_scale, VIEW_PAD, 8.0 / block, features == "igo")
     offset = np.array([x0 * block + origin[0], y0 * block + origin[1]])
     return (view if features == "igo" else view[:, :, 0]), offset, np.array([fx / block, fy / block])
+
+
+def start_views(gray: np.ndarray, starts, fine_scale: float, coarse_scale: float, model_mean: np.ndarray,
+                features: str) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The coarsest level's view ``(view, offset, f)`` a fit from each of `starts` makes: as
+    :func:`fit_region` at `fine_scale` and then :func:`level_view` at `coarse_scale` make it, bit for
+    bit, in compiled code that holds the GIL only to allocate, so that threads make views side by
+    side (a training's displaced starts; one start's view this way takes half the time).
+
+    Parameters
+    ----------
+    gray : (H, W) ndarray
+        One gray channel, uint8, uint16 or float32 (:func:`~aam.validation.gray_channel`'s).
+    starts : (K, N, 2) array_like
+        Finite shapes, in the image's pixels.
+    fine_scale, coarse_scale : float
+        The finest and the coarsest levels' frame scales.
+    model_mean : (N, 2) ndarray
+    features : str
+
+    Raises
+    ------
+    ShapeError
+        For starts of another number of points than the mean, or not finite.
+    ImageError
+        For a float image with a non-finite pixel, or a start whose region is smaller than 2 x 2.
+    """
+    mean = np.ascontiguousarray(model_mean, dtype=np.float64)
+    starts = np.ascontiguousarray(starts, dtype=np.float64)
+    if starts.ndim != 3 or starts.shape[1:] != mean.shape or not np.all(np.isfinite(starts)):
+        raise ShapeError(f"starts: expected finite (K, {len(mean)}, 2) shapes, got shape {starts.shape}")
+    if gray.dtype.kind == "f" and not (np.isfinite(gray.min()) and np.isfinite(gray.max())):
+        raise ImageError("image: contains NaN or inf")
+    made = make_start_views(np.ascontiguousarray(gray, dtype=np.float32), 257.0 if gray.dtype == np.uint16 else 1.0,
+                            starts, mean, fine_scale, coarse_scale, VIEW_PAD + FIT_SLACK, VIEW_PAD, features == "igo")
+    views = []
+    for start, view in zip(starts, made):
+        if view is None:
+            raise ImageError(f"image: {gray.shape[1]} x {gray.shape[0]} pixels: the region a fit from "
+                             f"{np.round(start.mean(axis=0), 1).tolist()} reads is smaller than 2 x 2")
+        view, x0, y0, ox, oy, k, fx, fy = view
+        views.append((view if features == "igo" else view[:, :, 0], np.array([x0 * k + ox, y0 * k + oy], float),
+                      np.array([fx / k, fy / k])))
+    return views
