@@ -22,6 +22,7 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from dataclasses import dataclass
@@ -46,10 +47,10 @@ from .progress import progress as progress_bar
 from .shape_model import ShapeModel
 from .start_regression import StartRegressor
 from .texture_model import TextureModel
-from .threads import on_one_blas_thread
+from .threads import on_one_blas_thread, one_opencv_thread
 from .training_passes import (START_REGRESSION, BackgroundDetections, DisplacedStarts, LevelTextures, detector_picks,
                               first_pass, holds_textures, learn_texture_models, regression_on_pool, sampled_texture,
-                              start_options, train_start_regressor)
+                              start_options, threads_here, train_start_regressor)
 from .training_set import as_training_set
 from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
                          as_points, as_positive, check_image)
@@ -297,10 +298,17 @@ class AAM:
         n_work = (len(scales) * len(shapes) * (1 if held else 2) + n_samples * (n_stages + 1) * len(shapes)
                   + len(picks))
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
-        background = BackgroundDetections(data, picks) if detector and not regression_on_pool(jobs, client) else None
-        context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses], features,
-                   frozenset(int(i) for i in picks) if background is None else frozenset())   # (here, or on the pool)
-        try:
+        here = not regression_on_pool(jobs, client)
+        with contextlib.ExitStack() as cleanup:
+            if here and threads_here(jobs, client) > 1:
+                # the work is on threads of this process: OpenCV's own threads (the detector's network) would
+                # only fight them for the cores
+                cleanup.enter_context(one_opencv_thread())
+            background = BackgroundDetections(data, picks) if detector and here else None
+            if background is not None:
+                cleanup.callback(background.stop)      # (a training that failed: the detector's pass ends too)
+            context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses], features,
+                       frozenset(int(i) for i in picks) if background is None else frozenset())   # (or on the pool)
             texture_options = {"n_modes": counts["n_texture_modes"], "variance": texture_variance,
                                "max_modes": counts["max_texture_modes"]}
             textures = [LevelTextures(held, texture_options) for _ in scales]
@@ -324,9 +332,6 @@ class AAM:
                 bar.update(len(picks))
             else:
                 found = [found[i] for i in picks]
-        finally:
-            if background is not None:
-                background.stop()          # (a training that failed: the detector's pass ends too)
         detected = detector_relation(mean, None, [shapes[i] for i in picks], found=found) if detector else None
         bar.close()
         meta = {

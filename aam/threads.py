@@ -15,6 +15,7 @@ results are then combined in the same order whatever the number of threads: the 
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import sys
 from collections import deque
@@ -23,7 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["one_blas_thread", "on_one_blas_thread", "map_on_threads"]
+__all__ = ["one_blas_thread", "on_one_blas_thread", "one_opencv_thread", "map_on_threads"]
 
 _CONTROLLER = None
 _MODULES = 0                      # len(sys.modules) when the controller was made
@@ -52,6 +53,29 @@ def on_one_blas_thread(func):
         with one_blas_thread():
             return func(*args, **kwargs)
     return run
+
+
+@contextlib.contextmanager
+def one_opencv_thread():
+    """A context in which OpenCV runs its parallel loops on one thread (``cv2.setNumThreads``, for the whole
+    process), restored after: for work already spread over threads of its own. On 2 cores, BlazeFace on
+    300 LFPW training images took 3.5 s of CPU on one thread, 4.2 s on OpenCV's two.
+
+    >>> import cv2
+    >>> before = cv2.getNumThreads()
+    >>> with one_opencv_thread():
+    ...     cv2.getNumThreads()
+    1
+    >>> cv2.getNumThreads() == before
+    True
+    """
+    import cv2
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(before)
 
 
 def map_on_threads(function: Callable, items: Iterable, threads: int = 1, ahead: int = 2) -> Iterator:
