@@ -136,7 +136,8 @@ class PCA:
         if not np.sqrt(np.mean(centred ** 2)) > NO_VARIATION * size:
             raise ShapeError(f"{name}: no variation to model (every sample equals their mean to within "
                              f"{NO_VARIATION:g} of its size)")
-        if len(data) < data.shape[1]:
+        wide = len(data) < data.shape[1]
+        if wide:
             # fewer samples than values (textures): the eigenvectors of the samples' M x M Gram matrix, the
             # modes made of the ones kept (805 LFPW textures of 4,976 values: 0.3 s, against 3.4 s for the SVD)
             squares, u = np.linalg.eigh(centred @ centred.T)
@@ -149,7 +150,7 @@ class PCA:
         total = var.sum()
         n_modes = modes_kept(var, total, n_modes=n_modes, variance=variance, min_variance=min_variance,
                              max_modes=max_modes)
-        if len(data) < data.shape[1]:          # (a mode kept has squares > 0)
+        if wide:                               # (a mode kept has squares > 0)
             vt = (u[:, :n_modes].T @ centred) / np.sqrt(squares[:n_modes])[:, None]
         return cls(mean, vt[:n_modes], var[:n_modes], total, name)
 

@@ -133,16 +133,12 @@ class StartRegressor:
         n = len(starts)
         if not (len(truths) == n and n > 0):
             raise ParameterError(f"starts, truths: expected as many of each (and some), got {n} and {len(truths)}")
-        n_stages = as_count(n_stages, "n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
-        ridge = as_number(ridge, "ridge", 0.0)
         c, pose = np.zeros((n, data.n_shape)), np.zeros((n, 4))
         for a, block in _batches(starts, n):
             c[a:a + len(block)], pose[a:a + len(block)] = data.project_shape(block, c[a:a + len(block)])
-        stages = []
-        for _ in range(n_stages):
-            form = cls(stages[-1:], data.n_shape).compiled_form(data) if stages else cls.no_regression(data)
 
-            def batch_sums(batch, form=form):
+        def terms_of_stage(form):
+            def batch_terms(batch):
                 a, items, batch_truths = batch
                 b = a + len(items)
                 x = np.empty((b - a, data.template.size + 1), np.float32)
@@ -153,13 +149,9 @@ class StartRegressor:
 
             batches = ((a, items, batch_truths) for (a, items), (_, batch_truths)
                        in zip(_batches(views, n, as_arrays=False), _batches(truths, n)))
-            sums = _no_sums(data)
-            for done, batch in map_on_threads(batch_sums, batches, threads):
-                _add(sums, batch)
-                if progress is not None:
-                    progress(done)
-            stages.append(_solved(sums, ridge))
-        return cls(stages, data.n_shape)
+            return map_on_threads(batch_terms, batches, threads)
+
+        return cls._cascade(data, n_stages, ridge, terms_of_stage, progress)
 
     @classmethod
     def train_on_rows(cls, data, c: np.ndarray, pose: np.ndarray, rows_of_stage, truths, n_stages: int = 3,
@@ -182,26 +174,41 @@ class StartRegressor:
         n_stages, ridge, progress
             As :meth:`train`.
         """
-        n_stages = as_count(n_stages, "n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
-        ridge = as_number(ridge, "ridge", 0.0)
-        n, dim = len(c), data.template.size + 1
-        stages = []
-        rows = np.empty((min(n, BATCH), dim), np.float32)
-        for _ in range(n_stages):
-            form = cls(stages[-1:], data.n_shape).compiled_form(data) if stages else cls.no_regression(data)
-            truth_blocks, a, filled, sums = _batches(truths, n), 0, 0, _no_sums(data)
+        n = len(c)
+        rows = np.empty((min(n, BATCH), data.template.size + 1), np.float32)
+
+        def terms_of_stage(form):
+            truth_blocks, a, filled = _batches(truths, n), 0, 0
             for block in rows_of_stage(form, c, pose):
-                if progress is not None:
-                    progress(len(block))
+                yield len(block), None
                 while len(block):
                     take = min(len(rows) - filled, len(block))
                     rows[filled:filled + take], block, filled = block[:take], block[take:], filled + take
                     if filled == len(rows) or a + filled == n:
-                        _add(sums, _row_sums(data, rows[:filled], c[a:a + filled], pose[a:a + filled],
-                                             next(truth_blocks)[1]))
+                        yield 0, _row_sums(data, rows[:filled], c[a:a + filled], pose[a:a + filled],
+                                           next(truth_blocks)[1])
                         a, filled = a + filled, 0
             if a != n:
                 raise ParameterError(f"rows_of_stage: rows of {a} starts, {n} expected")
+
+        return cls._cascade(data, n_stages, ridge, terms_of_stage, progress)
+
+    @classmethod
+    def _cascade(cls, data, n_stages, ridge, terms_of_stage, progress) -> StartRegressor:
+        """The cascade whose every stage solves the normal equations of the terms ``terms_of_stage(form)``
+        yields, in order, as ``(starts done, terms or None)``: `form` the stages so far
+        (:meth:`train` and :meth:`train_on_rows`)."""
+        n_stages = as_count(n_stages, "n_stages", 1, MAX_STAGES, "aam.start_regression.MAX_STAGES")
+        ridge = as_number(ridge, "ridge", 0.0)
+        stages = []
+        for _ in range(n_stages):
+            form = cls(stages[-1:], data.n_shape).compiled_form(data) if stages else cls.no_regression(data)
+            sums = _no_sums(data)
+            for done, terms in terms_of_stage(form):
+                if terms is not None:
+                    _add(sums, terms)
+                if done and progress is not None:
+                    progress(done)
             stages.append(_solved(sums, ridge))
         return cls(stages, data.n_shape)
 

@@ -408,17 +408,16 @@ class _StartViews:
 def _made_views(context, items):
     """The views of a batch of :class:`_StartViews`' items: the views held as they are, the others made
     of their ``(gray, start)``, each image's together (:func:`_start_views`)."""
-    views, k = [], 0
-    while k < len(items):
-        if isinstance(items[k], np.ndarray):
-            views.append(items[k])
-            k += 1
-            continue
-        gray, j = items[k][0], k
-        while j < len(items) and not isinstance(items[j], np.ndarray) and items[j][0] is gray:
-            j += 1
-        views.extend(view for view, _, _ in _start_views(gray, [start for _, start in items[k:j]], context))
-        k = j
+    def image_of(item):                        # None for a view held
+        return None if isinstance(item, np.ndarray) else id(item[0])
+
+    views = []
+    for image, group in itertools.groupby(items, key=image_of):
+        group = list(group)
+        if image is None:
+            views.extend(group)
+        else:
+            views.extend(view for view, _, _ in _start_views(group[0][0], [start for _, start in group], context))
     return views
 
 
