@@ -3,8 +3,9 @@
 :func:`map_model` runs ``task(model, item)`` for every item and yields an
 :class:`Outcome` for each as it finishes. The model goes to each worker
 once, never with each item: a pool's workers load it in their initializer
-(from its file, or from one pickle of it), a Dask client scatters it to
-its workers. An item that raises is an outcome with its error, and the
+(from its file, or from one pickle of it) and prepare it there (the batch
+commands build its fitters, all the workers at once, rather than this
+process before them), a Dask client scatters it to its workers. An item that raises is an outcome with its error, and the
 batch goes on. Each item's work depends on the item alone, and runs with
 BLAS on one thread (:func:`aam.threads.one_blas_thread`), so the results are the same,
 bit for bit, whatever the number of workers, here or on a cluster.
@@ -121,12 +122,20 @@ def _call(task, model, index, item):
 _WORKER_MODEL = None
 
 
-def _init_worker(how: str, payload) -> None:
-    """A pool worker's start: its one copy of the model; Ctrl-C is the parent's to handle."""
+def _init_worker(how: str, payload, prepare) -> None:
+    """A pool worker's start: its one copy of the model, prepared; Ctrl-C is the parent's to handle."""
     global _WORKER_MODEL
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     cv2.setNumThreads(1)                       # the pool's parallelism is its processes (same results)
-    _WORKER_MODEL = load_model(payload) if how == "file" else pickle.loads(payload)
+    _WORKER_MODEL = _prepared(load_model(payload) if how == "file" else pickle.loads(payload), prepare)
+
+
+def _prepared(model, prepare):
+    """`model` after ``prepare(model)`` (when given), which runs with BLAS on one thread."""
+    if prepare is None:
+        return model
+    with one_blas_thread():
+        return prepare(model)
 
 
 def _call_in_worker(task, index, item):
@@ -134,7 +143,8 @@ def _call_in_worker(task, index, item):
 
 
 def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1, client=None,
-              progress: bool = False, desc: str = "batch", unit: str = "item") -> Iterator[Outcome]:
+              prepare: Callable[[Any], Any] | None = None, progress: bool = False, desc: str = "batch",
+              unit: str = "item") -> Iterator[Outcome]:
     """Run ``task(model, item)`` for every item; yield an :class:`Outcome` for each as it finishes.
 
     Parameters
@@ -152,6 +162,11 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
     client : dask.distributed.Client, optional
         Run on this Dask cluster instead (`jobs` is then ignored); the model is scattered to
         every worker once, and an item whose worker dies is run again on another.
+    prepare : callable, optional
+        ``prepare(model) -> model``, run once with BLAS on one thread before the first item: in
+        each pool worker, after it has its copy (so the workers do it at once, not this process
+        before them), else here. For a pool a module-level function (or a ``functools.partial``
+        of one). What it builds (a fitter's matrices) is then the same in every worker.
     progress : bool
         One tqdm bar over the batch.
     desc, unit : str
@@ -177,12 +192,17 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
         how, payload = "object", model
     pending = {}                               # the items in flight, by index
     numbered = _numbered(items, pending)
+    if prepare is not None and not callable(prepare):
+        raise ParameterTypeError(f"prepare: expected a callable, got {type(prepare).__name__}")
+    on_pool = client is None and jobs > 1 and (total is None or total > 1)
+    if not on_pool:
+        model = _prepared(load_model(payload) if how == "file" else payload, prepare)
     if client is not None:
-        runs = _on_dask(client, task, numbered, load_model(payload) if how == "file" else payload)
-    elif jobs == 1 or (total is not None and total <= 1):
-        runs = _here(task, numbered, load_model(payload) if how == "file" else payload)
+        runs = _on_dask(client, task, numbered, model)
+    elif not on_pool:
+        runs = _here(task, numbered, model)
     else:
-        runs = _on_pool(task, numbered, how, payload if how == "file" else pickle.dumps(payload),
+        runs = _on_pool(task, numbered, how, payload if how == "file" else pickle.dumps(payload), prepare,
                         jobs if total is None else min(jobs, total))
     bar = progress_bar(total=total, desc=desc, enabled=progress, unit=unit)
     failed = 0
@@ -217,9 +237,9 @@ def _here(task, numbered, model):
         yield _call(task, model, index, item)
 
 
-def _on_pool(task, numbered, how, payload, jobs):
+def _on_pool(task, numbered, how, payload, prepare, jobs):
     pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=pool_context(),
-                                  initializer=_init_worker, initargs=(how, payload))
+                                  initializer=_init_worker, initargs=(how, payload, prepare))
     futures = {}
     try:
         for index, item in numbered:
@@ -327,7 +347,7 @@ class _Report:
             self.file.close()
 
 
-def _run_batch(task, items, names, model, done, report, *, out, jobs, client, progress, desc, unit):
+def _run_batch(task, items, names, model, prepare, done, report, *, out, jobs, client, progress, desc, unit):
     """`map_model` over the items not `done`; each outcome (skipped ones too) recorded in `report`."""
     report_file = _Report(report)
     todo = [i for i, name in enumerate(names) if not done(i)]
@@ -335,8 +355,8 @@ def _run_batch(task, items, names, model, done, report, *, out, jobs, client, pr
         for i in sorted(set(range(len(items))) - set(todo)):
             report_file.write(names[i], "skipped")
             yield Outcome(i, items[i], "skipped")
-        for o in map_model(task, [items[i] for i in todo], model, jobs=jobs, client=client, progress=progress,
-                           desc=desc, unit=unit):
+        for o in map_model(task, [items[i] for i in todo], model, jobs=jobs, client=client, prepare=prepare,
+                           progress=progress, desc=desc, unit=unit):
             i = todo[o.index]
             if o.ok:
                 report_file.write(names[i], "done", **{k: v for k, v in o.value.items() if k != "points"})
@@ -348,19 +368,22 @@ def _run_batch(task, items, names, model, done, report, *, out, jobs, client, pr
         report_file.close()
 
 
-def _with_fitters(model, fit_options=None, tracker_options=None, *, jobs=1, client=None):
-    """`model` (loaded, if a file) with the fitters of these options built here, once, on one BLAS thread
-    (see `one_blas_thread`), before it goes to the workers: they all fit with the same matrices."""
-    if isinstance(model, (str, os.PathLike)):
-        model = load_model(model)
+def _loaded(model, *, jobs, client):
+    """`model` loaded here, once, if it is a file (a bad one is then one clear error, not a broken pool);
+    a pool's server started first, so that it imports while this process loads."""
     if n_jobs(jobs) > 1 and client is None:
         pool_context(start=True)
-    with one_blas_thread():
-        if tracker_options is not None:
-            Tracker(model, **tracker_options)
-        else:
-            accepted = inspect.signature(model.fitter).parameters
-            model.fitter(**{k: v for k, v in fit_options.items() if k in accepted})
+    return load_model(model) if isinstance(model, (str, os.PathLike)) else model
+
+
+def _with_fitters(model, fit_options=None, tracker_options=None):
+    """`model` with the fitters of these options built (cached on it): a batch's `prepare`, so that a
+    pool's workers build them at once, each on one BLAS thread, all with the same matrices."""
+    if tracker_options is not None:
+        Tracker(model, **tracker_options)
+    else:
+        accepted = inspect.signature(model.fitter).parameters
+        model.fitter(**{k: v for k, v in fit_options.items() if k in accepted})
     return model
 
 
@@ -457,9 +480,10 @@ def fit_images(model, paths: Sequence[str | os.PathLike], out: str | os.PathLike
     done = (lambda i: os.path.exists(os.path.join(out, stems[i] + "_fit.png"))) if resume else (lambda i: False)
     items = [(p, None if b is None else [tuple(map(float, x)) for x in b]) for p, b in zip(paths, boxes)]
     task = functools.partial(_fit_one, out=out, options=dict(fit_options))
-    model = _with_fitters(model, fit_options, jobs=jobs, client=client)
-    return _run_batch(task, items, [os.path.basename(p) for p in paths], model, done, report, out=out, jobs=jobs,
-                      client=client, progress=progress, desc="fitting", unit="img")
+    model = _loaded(model, jobs=jobs, client=client)
+    prepare = functools.partial(_with_fitters, fit_options=dict(fit_options))
+    return _run_batch(task, items, [os.path.basename(p) for p in paths], model, prepare, done, report, out=out,
+                      jobs=jobs, client=client, progress=progress, desc="fitting", unit="img")
 
 
 def _fit_box(model, item, *, options):
@@ -476,9 +500,10 @@ def fit_boxes(model, paths: Sequence[str | os.PathLike], boxes: Sequence, *, job
         raise ParameterError(f"boxes: {len(boxes)} boxes for {len(paths)} images")
     items = [(os.fspath(p), np.asarray(b, dtype=float)) for p, b in zip(paths, boxes)]
     task = functools.partial(_fit_box, options=dict(fit_options))
-    model = _with_fitters(model, fit_options, jobs=jobs, client=client)
-    return sorted(map_model(task, items, model, jobs=jobs, client=client, progress=progress, desc="evaluating",
-                            unit="img"))
+    model = _loaded(model, jobs=jobs, client=client)
+    prepare = functools.partial(_with_fitters, fit_options=dict(fit_options))
+    return sorted(map_model(task, items, model, jobs=jobs, client=client, prepare=prepare, progress=progress,
+                            desc="evaluating", unit="img"))
 
 
 # ---------------------------------------------------------------------------
@@ -525,6 +550,7 @@ def track_videos(model, videos: Sequence[str | os.PathLike], out: str | os.PathL
     done = (lambda i: os.path.exists(csvs[i])) if resume else (lambda i: False)
     task = functools.partial(_track_one, out=out, options=dict(tracker_options),
                              confidence=as_bool(confidence, "confidence"))
-    model = _with_fitters(model, tracker_options=tracker_options, jobs=jobs, client=client)
-    return _run_batch(task, list(zip(videos, csvs)), videos, model, done, report, out=out, jobs=jobs,
+    model = _loaded(model, jobs=jobs, client=client)
+    prepare = functools.partial(_with_fitters, tracker_options=dict(tracker_options))
+    return _run_batch(task, list(zip(videos, csvs)), videos, model, prepare, done, report, out=out, jobs=jobs,
                       client=client, progress=progress, desc="tracking", unit="video")
