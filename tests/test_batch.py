@@ -17,6 +17,7 @@ from aam.cli import main
 from aam.evaluation import bounding_box, normalised_error
 
 from conftest import SYNTHETIC
+from pool_tasks import stamped, where_run
 
 
 @pytest.fixture(scope="module")
@@ -90,22 +91,14 @@ def test_pool_gives_the_same_bytes_as_one_process(setup, serial, tmp_path):
     assert all(np.array_equal(a.value["points"], b.value["points"]) for a, b in zip(here, there))
 
 
-def _stamped(model):
-    return {**model, "prepared_in": os.getpid()}
-
-
-def _where(model, item):
-    return model["prepared_in"], os.getpid(), item * model["k"]
-
-
 def test_prepare_runs_once_in_each_worker_before_its_items():
-    here = list(batch.map_model(_where, range(3), {"k": 2}, prepare=_stamped))
+    here = list(batch.map_model(where_run, range(3), {"k": 2}, prepare=stamped))
     assert [o.value for o in here] == [(os.getpid(), os.getpid(), 2 * i) for i in range(3)]
-    pooled = sorted(batch.map_model(_where, range(12), {"k": 2}, jobs=2, prepare=_stamped))
+    pooled = sorted(batch.map_model(where_run, range(12), {"k": 2}, jobs=2, prepare=stamped))
     assert [o.value[2] for o in pooled] == [2 * i for i in range(12)]
     assert all(o.value[0] == o.value[1] != os.getpid() for o in pooled)      # in the worker, not here
     with pytest.raises(aam.ParameterTypeError, match="prepare"):
-        list(batch.map_model(_where, range(3), {"k": 2}, prepare="fitters"))
+        list(batch.map_model(where_run, range(3), {"k": 2}, prepare="fitters"))
 
 
 def test_resume_after_sigkill_completes_the_rest_without_partial_files(setup, serial, tmp_path):
