@@ -5,10 +5,11 @@
 once, never with each item: a pool's workers load it in their initializer
 (from its file, or from one pickle of it) and prepare it there (the batch
 commands build its fitters, all the workers at once, rather than this
-process before them), a Dask client scatters it to its workers. An item that raises is an outcome with its error, and the
-batch goes on. Each item's work depends on the item alone, and runs with
-BLAS on one thread (:func:`aam.threads.one_blas_thread`), so the results are the same,
-bit for bit, whatever the number of workers, here or on a cluster.
+process before them); a Dask client scatters it to its workers. An item
+that raises is an outcome with its error, and the batch goes on. Each
+item's work depends on the item alone, and runs with BLAS on one thread
+(:func:`aam.threads.one_blas_thread`), so the results are the same, bit for
+bit, whatever the number of workers, here or on a cluster.
 
 :func:`fit_images` and :func:`track_videos` are the batch commands' work
 (``aam fit DIR``, ``aam track VIDEO ...``): every output is written
@@ -182,6 +183,8 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
     progress = as_bool(progress, "progress")
     if not callable(task):
         raise ParameterTypeError(f"task: expected a callable, got {type(task).__name__}")
+    if prepare is not None and not callable(prepare):
+        raise ParameterTypeError(f"prepare: expected a callable, got {type(prepare).__name__}")
     try:
         total = len(items)
     except TypeError:                          # a generator: read as the work goes, never all held
@@ -192,18 +195,12 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
         how, payload = "object", model
     pending = {}                               # the items in flight, by index
     numbered = _numbered(items, pending)
-    if prepare is not None and not callable(prepare):
-        raise ParameterTypeError(f"prepare: expected a callable, got {type(prepare).__name__}")
-    on_pool = client is None and jobs > 1 and (total is None or total > 1)
-    if not on_pool:
-        model = _prepared(load_model(payload) if how == "file" else payload, prepare)
-    if client is not None:
-        runs = _on_dask(client, task, numbered, model)
-    elif not on_pool:
-        runs = _here(task, numbered, model)
-    else:
+    if client is None and jobs > 1 and (total is None or total > 1):
         runs = _on_pool(task, numbered, how, payload if how == "file" else pickle.dumps(payload), prepare,
                         jobs if total is None else min(jobs, total))
+    else:
+        model = _prepared(load_model(payload) if how == "file" else payload, prepare)
+        runs = _here(task, numbered, model) if client is None else _on_dask(client, task, numbered, model)
     bar = progress_bar(total=total, desc=desc, enabled=progress, unit=unit)
     failed = 0
     try:
