@@ -14,7 +14,7 @@ import numpy as np
 
 from aam.shape_model_loops cimport c_project_shapes, c_shapes_of
 from aam.texture_model_loops cimport c_normalise_rows
-from aam.warp.sampling_loops cimport c_sample_texture
+from aam.warp.sampling_loops cimport c_sample_texture_at
 
 
 cdef void c_regress_start(const float[:, :, ::1] view, const int64_t[:, ::1] vertices, const double[:, ::1] weights,
@@ -22,6 +22,16 @@ cdef void c_regress_start(const float[:, :, ::1] view, const int64_t[:, ::1] ver
                           const double[::1] mean_flat, const double[:, ::1] scaled_modes,
                           const double[:, ::1] unscaled_modes, double[:, ::1] c, double[:, ::1] pose,
                           double[:, :, ::1] shape, float[:, ::1] raw, double[:, ::1] c_new) noexcept nogil:
+    c_regress_start_at(&view[0, 0, 0], view.shape[0], view.shape[1], view.shape[2], vertices, weights, template,
+                       stages, basis, mean_flat, scaled_modes, unscaled_modes, c, pose, shape, raw, c_new)
+
+
+cdef void c_regress_start_at(const float* flat, Py_ssize_t height, Py_ssize_t width, Py_ssize_t n_ch,
+                             const int64_t[:, ::1] vertices, const double[:, ::1] weights,
+                             const float[::1] template, const float[:, :, ::1] stages, const double[:, ::1] basis,
+                             const double[::1] mean_flat, const double[:, ::1] scaled_modes,
+                             const double[:, ::1] unscaled_modes, double[:, ::1] c, double[:, ::1] pose,
+                             double[:, :, ::1] shape, float[:, ::1] raw, double[:, ::1] c_new) noexcept nogil:
     cdef Py_ssize_t dim = template.shape[0], rank = basis.shape[1]
     cdef Py_ssize_t n_points = mean_flat.shape[0] // 2, n = c.shape[1], k, i, j, r
     cdef float xi
@@ -33,7 +43,7 @@ cdef void c_regress_start(const float[:, :, ::1] view, const int64_t[:, ::1] ver
         return
     for k in range(stages.shape[0]):
         c_shapes_of(c, pose, mean_flat, scaled_modes, shape)
-        c_sample_texture(view, vertices, weights, shape[0], raw[0])
+        c_sample_texture_at(flat, height, width, n_ch, vertices, weights, shape[0], &raw[0, 0])
         c_normalise_rows(raw, raw)
         for i in range(dim):
             x[i] = raw[0, i] - template[i]
@@ -131,20 +141,39 @@ def stage_features(list views, const int64_t[:, ::1] vertices, const double[:, :
     cdef double[:, :, ::1] shape = np.empty((1, mean_flat.shape[0] // 2, 2))
     cdef float[:, ::1] raw = np.empty((1, dim), np.float32)
     cdef double[:, ::1] c_new = np.empty((1, c.shape[1]))
-    cdef const float[:, :, ::1] view
-    if len(views) != c.shape[0] or pose.shape[0] != c.shape[0] or out.shape[0] != c.shape[0] \
-            or out.shape[1] != dim + 1:
+    cdef Py_ssize_t n = c.shape[0]
+    if len(views) != n or pose.shape[0] != n or out.shape[0] != n or out.shape[1] != dim + 1:
         raise ValueError("stage_features: views, c, pose and out disagree in length or width")
-    for k in range(c.shape[0]):
-        v = views[k]
-        view = np.ascontiguousarray(v if v.ndim == 3 else v[:, :, None], dtype=np.float32)
+    # each view's pixels and size, read here, so the loop over the starts runs without the GIL throughout
+    # (taken once a start, it made two threads' batches wait on each other and on the Python around them)
+    held = [np.ascontiguousarray(v if v.ndim == 3 else v[:, :, None], dtype=np.float32) for v in views]
+    cdef const float** pixels = <const float**> malloc(max(n, 1) * sizeof(float*))
+    cdef Py_ssize_t* sizes = <Py_ssize_t*> malloc(max(n, 1) * 3 * sizeof(Py_ssize_t))
+    cdef const float[:, :, ::1] view
+    if pixels == NULL or sizes == NULL:
+        free(pixels)
+        free(sizes)
+        raise MemoryError("stage_features: no memory for the views' table")
+    try:
+        for k in range(n):
+            view = held[k]
+            if view.shape[0] < 1 or view.shape[1] < 1 or view.shape[2] < 1:
+                raise ValueError(f"stage_features: views[{k}] is empty")
+            pixels[k] = &view[0, 0, 0]
+            sizes[3 * k], sizes[3 * k + 1], sizes[3 * k + 2] = view.shape[0], view.shape[1], view.shape[2]
         with nogil:
-            if stages.shape[0] > 0:
-                c_regress_start(view, vertices, weights, template, stages, basis, mean_flat, scaled_modes,
-                                unscaled_modes, c[k:k + 1], pose[k:k + 1], shape, raw, c_new)
-            c_shapes_of(c[k:k + 1], pose[k:k + 1], mean_flat, scaled_modes, shape)
-            c_sample_texture(view, vertices, weights, shape[0], raw[0])
-            c_normalise_rows(raw, raw)
-            for i in range(dim):
-                out[k, i] = raw[0, i] - template[i]
-            out[k, dim] = 1.0
+            for k in range(n):
+                if stages.shape[0] > 0:
+                    c_regress_start_at(pixels[k], sizes[3 * k], sizes[3 * k + 1], sizes[3 * k + 2], vertices,
+                                       weights, template, stages, basis, mean_flat, scaled_modes, unscaled_modes,
+                                       c[k:k + 1], pose[k:k + 1], shape, raw, c_new)
+                c_shapes_of(c[k:k + 1], pose[k:k + 1], mean_flat, scaled_modes, shape)
+                c_sample_texture_at(pixels[k], sizes[3 * k], sizes[3 * k + 1], sizes[3 * k + 2], vertices, weights,
+                                    shape[0], &raw[0, 0])
+                c_normalise_rows(raw, raw)
+                for i in range(dim):
+                    out[k, i] = raw[0, i] - template[i]
+                out[k, dim] = 1.0
+    finally:
+        free(pixels)
+        free(sizes)

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import aam
+from aam.features import n_channels
 from aam.features.resize import area_resize, block_average
 from aam.fitting.algorithms import LevelData, channel_products, row_rms, schur_steps
 from aam.fitting.fitter import fit_levels
@@ -12,6 +13,7 @@ from aam.fitting.hypotheses import Point, Progress, Search, advance_hypotheses, 
 from aam.fitting.project_out import fit_single_start, project_out_levels
 from aam.fitting.views import fit_region, level_view, start_views
 from aam.geometry import apply_similarity, fit_similarity, fitted_scale
+from aam.start_regression import regress_start, stage_features
 from aam.texture_model import normalise_rows
 from aam.warp.sampling import sample_texture, warp_maps
 
@@ -418,10 +420,16 @@ def test_fitted_scale_and_weighted_similarity(rng):
     assert np.isnan(a) and np.isnan(b) and np.isfinite([tx, ty]).all()
 
 
-def test_regress_start_matches_the_numpy_stages(rng):
+@pytest.fixture(scope="module")
+def regressed():
+    """A small model with a start regression, and its training set."""
     train = aam.load_dataset(SYNTHETIC / "train")
-    model = aam.AAM.train(train.images[:30], train.shapes[:30], detector=False,
-                          start_regression={"n_samples": 4})
+    return aam.AAM.train(train.images[:30], train.shapes[:30], detector=False,
+                         start_regression={"n_samples": 4}), train
+
+
+def test_regress_start_matches_the_numpy_stages(rng, regressed):
+    model, train = regressed
     data = LevelData(model.levels[0], model.shape_model, model.start_regressor.n_shape, 0)
     for image, truth in list(train)[:3]:
         start = model.shape_from_box(aam.evaluation.perturbed_box(truth, rng, 0.1, 0.05))
@@ -433,6 +441,46 @@ def test_regress_start_matches_the_numpy_stages(rng):
         slow = regress_start_numpy(model.start_regressor, data, view, s0)
         assert np.abs(fast - s0).max() > 0.1                                    # it moved the start
         np.testing.assert_allclose(fast, slow, atol=1e-4)
+
+
+def test_stage_features_of_views_of_many_sizes_are_each_starts_own(rng, regressed):
+    """A batch of starts on views of different sizes (float64 and float32): each row is its own start
+    moved by the stages (regress_start), then its normalised texture there less the template."""
+    model, _ = regressed
+    channels = n_channels(model.features)
+    data = LevelData(model.levels[0], model.shape_model, model.start_regressor.n_shape, 0)
+    form = model.start_regressor.compiled_form(data)
+    mean = data.shape_of(np.zeros((1, data.n_shape)), np.array([[1.0, 0.0, 0.0, 0.0]]))[0]
+    views, c, pose = [], np.zeros((6, data.n_shape)), np.zeros((6, 4))
+    for k in range(6):
+        h, w = 40 + 7 * k, 70 - 5 * k
+        view = cv2.GaussianBlur(rng.uniform(0, 1, (h, w, channels)).astype(np.float32), (0, 0), 1.5)
+        view = view.reshape(h, w, channels)
+        views.append(view.astype(np.float64) if k % 2 else view)
+        centre = np.array([w, h]) / 2 - mean.mean(axis=0) + rng.normal(0, 2, 2)
+        pose[k] = [rng.uniform(0.9, 1.1), rng.normal(0, 0.05), *centre]
+    dim = model.levels[0].texture.mean.size
+    for stages in (form.stages, form.stages[:0]):                       # moved by the stages, or not
+        out = np.empty((6, dim + 1), np.float32)
+        c_out, pose_out = c.copy(), pose.copy()
+        stage_features(views, data.warp.pixel_vertices, data.warp.barycentric, data.template, stages, form.basis,
+                       form.geometry, c_out, pose_out, out)
+        for k, view in enumerate(views):
+            view = np.ascontiguousarray(view if view.ndim == 3 else view[:, :, None], dtype=np.float32)
+            c_k, pose_k = c[k:k + 1].copy(), pose[k:k + 1].copy()
+            if len(stages):
+                regress_start(view, data.warp.pixel_vertices, data.warp.barycentric, data.template, stages,
+                              form.basis, form.geometry, c_k, pose_k)
+            np.testing.assert_allclose(c_out[k:k + 1], c_k, atol=1e-9)
+            raw = np.empty(data.template.size, np.float32)
+            sample_texture(view, data.warp.pixel_vertices, data.warp.barycentric, data.shape_of(c_k, pose_k)[0],
+                           raw)
+            np.testing.assert_allclose(out[k, :-1], normalise_rows_numpy(raw[None])[0] - data.template, atol=1e-5)
+            assert out[k, -1] == 1.0
+    with pytest.raises(ValueError, match=r"views\[1\] is empty"):
+        stage_features([views[0], np.zeros((0, 5), np.float32)], data.warp.pixel_vertices, data.warp.barycentric,
+                       data.template, form.stages, form.basis, form.geometry, c[:2].copy(), pose[:2].copy(),
+                       np.empty((2, dim + 1), np.float32))
 
 
 @pytest.mark.parametrize("features", ["igo", "intensity"])

@@ -6,3 +6,6 @@ cdef void c_warp_maps(const int64_t[:, ::1] vertices, const double[:, ::1] weigh
                       float[:, ::1] out) noexcept nogil
 cdef void c_sample_texture(const float[:, :, ::1] view, const int64_t[:, ::1] vertices,
                            const double[:, ::1] weights, const double[:, ::1] shape, float[::1] out) noexcept nogil
+cdef void c_sample_texture_at(const float* flat, Py_ssize_t height, Py_ssize_t width, Py_ssize_t n_ch,
+                              const int64_t[:, ::1] vertices, const double[:, ::1] weights,
+                              const double[:, ::1] shape, float* out) noexcept nogil

@@ -86,14 +86,19 @@ cdef inline void _bilinear(const float* flat, Py_ssize_t height, Py_ssize_t widt
 
 cdef void c_sample_texture(const float[:, :, ::1] view, const int64_t[:, ::1] vertices,
                            const double[:, ::1] weights, const double[:, ::1] shape, float[::1] out) noexcept nogil:
-    cdef Py_ssize_t height = view.shape[0], width = view.shape[1], n_ch = view.shape[2]
-    cdef const float* flat = &view[0, 0, 0]
+    c_sample_texture_at(&view[0, 0, 0], view.shape[0], view.shape[1], view.shape[2], vertices, weights, shape,
+                        &out[0])
+
+
+cdef void c_sample_texture_at(const float* flat, Py_ssize_t height, Py_ssize_t width, Py_ssize_t n_ch,
+                              const int64_t[:, ::1] vertices, const double[:, ::1] weights,
+                              const double[:, ::1] shape, float* out) noexcept nogil:
     if n_ch == 2:                 # compiled apart for one and two channels (constant inner loops)
-        _bilinear(flat, height, width, 2, vertices, weights, shape, &out[0])
+        _bilinear(flat, height, width, 2, vertices, weights, shape, out)
     elif n_ch == 1:
-        _bilinear(flat, height, width, 1, vertices, weights, shape, &out[0])
+        _bilinear(flat, height, width, 1, vertices, weights, shape, out)
     else:
-        _bilinear(flat, height, width, n_ch, vertices, weights, shape, &out[0])
+        _bilinear(flat, height, width, n_ch, vertices, weights, shape, out)
 
 
 def warp_maps(const int64_t[:, ::1] vertices, const double[:, ::1] weights, const double[:, :, ::1] shapes,
