@@ -34,8 +34,10 @@ __all__ = ["StartRegressor", "RegressionForm", "regress_start", "stage_features"
 #: Displaced starts per training image, at the most (the defaults use 20): past it, a typo, not a plan.
 MAX_SAMPLES = 10_000
 
-#: Starts whose features :meth:`StartRegressor.train` holds at once (2.5 MB on the default coarse level).
-BATCH = 512
+#: Starts whose features :meth:`StartRegressor.train` holds at once (5 MB on the default coarse level),
+#: their sums added into the normal equations one batch at a time, here: on LFPW's 16,100 starts
+#: 1024 gave the regression 5.9-6.5 s on one thread and 3.8-4.0 s on two, against 6.7-7.1 and 4.0-4.4 s at 512.
+BATCH = 1024
 
 #: Stages of a cascade (training and a model file): each is a pass over every displaced start, and
 #: the defaults use 3; past this many, a typo, not a plan.
@@ -288,8 +290,10 @@ def _row_sums(data, x, c, pose, truths):
     (rows `x`, at `c` under `pose`, their `truths`)."""
     local = _instances(data, c)
     y = (apply_similarities(truths, invert_similarities(pose)) - local).reshape(len(x), -1)
-    # float32 products of 512 rows (half the time), summed in float64 by _add
-    return x.T @ x, x.T.astype(np.float64) @ y, float(np.einsum("ij,ij->", x[:, :-1], x[:, :-1], dtype=np.float64))
+    # float32 products of a batch's rows (half the time of float64's), summed in float64 by _add; the squared
+    # features are the Gram matrix's diagonal
+    gram = x.T @ x
+    return gram, x.T @ y.astype(np.float32), float(np.trace(gram[:-1, :-1], dtype=np.float64))
 
 
 def _no_sums(data):
@@ -324,12 +328,13 @@ def _instances(data, c):
 
 
 def _batches(items, n, as_arrays=True):
-    """``(first index, block)`` of consecutive :data:`BATCH` items of `items` (n of them): a float64
-    ``(B, N, 2)`` array each when `as_arrays`, else a list."""
-    iterator = iter(items)
+    """``(first index, block)`` of consecutive :data:`BATCH` items of `items` (n of them; sliced when it
+    can be, else iterated): a float64 ``(B, N, 2)`` array each when `as_arrays`, else a list."""
+    sliced = hasattr(items, "__getitem__")           # a sequence, an array: a block at once
+    iterator = None if sliced else iter(items)
     for a in range(0, n, BATCH):
-        block = [item for _, item in zip(range(min(BATCH, n - a)), iterator)]
+        block = items[a:a + BATCH] if sliced else [item for _, item in zip(range(min(BATCH, n - a)), iterator)]
         if len(block) < min(BATCH, n - a):
             raise ParameterError(f"views, starts, truths: {a + len(block)} given, {n} expected")
-        yield a, (np.asarray(block, dtype=np.float64) if as_arrays else block)
+        yield a, (np.asarray(block, dtype=np.float64) if as_arrays else list(block))
 

@@ -294,7 +294,7 @@ def train_start_regressor(levels, shape_model, view_context, data, shapes, start
     (:func:`_stage_work`), `placed` filled by the first; the rows are the same, so is the model."""
     level = LevelData(levels[0], shape_model, min(options["n_shape"], shape_model.n_modes), 0)
     n_samples, stages, ridge = int(options["n_samples"]), int(options["n_stages"]), float(options["ridge"])
-    truths = _InViews([[truth] * n_samples for truth in shapes], placed)   # (the same arrays)
+    truths = _TruthsInViews(shapes, n_samples, placed)
     if not regression_on_pool(jobs, client):
         make = None
         if len(views) < len(placed):
@@ -359,6 +359,26 @@ class _InViews:
         for points in self.per_image:
             yield from _in_views(points, self.placed[k:k + len(points)])
             k += len(points)
+
+
+class _TruthsInViews:
+    """Each displaced start's truth (its image's landmarks: `shapes`, `n_samples` starts an image) in its
+    view's coordinates (`placed`, ``(S, 4)``), read a block at a time: ``truths[a:b]``, a ``(b - a, N, 2)``
+    array (as :meth:`aam.start_regression.StartRegressor.train` reads a sequence)."""
+
+    def __init__(self, shapes, n_samples, placed):
+        self.shapes, self.n_samples, self.placed = shapes, n_samples, placed
+
+    def __len__(self):
+        return len(self.placed)
+
+    def __getitem__(self, block: slice):
+        rows = np.arange(len(self.placed))[block]
+        images = rows // self.n_samples
+        first = int(images[0]) if len(rows) else 0
+        shapes = np.array([self.shapes[i] for i in range(first, int(images[-1]) + 1 if len(rows) else 0)],
+                          dtype=np.float64).reshape(-1, *np.shape(self.shapes[0]))
+        return _in_views(shapes[images - first], self.placed[rows])
 
 
 def _in_views(points, placed):
