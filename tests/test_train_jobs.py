@@ -1,12 +1,15 @@
 """AAM.train's per-image work on a process pool (jobs=): the same model, array for array, as in one process."""
 
+import threading
+import time
+
 import numpy as np
 import pytest
 
 import aam
 import aam.training_passes
 from aam.boxes import detector_relation
-from aam.errors import ParameterError
+from aam.errors import ParameterError, ShapeError
 from aam.evaluation import bounding_box
 from aam.landmarks.dataset import evenly_spread
 
@@ -80,3 +83,22 @@ def test_detector_relation_learnt_on_evenly_spread_images(small, monkeypatch, jo
     assert model.meta["box_init"]["detector"] == expected
     every = detector_relation(model.shape_model.mean, images, shapes)
     assert expected != every and np.allclose(expected, every, rtol=0.05, atol=0.01)   # another sample, near
+
+
+def test_a_training_that_fails_stops_its_detector_thread(small, monkeypatch):
+    """When the training fails while the detector's thread goes through the images (here an image whose
+    points all lie outside it), the error is the training's and the thread's pass ends at its next
+    image, not after all of them (here 0.4 s each)."""
+    images, shapes = small
+    calls = []
+    monkeypatch.setattr(aam.training_passes, "detect_face_of", lambda image, reference, **kw:
+                        calls.append(time.sleep(0.4)) or tuple(reference))
+    shapes = list(shapes)
+    shapes[3] = shapes[3] + 10_000
+    t0 = time.monotonic()
+    with pytest.raises(ShapeError, match=r"shapes\[3\]: all points lie outside images\[3\]"):
+        aam.AAM.train(images, shapes, jobs=1)
+    while any(t.name.startswith("aam-detector") for t in threading.enumerate()) and time.monotonic() < t0 + 20:
+        time.sleep(0.02)
+    assert not [t.name for t in threading.enumerate() if t.name.startswith("aam-detector")]
+    assert 1 <= len(calls) <= 3 and time.monotonic() - t0 < 0.4 * len(images) / 2
