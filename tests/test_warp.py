@@ -116,6 +116,41 @@ def test_jacobian_matches_finite_differences(warp):
         np.testing.assert_allclose(j[:, :, k], fd, atol=1e-6)
 
 
+def _turns(points, triangles):
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_triangulate_gives_qhulls_delaunay_triangles(seed):
+    """Points in general position (OpenCV's subdivision, checked); an ellipse's symmetric points in a
+    square (fours on a circle, where OpenCV's triangles differ from Qhull's), and points in a square with
+    one on its edge (Qhull's, as the check refuses both): Qhull's triangles every time, each in the same
+    turn."""
+    import scipy.spatial
+    rng = np.random.default_rng(seed)
+    cloud = rng.uniform(0, 1, (int(rng.integers(3, 200)), 2)) * 10.0 ** rng.integers(-3, 4) + rng.uniform(-5, 5)
+    square = [[-90, -90], [90, -90], [90, 90], [-90, 90]]
+    ties = np.vstack([face_like_shape(seed=seed)[:20], square])
+    on_edge = np.vstack([face_like_shape(seed=seed), square, [[0, -90]]])
+    for points in (cloud, ties, on_edge, face_like_shape(seed=seed)):
+        triangles = triangulate(points)
+        assert triangles.dtype == np.int32 and np.all(_turns(points, triangles) > 0)
+        assert sorted(map(tuple, np.sort(triangles, axis=1))) == \
+            sorted(map(tuple, np.sort(scipy.spatial.Delaunay(points).simplices, axis=1)))
+
+
+def test_triangulating_points_in_general_position_does_not_import_scipy_spatial():
+    """(The import takes 0.6-0.8 s, a seventh of a training on IMM.)"""
+    import subprocess
+    import sys
+    code = ("import sys, numpy as np; from aam.warp import triangulate; "
+            "t = triangulate(np.random.default_rng(0).uniform(0, 100, (68, 2))); "
+            "print(len(t), 'scipy.spatial' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.split()[1] == "False", out.stdout
+
+
 def test_given_triangulation_and_errors():
     square = np.array([[0, 0], [40, 0], [40, 40], [0, 40], [20, 20]], float) + 2
     tris = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4]])       # leaves out one quarter

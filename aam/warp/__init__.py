@@ -1,8 +1,8 @@
 """The piecewise-affine warp between a model's reference frame and a shape in an image.
 
 - :mod:`.piecewise_affine`: :class:`PiecewiseAffineWarp` (frame, mask,
-  barycentric sampling, rendering, gradients, Jacobians) and
-  :func:`triangulate`;
+  barycentric sampling, rendering, gradients, Jacobians);
+- :mod:`.delaunay`: :func:`triangulate`, the triangles of a mean shape;
 - :mod:`.sampling`: the compiled loops that put the frame's pixels on a
   shape and read an image there;
 - :mod:`.composition`: the composition of warps an inverse-compositional
@@ -10,7 +10,8 @@
 """
 
 from .composition import compose_warps, vertex_affine_csc, vertex_affine_map
-from .piecewise_affine import PiecewiseAffineWarp, triangulate
+from .delaunay import triangulate
+from .piecewise_affine import PiecewiseAffineWarp
 from .sampling import sample_texture, warp_maps
 
 __all__ = ["PiecewiseAffineWarp", "triangulate", "warp_maps", "sample_texture", "vertex_affine_map",

@@ -21,29 +21,16 @@ from numpy.typing import ArrayLike
 from ..errors import ImageError, ParameterError, ParameterTypeError, ShapeError
 from ..limits import MAX_FRAME_PIXELS
 from ..validation import as_count, as_image_size, as_list, as_number, as_points, as_positive, check_image
+from .delaunay import triangulate
 from .sampling import warp_maps
 
-__all__ = ["PiecewiseAffineWarp", "triangulate", "check_triangles", "check_frame_size", "INTERPOLATIONS"]
+__all__ = ["PiecewiseAffineWarp", "check_triangles", "check_frame_size", "INTERPOLATIONS"]
 
 #: The ``cv2.remap`` interpolations :meth:`PiecewiseAffineWarp.sample` and ``render`` take.
 INTERPOLATIONS = (cv2.INTER_NEAREST, cv2.INTER_LINEAR, cv2.INTER_CUBIC, cv2.INTER_LANCZOS4)
 
 _REMAP_WIDTH = 1024  # samples are laid out as rows of this width for cv2.remap
 _RASTER_CHUNK = 1 << 21  # candidate (triangle, pixel) pairs rasterised at a time
-
-
-def triangulate(points: ArrayLike) -> np.ndarray:
-    """Delaunay triangulation of `points`: ``(T, 3)`` vertex indices."""
-    points = as_points(points, name="points")
-    if len(points) < 3:
-        raise ShapeError(f"points: need at least 3 points to triangulate, got {len(points)}")
-    import scipy.spatial            # here, not at the top: only training triangulates, and the import
-                                    # costs 0.1-0.2 s of every process's start
-    try:
-        tri = scipy.spatial.Delaunay(points)
-    except scipy.spatial.QhullError as exc:
-        raise ShapeError(f"points: cannot triangulate (collinear or coincident points): {exc}") from None
-    return tri.simplices.astype(np.int32)
 
 
 def check_triangles(triangles: ArrayLike, n_points: int, name: str = "triangles") -> np.ndarray:
