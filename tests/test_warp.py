@@ -140,6 +140,21 @@ def test_triangulate_gives_qhulls_delaunay_triangles(seed):
             sorted(map(tuple, np.sort(scipy.spatial.Delaunay(points).simplices, axis=1)))
 
 
+@pytest.mark.parametrize("scale", [5e-324, 1e-300, 1e300, 1.7e308])
+def test_triangulate_at_extreme_scales(scale):
+    """Coordinates near the floats' ends (OpenCV refused them, their differences overflowed): the
+    triangles of the same points at scale 1, without a warning."""
+    points = face_like_shape()
+    unit = points / np.abs(points).max()
+    if scale < 1e-300:                   # subnormal: whole multiples of the least float
+        unit = np.random.default_rng(0).choice(10_000, (40, 2), replace=False).astype(float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        triangles = triangulate(unit * scale)
+    expected = triangulate(unit)
+    assert sorted(map(tuple, np.sort(triangles, axis=1))) == sorted(map(tuple, np.sort(expected, axis=1)))
+
+
 def test_triangulating_points_in_general_position_does_not_import_scipy_spatial():
     """(The import takes 0.6-0.8 s, a seventh of a training on IMM.)"""
     import subprocess

@@ -47,14 +47,15 @@ def triangulate(points: ArrayLike) -> np.ndarray:
     points = as_points(points, name="points")
     if len(points) < 3:
         raise ShapeError(f"points: need at least 3 points to triangulate, got {len(points)}")
-    triangles = _checked_subdivision(points)
+    unit = points / max(float(np.abs(points).max()), np.finfo(float).tiny)    # within [-1, 1]: no overflow
+    triangles = _checked_subdivision(unit)
     if triangles is None:
         import scipy.spatial            # here, not at the top: only where OpenCV's triangles fail the check
         try:
             triangles = scipy.spatial.Delaunay(points).simplices.astype(np.int32)
         except scipy.spatial.QhullError as exc:
             raise ShapeError(f"points: cannot triangulate (collinear or coincident points): {exc}") from None
-    return _positive_turn(points, triangles)
+    return _positive_turn(unit, triangles)
 
 
 def _checked_subdivision(points: np.ndarray) -> np.ndarray | None:
@@ -63,16 +64,19 @@ def _checked_subdivision(points: np.ndarray) -> np.ndarray | None:
         return None
     low = points.min(axis=0)
     span = float(np.max(points.max(axis=0) - low))
-    if not span > 0:
+    if not (span > 0 and np.isfinite(_SPAN / span)):
         return None
     scaled = (points - low) * (_SPAN / span)
     single = scaled.astype(np.float32)
     index = {(float(x), float(y)): k for k, (x, y) in enumerate(single)}
     if len(index) < len(points):                                        # two points alike in float32
         return None
-    subdivision = cv2.Subdiv2D((-_MARGIN, -_MARGIN, 2 * _MARGIN + _SPAN, 2 * _MARGIN + _SPAN))
-    subdivision.insert([(float(x), float(y)) for x, y in single])
-    corners = np.asarray(subdivision.getTriangleList(), np.float32).reshape(-1, 3, 2)
+    try:
+        subdivision = cv2.Subdiv2D((-_MARGIN, -_MARGIN, 2 * _MARGIN + _SPAN, 2 * _MARGIN + _SPAN))
+        subdivision.insert([(float(x), float(y)) for x, y in single])
+        corners = np.asarray(subdivision.getTriangleList(), np.float32).reshape(-1, 3, 2)
+    except cv2.error:                  # (OpenCV refusing the points: Qhull decides)
+        return None
     triangles = np.array([[index.get((float(x), float(y)), -1) for x, y in corner] for corner in corners],
                          np.int32).reshape(-1, 3)
     if len(triangles) != 2 * len(points) - 2 - len(cv2.convexHull(single)) or (triangles < 0).any() \
