@@ -387,6 +387,11 @@ def cases(folder):
     add("warp gradient wrong length", lambda: warp().gradient(np.zeros(7)))
     add("warp jacobian wrong size", lambda: warp().jacobian(np.zeros((2, 7))))
     add("triangulate collinear", lambda: triangulate([[0, 0], [1, 1], [2, 2]]))
+    add("triangulate subnormal", lambda: triangulate([[0, 0], [5e-324, 0], [0, 5e-324], [1e-323, 1.5e-323]]), "ok")
+    add("triangulate near the float's end",
+        lambda: triangulate([[-1.7e308, -1.7e308], [1.7e308, -1e308], [0, 1.7e308]]), "ok")
+    add("triangulate coincident", lambda: triangulate([[3, 3]] * 5))
+    add("triangulate 10**5 points", lambda: triangulate(np.random.default_rng(0).random((10 ** 5, 2))), "ok")
     add("shape project n_iter 10**9", lambda: model().shape_model.project(shapes()[0], n_iter=10 ** 9))
     add("procrustes max_iter 10**9", lambda: generalized_procrustes(identical_shapes(), max_iter=10 ** 9))
     add("procrustes tol -1", lambda: generalized_procrustes(shapes(), tol=-1))
