@@ -373,7 +373,7 @@ class _TruthsInViews:
         return len(self.placed)
 
     def __getitem__(self, block: slice):
-        rows = np.arange(len(self.placed))[block]
+        rows = np.arange(*block.indices(len(self.placed)))
         images = rows // self.n_samples
         first = int(images[0]) if len(rows) else 0
         shapes = np.array([self.shapes[i] for i in range(first, int(images[-1]) + 1 if len(rows) else 0)],

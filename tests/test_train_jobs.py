@@ -61,6 +61,21 @@ def test_views_made_again_on_each_pass_give_the_same_model(small, one_process, t
     _same(one_process, _arrays(model, tmp_path / "m.npz"))
 
 
+def test_truths_read_a_block_at_a_time_give_the_same_model(small, tmp_path, monkeypatch):
+    """The start regression reads its starts' truths by slicing, BATCH at a time (here 16 of 96, so the
+    blocks cross images): the same model, array for array, as read one start at a time."""
+    images, shapes = small
+    monkeypatch.setattr(aam.start_regression, "BATCH", 16)
+    sliced = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, detector=False)
+
+    def one_at_a_time(shapes, n_samples, placed):         # iterated: no __getitem__
+        return aam.training_passes._InViews([[s] * n_samples for s in shapes], placed)
+
+    monkeypatch.setattr(aam.training_passes, "_TruthsInViews", one_at_a_time)
+    iterated = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, detector=False)
+    _same(_arrays(sliced, tmp_path / "a.npz"), _arrays(iterated, tmp_path / "b.npz"))
+
+
 @pytest.mark.parametrize("jobs", [-1, 1.5, "2"])
 def test_bad_jobs_refused_before_work(small, jobs):
     images, shapes = small
