@@ -216,7 +216,8 @@ def learn_texture_models(textures, held, data, sizes, context, jobs, client, upd
 
 class DisplacedStarts:
     """For each training image, its ``n_samples`` displaced starts (the mean in a perturbed box, turned),
-    the same on every pass: made as a pass needs them, never all held."""
+    the same on every pass: made as a pass needs them, :data:`STARTS_BLOCK` images at a time, never
+    all held."""
 
     def __init__(self, mean, shapes, relation, options):
         self.mean, self.shapes, self.relation, self.options = mean, shapes, relation, options
@@ -226,19 +227,30 @@ class DisplacedStarts:
         k, turn = float(self.options["perturbation"]), np.deg2rad(float(self.options["rotation"]))
         n = int(self.options["n_samples"])
         ratio, ox, oy = self.relation
-        for truth in self.shapes:
-            # per start, as perturbed_box draws them (log scale, x and y shifts) and then its turn: one call
-            z = rng.standard_normal((n, 4 if turn > 0 else 3))
-            x, y, w, h = bounding_box(truth)
-            s = np.exp(0.1 * k * z[:, 0])                                       # perturbed_box's box ...
-            cx, cy = x + w / 2 + 0.05 * k * z[:, 1] * w, y + h / 2 + 0.05 * k * z[:, 2] * h
+        mx, my = self.mean[:, 0], self.mean[:, 1]
+        for first in range(0, len(self.shapes), STARTS_BLOCK):
+            truths = np.array(self.shapes[first:first + STARTS_BLOCK], dtype=np.float64)       # (B, N, 2)
+            # per start, as perturbed_box draws them (log scale, x and y shifts) and then its turn: the
+            # block's draws in one call, the same numbers as one call an image
+            z = rng.standard_normal((len(truths), n, 4 if turn > 0 else 3))
+            low, high = truths.min(axis=1), truths.max(axis=1)                 # each image's bounding_box
+            x, y = low[:, 0, None], low[:, 1, None]
+            w, h = high[:, 0, None] - low[:, 0, None], high[:, 1, None] - low[:, 1, None]
+            s = np.exp(0.1 * k * z[..., 0])                                     # perturbed_box's box ...
+            cx, cy = x + w / 2 + 0.05 * k * z[..., 1] * w, y + h / 2 + 0.05 * k * z[..., 2] * h
             scale = ratio * 0.5 * (s * w + s * h)                               # ... and shape_in_box in it,
             cx, cy = cx + ox * s * w, cy + oy * s * h                            # turned about its centre
-            angle = turn * z[:, 3] if turn > 0 else np.zeros(n)
-            u, v = (scale * np.cos(angle))[:, None], (scale * np.sin(angle))[:, None]
-            mx, my = self.mean[:, 0], self.mean[:, 1]
-            starts = np.stack([mx * u - my * v + cx[:, None], mx * v + my * u + cy[:, None]], axis=-1)
-            yield list(starts)
+            angle = turn * z[..., 3] if turn > 0 else np.zeros(z.shape[:2])
+            u, v = (scale * np.cos(angle))[..., None], (scale * np.sin(angle))[..., None]
+            starts = np.stack([mx * u - my * v + cx[..., None], mx * v + my * u + cy[..., None]], axis=-1)
+            for image_starts in starts:                                        # (B, n, N, 2)
+                yield list(image_starts)
+
+
+#: Training images whose displaced starts :class:`DisplacedStarts` makes at once (64 x 20 starts of 68
+#: points: 1.4 MB): one image at a time took LFPW's first pass 0.28 ms an image of Python, on the thread
+#: that feeds the others.
+STARTS_BLOCK = 64
 
 
 def training_items(data, sizes):
