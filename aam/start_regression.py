@@ -117,7 +117,8 @@ class StartRegressor:
             The feature image each start is fitted on (as the fitter crops it), or what `make` makes
             it of; read once a stage.
         starts, truths : (S, N, 2) array_like, or sequences of S (N, 2) arrays
-            Each start and its ground truth, in the coordinates of its view; `truths` read once a stage.
+            Each start and its ground truth, in the coordinates of its view; `truths` read once a stage,
+            :data:`BATCH` at a time (sliced when they can be, else iterated).
         n_stages : int
         ridge : float
             Ridge penalty, relative to the mean squared feature times the
