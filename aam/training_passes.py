@@ -339,15 +339,13 @@ def _stage_work(context, item):
     the views' placement too, and the starts' coordinates from their shapes."""
     _, gray, image_starts, c, pose = item
     view_context, level, form, first = context
-    placed = None
+    made = _start_views(gray, image_starts, view_context)
+    views, placed = [view for view, _, _ in made], None
     if first:
-        made = _start_views(gray, image_starts, view_context)
-        views = [view for view, _, _ in made]
         placed = np.array([np.concatenate([offset, f]) for _, offset, f in made])
-        level_starts = _in_views(image_starts, placed)
-        c, pose = level.project_shape(level_starts, np.zeros_like(c))
+        c, pose = level.project_shape(_in_views(image_starts, placed), np.zeros_like(c))
     else:
-        views, c, pose = [view for view, _, _ in _start_views(gray, image_starts, view_context)], c.copy(), pose.copy()
+        c, pose = c.copy(), pose.copy()
     rows = np.empty((len(views), level.template.size + 1), np.float32)
     stage_features(views,
                    level.warp.pixel_vertices, level.warp.barycentric, level.template, form.stages, form.basis,
@@ -386,11 +384,11 @@ class _TruthsInViews:
 
     def __getitem__(self, block: slice):
         rows = np.arange(*block.indices(len(self.placed)))
+        if not len(rows):
+            return np.empty((0,) + np.shape(self.shapes[0]))
         images = rows // self.n_samples
-        first = int(images[0]) if len(rows) else 0
-        shapes = np.array([self.shapes[i] for i in range(first, int(images[-1]) + 1 if len(rows) else 0)],
-                          dtype=np.float64).reshape(-1, *np.shape(self.shapes[0]))
-        return _in_views(shapes[images - first], self.placed[rows])
+        shapes = np.array(self.shapes[images[0]:images[-1] + 1], dtype=np.float64)
+        return _in_views(shapes[images - images[0]], self.placed[rows])
 
 
 def _in_views(points, placed):

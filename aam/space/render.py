@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import ImageError, ParameterError, ShapeError
 from ..validation import as_number, as_points, check_image
+from ..warp.delaunay import triangle_areas
 from ..warp.piecewise_affine import INTERPOLATIONS, check_triangles
 
 __all__ = ["face_ring", "warp_face", "blend_texture_edit", "outline"]
@@ -112,11 +113,6 @@ def face_ring(points: ArrayLike, triangles: ArrayLike, *, ring: float = RING) ->
     return ring_points, np.concatenate([tris, band]).astype(np.int32)
 
 
-def _signed_areas(p):
-    return 0.5 * ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
-                  - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
-
-
 def _triangle_maps(src, dst):
     """``(T, 2, 3)`` affine maps taking each triangle of `dst` onto the same triangle of `src`."""
     homogeneous = np.concatenate([dst, np.ones(dst.shape[:2] + (1,))], axis=2)
@@ -178,7 +174,7 @@ def warp_face(image: np.ndarray, points: ArrayLike, new_points: ArrayLike, trian
         ring_points, mesh = face_ring(points, tris, ring=ring)
     src = np.vstack([points, ring_points])[mesh]
     dst = np.vstack([new_points, ring_points])[mesh]
-    a_src, a_dst = _signed_areas(src), _signed_areas(dst)
+    a_src, a_dst = triangle_areas(src), triangle_areas(dst)
     tiny = 1e-6 * np.abs(a_src).mean()        # turned over; collapsed ones (a closed mouth's) are not
     folded = (a_src * a_dst < 0) & (np.abs(a_src) > tiny) & (np.abs(a_dst) > tiny)
     if folded[len(tris):].any():

@@ -2,7 +2,8 @@
 
 - :mod:`.piecewise_affine`: :class:`PiecewiseAffineWarp` (frame, mask,
   barycentric sampling, rendering, gradients, Jacobians);
-- :mod:`.delaunay`: :func:`triangulate`, the triangles of a mean shape;
+- :mod:`.delaunay`: :func:`triangulate`, the triangles of a mean shape, and
+  :func:`triangle_areas`, their signed areas;
 - :mod:`.sampling`: the compiled loops that put the frame's pixels on a
   shape and read an image there;
 - :mod:`.composition`: the composition of warps an inverse-compositional

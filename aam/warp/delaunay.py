@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 from ..errors import ShapeError
 from ..validation import as_points
 
-__all__ = ["triangulate", "TIE"]
+__all__ = ["triangulate", "triangle_areas", "TIE"]
 
 #: How far outside every triangle's circumcircle each other point must be (relative to the radius
 #: squared) for OpenCV's triangles to be taken: IMM's and LFPW's means are 3e-4 and 4e-3 clear.
@@ -102,10 +102,20 @@ def _clearly_delaunay(points: np.ndarray, triangles: np.ndarray) -> bool:
     return bool(clear.all())
 
 
+def triangle_areas(corners: np.ndarray) -> np.ndarray:
+    """Signed areas of triangles ``(T, 3, 2)``: positive in the turn :func:`triangulate` gives them.
+
+    >>> triangle_areas(np.array([[[0, 0], [2, 0], [0, 1]], [[0, 0], [0, 1], [2, 0]]], float)).tolist()
+    [1.0, -1.0]
+    """
+    p = corners
+    return 0.5 * ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+                  - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
+
+
 def _positive_turn(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """`triangles` with the last two vertices swapped in each whose cross product is negative."""
-    a, b, c = (points[triangles[:, k]] for k in range(3))
-    clockwise = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]) < 0
+    """`triangles` with the last two vertices swapped in each whose area (:func:`triangle_areas`) is negative."""
+    clockwise = triangle_areas(points[triangles]) < 0
     triangles = triangles.copy()
     triangles[clockwise, 1:] = triangles[clockwise, :0:-1]
     return triangles

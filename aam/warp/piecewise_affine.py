@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 from ..errors import ImageError, ParameterError, ParameterTypeError, ShapeError
 from ..limits import MAX_FRAME_PIXELS
 from ..validation import as_count, as_image_size, as_list, as_number, as_points, as_positive, check_image
-from .delaunay import triangulate
+from .delaunay import triangle_areas, triangulate
 from .sampling import warp_maps
 
 __all__ = ["PiecewiseAffineWarp", "check_triangles", "check_frame_size", "INTERPOLATIONS"]
@@ -81,11 +81,6 @@ def _check_interpolation(interpolation):
     if isinstance(interpolation, (bool, np.bool_)) or interpolation not in INTERPOLATIONS:
         raise ParameterError(f"interpolation: expected one of cv2.INTER_NEAREST, INTER_LINEAR, INTER_CUBIC, "
                              f"INTER_LANCZOS4, got {interpolation!r}")
-
-
-def _triangle_area(p):
-    return 0.5 * ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
-                  - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
 
 
 def _affines(src, dst):
@@ -168,7 +163,7 @@ class PiecewiseAffineWarp:
         margin = as_count(margin, "margin")
         if n_pixels is not None:
             n_pixels = as_positive(n_pixels, "n_pixels", MAX_FRAME_PIXELS, "aam.limits.MAX_FRAME_PIXELS")
-            area = np.abs(_triangle_area(shape[tris])).sum()
+            area = np.abs(triangle_areas(shape[tris])).sum()
             if not area > 0:
                 raise ShapeError("shape: triangulation has zero area")
             scale = np.sqrt(n_pixels / area)
@@ -461,7 +456,7 @@ class PiecewiseAffineWarp:
         labels = np.zeros((y1 - y0 + 1, x1 - x0 + 1), dtype=np.uint16)
         shift = 8
         corners = np.round((shape[self.triangles] - [x0, y0]) * (1 << shift)).astype(np.int32)
-        areas = _triangle_area(shape[self.triangles])
+        areas = triangle_areas(shape[self.triangles])
         for t in np.argsort(-np.abs(areas)):
             if abs(areas[t]) > 1e-9:
                 cv2.fillConvexPoly(labels, corners[t], int(t) + 1, lineType=cv2.LINE_8, shift=shift)
