@@ -133,7 +133,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.asm:
         from .asm import ASM           # (here: the ASM, the synthetic faces and the figures are imported by
                                        # the commands that use them: every other command starts 0.07 s sooner)
-        model = ASM.train(data, shape_variance=args.shape_variance, jobs=args.jobs)
+        model = ASM.train(data, shape_variance=args.shape_variance, jobs=1 if args.jobs is None else args.jobs)
     else:
         model = AAM.train(data, scales=args.scales, frame_pixels=args.frame_pixels,
                           shape_variance=args.shape_variance, texture_variance=args.texture_variance,
@@ -473,8 +473,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--asm", action="store_true", help="train an Active Shape Model instead of an AAM")
     p.add_argument("--tracking", action="store_true",
                    help="also calibrate the tracker's loss thresholds on the training images (aam track)")
-    p.add_argument("--jobs", type=_integer(0, 1024), default=1,
-                   help="processes for the per-image work (0: one per core); the same model whatever the number")
+    p.add_argument("--jobs", type=_integer(0, 1024), default=None,
+                   help="cores: 1 one thread, 2 threads, from 3 processes for the per-image work, 0 one per core "
+                        "(default: one per core up to 2, threads; an ASM 1); the same model whatever the number")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train)
 

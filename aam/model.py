@@ -48,9 +48,9 @@ from .shape_model import ShapeModel
 from .start_regression import StartRegressor
 from .texture_model import TextureModel
 from .threads import on_one_blas_thread, one_opencv_thread
-from .training_passes import (START_REGRESSION, BackgroundDetections, DisplacedStarts, LevelTextures, detector_picks,
-                              first_pass, holds_textures, learn_texture_models, regression_on_pool, sampled_texture,
-                              start_options, threads_here, train_start_regressor)
+from .training_passes import (START_REGRESSION, BackgroundDetections, DisplacedStarts, LevelTextures, default_jobs,
+                              detector_picks, first_pass, holds_textures, learn_texture_models, regression_on_pool,
+                              sampled_texture, start_options, threads_here, train_start_regressor)
 from .training_set import as_training_set
 from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
                          as_points, as_positive, check_image)
@@ -186,7 +186,8 @@ class AAM:
               n_shape_modes: int | None = None, shape_variance: float = 0.98, n_texture_modes: int | None = None,
               texture_variance: float = 0.98, max_texture_modes: int | None = 150, appearance_variance: float = 0.98,
               triangles: ArrayLike | None = None, contours=None, features: str = "igo", detector: bool = True,
-              start_regression: bool | dict = True, progress: bool = False, jobs: int = 1, client=None) -> AAM:
+              start_regression: bool | dict = True, progress: bool = False, jobs: int | None = None, client=None
+              ) -> AAM:
         """Train an AAM from images and their landmarks.
 
         Parameters
@@ -232,13 +233,14 @@ class AAM:
             ``n_shape``, ``seed``). False: none, fits use the 45-start search.
         progress : bool
             Show a progress bar.
-        jobs : int
-            Cores for the work: 1 one thread here (and the detector's on a thread beside it); below
+        jobs : int, optional
+            Cores for the work: 1 one thread here (one core); below
             :data:`aam.training_passes.REGRESSION_POOL_JOBS` (3), threads of this process, on what it
-            holds (the images, the views and textures; the level PCAs and the start regression's
-            batches); from it, processes for the per-image work (textures, detector box, displaced
-            starts' views, :func:`aam.batch.map_model`); 0 is one per core. The model is the same
-            whatever `jobs`.
+            holds (the images, the views and textures; the detector on a thread of its own, the level
+            PCAs and the start regression's batches); from it, processes for the per-image work
+            (textures, detector box, displaced starts' views, :func:`aam.batch.map_model`); 0 is one
+            per core. By default one per core up to 2, threads of this process
+            (:func:`aam.training_passes.default_jobs`). The model is the same whatever `jobs`.
         client : dask.distributed.Client, optional
             Do the per-image work on this Dask cluster instead.
 
@@ -279,7 +281,7 @@ class AAM:
         features = as_choice(features, FEATURES, "features")
         detector, progress = as_bool(detector, "detector"), as_bool(progress, "progress")
         options = start_options(start_regression)
-        jobs = as_count(jobs, "jobs", maximum=1024)      # as aam.batch.n_jobs (imported only for a pool)
+        jobs = default_jobs() if jobs is None else as_count(jobs, "jobs", maximum=1024)   # as aam.batch.n_jobs
         shape_model = ShapeModel.train(shapes, n_modes=counts["n_shape_modes"], variance=shape_variance,
                                        contours=contours)
         mean = shape_model.mean
@@ -300,11 +302,13 @@ class AAM:
         bar = progress_bar(total=n_work, desc="training AAM", enabled=progress)
         here = not regression_on_pool(jobs, client)
         with contextlib.ExitStack() as cleanup:
-            if here and threads_here(jobs, client) > 1:
-                # the work is on threads of this process: OpenCV's own threads (the detector's network) would
-                # only fight them for the cores
+            if here:
+                # the work is on `jobs` threads of this process: OpenCV's own threads (the detector's network)
+                # would only fight them for the cores, or take a core one job was not given
                 cleanup.enter_context(one_opencv_thread())
-            background = BackgroundDetections(data, picks) if detector and here else None
+            # the detector on a thread of its own is a second core's work: with one job it is the images' own
+            spare = here and threads_here(jobs, client) > 1
+            background = BackgroundDetections(data, picks) if detector and spare else None
             if background is not None:
                 cleanup.callback(background.stop)      # (a training that failed: the detector's pass ends too)
             context = (warps, [float(np.hypot(p[0], p[1])) for p in ref_poses], features,

@@ -3,6 +3,7 @@
 import threading
 import time
 
+import cv2
 import numpy as np
 import pytest
 
@@ -83,7 +84,7 @@ def test_bad_jobs_refused_before_work(small, jobs):
         aam.AAM.train(images, shapes, jobs=jobs)
 
 
-@pytest.mark.parametrize("jobs", [1, aam.training_passes.REGRESSION_POOL_JOBS])     # a thread here, the pool
+@pytest.mark.parametrize("jobs", [1, 2, aam.training_passes.REGRESSION_POOL_JOBS])    # inline, its thread, the pool
 def test_detector_relation_learnt_on_evenly_spread_images(small, monkeypatch, jobs):
     images, shapes = small
     monkeypatch.setattr(aam.training_passes, "DETECTOR_IMAGES", 6)
@@ -92,7 +93,7 @@ def test_detector_relation_learnt_on_evenly_spread_images(small, monkeypatch, jo
     monkeypatch.setattr(aam.training_passes, "detect_face_of",
                         lambda image, reference, **kw: seen.append(tuple(reference)) or detect(image, reference, **kw))
     model = aam.AAM.train(images, shapes, start_regression=False, jobs=jobs)
-    if jobs == 1:                              # (a pool's workers detect with their own detect_face_of)
+    if jobs < aam.training_passes.REGRESSION_POOL_JOBS:   # (a pool's workers detect with their own detect_face_of)
         assert seen == [tuple(bounding_box(shapes[i])) for i in picks]
     expected = detector_relation(model.shape_model.mean, [images[i] for i in picks], [shapes[i] for i in picks])
     assert model.meta["box_init"]["detector"] == expected
@@ -112,8 +113,25 @@ def test_a_training_that_fails_stops_its_detector_thread(small, monkeypatch):
     shapes[3] = shapes[3] + 10_000
     t0 = time.monotonic()
     with pytest.raises(ShapeError, match=r"shapes\[3\]: all points lie outside images\[3\]"):
-        aam.AAM.train(images, shapes, jobs=1)
+        aam.AAM.train(images, shapes, jobs=2)
     while any(t.name.startswith("aam-detector") for t in threading.enumerate()) and time.monotonic() < t0 + 20:
         time.sleep(0.02)
     assert not [t.name for t in threading.enumerate() if t.name.startswith("aam-detector")]
     assert 1 <= len(calls) <= 3 and time.monotonic() - t0 < 0.4 * len(images) / 2
+
+
+@pytest.mark.parametrize("jobs, thread", [(1, "MainThread"), (2, "aam-detector"), (None, "aam-detector")])
+def test_one_job_is_one_core_and_two_put_the_detector_on_a_thread_of_its_own(small, monkeypatch, jobs, thread):
+    """With one job the detector runs on the training's own thread, OpenCV on one thread: one core, as
+    asked. With two (the default on 2 cores or more), on a thread of its own beside the images'."""
+    images, shapes = small
+    if jobs is None and aam.training_passes.default_jobs() == 1:
+        thread = "MainThread"                                    # a machine of one core
+    monkeypatch.setattr(aam.training_passes, "DETECTOR_IMAGES", 4)
+    seen, detect = [], aam.training_passes.detect_face_of
+    monkeypatch.setattr(aam.training_passes, "detect_face_of", lambda image, reference, **kw: seen.append(
+        (threading.current_thread().name.split("_")[0], cv2.getNumThreads())) or detect(image, reference, **kw))
+    before = cv2.getNumThreads()
+    aam.AAM.train(images, shapes, start_regression=False, jobs=jobs)
+    assert seen == [(thread, 1)] * 4
+    assert cv2.getNumThreads() == before                    # restored after
