@@ -319,18 +319,21 @@ class AAM:
             view_context = ((similarity_scale(ref_poses[0]), similarity_scale(ref_poses[-1])), mean, features)
             found, placed, views = first_pass(data, sizes, context, textures, starts, n_samples, view_context,
                                                jobs, client, bar.update, busy=background is not None)
-            texture_models, b_trains = learn_texture_models(textures, held, data, sizes, context, jobs, client,
-                                                            bar.update)
+            learnt = learn_texture_models(textures, held, data, sizes, context, jobs, client, bar.update)
             del textures
-            levels = []
-            for scale, warp, ref_pose, texture, b_train in zip(scales, warps, ref_poses, texture_models, b_trains):
+
+            def level(i):
+                texture, b_train = learnt[i].result()       # (the finer levels' perhaps still on their threads)
                 appearance = AppearanceModel.train(c_train, b_train, shape_model.sigmas, texture.sigmas,
                                                    variance=appearance_variance)
-                levels.append(AAMLevel(scale, warp, texture, appearance, ref_pose))
+                return AAMLevel(scales[i], warps[i], texture, appearance, ref_poses[i])
+
+            levels = [level(0)]
             regressor = None
-            if options:
+            if options:                  # on the coarsest level: the finer ones' PCAs go on beside it
                 regressor = train_start_regressor(levels, shape_model, view_context, data, shapes, starts, views,
                                                    placed, options, bar.update, jobs, client)
+            levels += [level(i) for i in range(1, len(scales))]
             if background is not None:
                 found = background.result()
                 bar.update(len(picks))

@@ -3,7 +3,8 @@
 The first pass samples each image's textures on every level, finds its face
 with the detector (on :data:`DETECTOR_IMAGES` of them) and makes its displaced
 starts' views; the texture models follow (the textures held, or learnt in
-batches and made again to be projected); each stage of the start regression is
+batches and made again to be projected; held, the finer levels' on threads of
+their own beside the start regression); each stage of the start regression is
 one more pass. Only the landmarks, each start's coordinates and what fits in
 :data:`HELD_TEXTURE_BYTES` and :data:`HELD_VIEW_BYTES` are held. The work runs
 here, on a few threads of this process (:func:`aam.threads.map_on_threads`,
@@ -17,7 +18,7 @@ import functools
 import itertools
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -208,21 +209,45 @@ def detector_picks(n_images: int) -> np.ndarray:
     return evenly_spread(n_images, DETECTOR_IMAGES)
 
 
-def learn_texture_models(textures, held, data, sizes, context, jobs, client, update):
-    """Each level's texture model and the training textures' coordinates `b` in it: of the textures held,
-    else of the textures made again in a second pass (their models learnt in batches)."""
+def learn_texture_models(textures, held, data, sizes, context, jobs, client, update) -> list[Future]:
+    """Each level's texture model and the training textures' coordinates `b` in it, as a future
+    ``(model, b)`` a level: of the textures held, else of the textures made again in a second pass
+    (their models learnt in batches). With the textures held and threads to spare, the finer levels
+    are learnt on threads of their own (:func:`threads_here` less one), the coarsest here: the start
+    regression, which needs only the coarsest, goes on while they are learnt (their futures then
+    not yet done)."""
     threads = threads_here(jobs, client)
-    models = list(map_on_threads(LevelTextures.model, textures, threads))      # a level's PCA on each thread
+    if held and threads > 1 and len(textures) > 1:
+        pool = ThreadPoolExecutor(min(threads - 1, len(textures) - 1), thread_name_prefix="aam-texture-pca")
+        finer = [pool.submit(_held_texture_model, t) for t in textures[1:]]
+        pool.shutdown(wait=False)
+        return [_done(_held_texture_model(textures[0]))] + finer
     if held:
-        return models, list(map_on_threads(lambda pair: pair[0].project_many(np.array(pair[1].rows)),
-                                           zip(models, textures), threads))
+        return [_done(_held_texture_model(t)) for t in textures]
+    models = [t.model() for t in textures]
     b_trains = [[] for _ in textures]
     projection = context[:3] + (frozenset(),)       # the textures again, not the detector
     for _, (image_textures, _) in map_in_order(_training_work, training_items(data, sizes), projection, jobs, client):
         for b_train, model, t in zip(b_trains, models, image_textures):
             b_train.append(model.project(t))
         update(len(textures))
-    return models, [np.asarray(b) for b in b_trains]
+    return [_done((model, np.asarray(b))) for model, b in zip(models, b_trains)]
+
+
+def _held_texture_model(textures):
+    """A level's texture model of its held training textures (a :class:`LevelTextures`), and their `b`
+    in it; the textures let go."""
+    model = textures.model()
+    b = model.project_many(np.array(textures.rows))
+    textures.rows = []
+    return model, b
+
+
+def _done(result) -> Future:
+    """A future whose result, worked out here, is `result`."""
+    future = Future()
+    future.set_result(result)
+    return future
 
 
 class DisplacedStarts:

@@ -135,3 +135,40 @@ def test_one_job_is_one_core_and_two_put_the_detector_on_a_thread_of_its_own(sma
     aam.AAM.train(images, shapes, start_regression=False, jobs=jobs)
     assert seen == [(thread, 1)] * 4
     assert cv2.getNumThreads() == before                    # restored after
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_finer_levels_textures_learnt_on_a_thread_beside_the_regression(small, monkeypatch, jobs):
+    """With two jobs the finer level's texture PCA runs on a thread of its own while the start regression
+    (on the coarsest level) goes on; its error is the training's."""
+    images, shapes = small
+    learnt, learn = [], aam.training_passes._held_texture_model
+    regression = aam.training_passes.train_start_regressor
+
+    def recorded(textures):
+        result = learn(textures)
+        learnt.append((threading.current_thread().name.split("_")[0], result[0].texture_shape[0]))
+        return result
+
+    def regress(*args, **kw):
+        learnt.append(("regression", None))
+        return regression(*args, **kw)
+
+    monkeypatch.setattr(aam.training_passes, "_held_texture_model", recorded)
+    monkeypatch.setattr(aam.model, "train_start_regressor", regress)
+    model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, detector=False, jobs=jobs)
+    coarse, fine = (lv.texture.texture_shape[0] for lv in model.levels)
+    where = dict((size, name) for name, size in learnt if size is not None)
+    assert where == {coarse: "MainThread", fine: "MainThread" if jobs == 1 else "aam-texture-pca"}
+    if jobs == 1:
+        assert learnt[-1] == ("regression", None)            # all levels first, then the regression
+
+    def failing(textures):
+        if threading.current_thread().name.startswith("aam-texture-pca"):
+            raise ShapeError("textures (normalised): no variation to model")
+        return learn(textures)
+
+    monkeypatch.setattr(aam.training_passes, "_held_texture_model", failing)
+    if jobs == 2:
+        with pytest.raises(ShapeError, match="no variation"):
+            aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, detector=False, jobs=jobs)
