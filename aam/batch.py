@@ -52,7 +52,7 @@ from .loading import load_model
 from .outputs import output_file, output_folder
 from .process_pool import pool_context
 from .progress import progress as progress_bar
-from .threads import one_blas_thread
+from .threads import one_blas_thread, one_opencv_thread
 from .tracking import Tracker, track_video
 from .validation import as_bool, as_count, read_image
 
@@ -128,6 +128,7 @@ def _init_worker(how: str, payload, prepare) -> None:
     global _WORKER_MODEL
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     cv2.setNumThreads(1)                       # the pool's parallelism is its processes (same results)
+    one_blas_thread()                          # (from here on: never restored, as the server's environment)
     _WORKER_MODEL = _prepared(load_model(payload) if how == "file" else pickle.loads(payload), prepare)
 
 
@@ -159,7 +160,8 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
         The model, or its file (or bundled name), which a pool's workers then load themselves
         (or any picklable object the task takes). Sent to each worker once.
     jobs : int
-        Worker processes: 1 runs the items here, in order; 0 is one per core.
+        Worker processes: 1 runs the items here, in order; 0 is one per core. Here as in each worker,
+        OpenCV and BLAS run on one thread: one job is one core.
     client : dask.distributed.Client, optional
         Run on this Dask cluster instead (`jobs` is then ignored); the model is scattered to
         every worker once, and an item whose worker dies is run again on another.
@@ -230,12 +232,14 @@ def _numbered(items, pending):
 
 
 def _here(task, numbered, model):
-    for index, item in numbered:
-        yield _call(task, model, index, item)
+    # as in a pool's worker: one job is one core, the batch's parallelism its jobs (and the same results)
+    with one_opencv_thread(), one_blas_thread():
+        for index, item in numbered:
+            yield _call(task, model, index, item)
 
 
 def _on_pool(task, numbered, how, payload, prepare, jobs):
-    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=pool_context(),
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=pool_context(start=True),
                                   initializer=_init_worker, initargs=(how, payload, prepare))
     futures = {}
     try:

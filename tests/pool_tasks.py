@@ -12,3 +12,20 @@ def stamped(model):
 def where_run(model, item):
     """A task: where the model was prepared, where the item runs, and the item times ``model["k"]``."""
     return model["prepared_in"], os.getpid(), item * model["k"]
+
+
+def opencv_threads(model, item):
+    """A task: the threads OpenCV's parallel loops run on where the item runs."""
+    import cv2
+    return cv2.getNumThreads()
+
+
+def blas_threads(model, item):
+    """A task: the threads of each BLAS library loaded where the item runs."""
+    from threadpoolctl import threadpool_info
+    return sorted({lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"})
+
+
+def environment(model, item):
+    """A task: the value of the environment variable `item` where it runs (None when unset)."""
+    return os.environ.get(item)

@@ -17,7 +17,7 @@ from aam.cli import main
 from aam.evaluation import bounding_box, normalised_error
 
 from conftest import SYNTHETIC
-from pool_tasks import stamped, where_run
+from pool_tasks import blas_threads, environment, opencv_threads, stamped, where_run
 
 
 @pytest.fixture(scope="module")
@@ -99,6 +99,33 @@ def test_prepare_runs_once_in_each_worker_before_its_items():
     assert all(o.value[0] == o.value[1] != os.getpid() for o in pooled)      # in the worker, not here
     with pytest.raises(aam.ParameterTypeError, match="prepare"):
         list(batch.map_model(where_run, range(3), {"k": 2}, prepare="fitters"))
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_one_job_is_one_core_here_as_in_each_worker(jobs):
+    """Every item runs with OpenCV's parallel loops on one thread, here (one job) as in a pool's worker,
+    and this process's setting is back after the batch."""
+    import cv2
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        assert [o.value for o in batch.map_model(opencv_threads, range(4), None, jobs=jobs)] == [1] * 4
+        assert cv2.getNumThreads() == 2
+    finally:
+        cv2.setNumThreads(before)
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_blas_on_one_thread_here_and_in_the_workers_and_this_environment_kept(jobs):
+    """BLAS runs on one thread for every item (a pool's server starts with it so, through its environment);
+    this process's environment is as it was."""
+    from aam.process_pool import ONE_THREAD_ENVIRONMENT
+    before = {k: os.environ.get(k) for k in ONE_THREAD_ENVIRONMENT}
+    assert [o.value for o in batch.map_model(blas_threads, range(4), None, jobs=jobs)] == [[1]] * 4
+    assert {k: os.environ.get(k) for k in ONE_THREAD_ENVIRONMENT} == before
+    if jobs > 1:                               # the workers' environment: the server's (the user's if set)
+        seen = {o.item: o.value for o in batch.map_model(environment, list(ONE_THREAD_ENVIRONMENT), None, jobs=jobs)}
+        assert seen == (ONE_THREAD_ENVIRONMENT if set(before.values()) == {None} else before)
 
 
 def test_resume_after_sigkill_completes_the_rest_without_partial_files(setup, serial, tmp_path):
