@@ -31,21 +31,38 @@ __all__ = ["pool_context", "asks_for_pool", "start_for_arguments"]
 #: What the server imports when it starts (what every worker's task needs).
 PRELOAD = ["aam.batch"]
 
+#: Set in the server's environment where this process's has none of them: BLAS then starts on one thread
+#: in the server and every worker forked from it (the pool's parallelism is its processes). With BLAS
+#: on its default threads, the workers' first fits began 0.25-0.35 s later (LFPW's test set, 2 cores).
+ONE_THREAD_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
 
 def pool_context(start: bool = False):
     """The multiprocessing context of every pool: ``forkserver`` with :data:`PRELOAD`, else ``spawn``.
 
     `start`: start the server now (it imports while this process goes on); a server already
-    running is kept.
+    running is kept. A server started here has :data:`ONE_THREAD_ENVIRONMENT`.
     """
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(PRELOAD)
         if start:
-            from multiprocessing import forkserver
-            forkserver.ensure_running()
+            _start_server()
         return ctx
     return multiprocessing.get_context("spawn")
+
+
+def _start_server() -> None:
+    """Start the forkserver (when it is not running) with :data:`ONE_THREAD_ENVIRONMENT` where this
+    process's environment has none of its variables; this process's environment as it was after."""
+    from multiprocessing import forkserver
+    added = {} if any(k in os.environ for k in ONE_THREAD_ENVIRONMENT) else ONE_THREAD_ENVIRONMENT
+    os.environ.update(added)
+    try:
+        forkserver.ensure_running()
+    finally:
+        for key in added:
+            del os.environ[key]
 
 
 def asks_for_pool(argv: Sequence[str]) -> bool:
