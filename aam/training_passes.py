@@ -227,7 +227,12 @@ def learn_texture_models(textures, held, data, sizes, context, jobs, client, upd
     models = [t.model() for t in textures]
     b_trains = [[] for _ in textures]
     projection = context[:3] + (frozenset(),)       # the textures again, not the detector
-    for _, (image_textures, _) in map_in_order(_training_work, training_items(data, sizes), projection, jobs, client):
+    if regression_on_pool(jobs, client):
+        made = (value for _, value in map_in_order(_training_work, training_items(data, sizes), projection, jobs,
+                                                    client))
+    else:                                           # below the pool's jobs, threads here (as the first pass)
+        made = map_on_threads(functools.partial(_training_work, projection), training_items(data, sizes), threads)
+    for image_textures, _ in made:
         for b_train, model, t in zip(b_trains, models, image_textures):
             b_train.append(model.project(t))
         update(len(textures))

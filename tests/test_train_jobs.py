@@ -172,3 +172,15 @@ def test_finer_levels_textures_learnt_on_a_thread_beside_the_regression(small, m
     if jobs == 2:
         with pytest.raises(ShapeError, match="no variation"):
             aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, detector=False, jobs=jobs)
+
+
+@pytest.mark.parametrize("jobs", [2, aam.training_passes.REGRESSION_POOL_JOBS])    # threads here, the pool
+def test_textures_learnt_in_batches_give_the_same_model_whatever_the_jobs(small, tmp_path, monkeypatch, jobs):
+    """Past HELD_TEXTURE_BYTES the textures are made again to be projected: on threads here below the
+    pool's jobs, on the pool from them; the model is one job's, array for array."""
+    images, shapes = small
+    monkeypatch.setattr(aam.training_passes, "HELD_TEXTURE_BYTES", 0)
+    monkeypatch.setattr(aam.training_passes, "TEXTURE_BATCH", 8)
+    models = [aam.AAM.train(images, shapes, start_regression={"n_samples": 2}, detector=False, jobs=j)
+              for j in (1, jobs)]
+    _same(*(_arrays(m, tmp_path / f"{k}.npz") for k, m in enumerate(models)))

@@ -123,7 +123,8 @@ def _peak_bytes(n):
     data = aam.load_dataset(FOLDER, read_images=False).subset(range(n))
     tracemalloc.start()
     try:
-        aam.AAM.train(data, start_regression={"n_samples": 2}, detector=False, max_texture_modes=4, frame_pixels=600)
+        aam.AAM.train(data, start_regression={"n_samples": 2}, detector=False, max_texture_modes=4, frame_pixels=600,
+                      jobs=1)        # (threads hold a few more images and batches in flight, as many whatever n)
         return tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
