@@ -281,7 +281,8 @@ class AAM:
         features = as_choice(features, FEATURES, "features")
         detector, progress = as_bool(detector, "detector"), as_bool(progress, "progress")
         options = start_options(start_regression)
-        jobs = default_jobs() if jobs is None else as_count(jobs, "jobs", maximum=1024)   # as aam.batch.n_jobs
+        # (as aam.batch.n_jobs, which only a pool imports: 0 is one per core, then threads or processes)
+        jobs = default_jobs() if jobs is None else as_count(jobs, "jobs", maximum=1024) or os.cpu_count() or 1
         shape_model = ShapeModel.train(shapes, n_modes=counts["n_shape_modes"], variance=shape_variance,
                                        contours=contours)
         mean = shape_model.mean

@@ -42,7 +42,7 @@ def one_process(small, tmp_path_factory):
     return _arrays(model, tmp_path_factory.mktemp("one") / "m.npz")
 
 
-@pytest.mark.parametrize("jobs", [2, aam.training_passes.REGRESSION_POOL_JOBS])    # the regression here, there
+@pytest.mark.parametrize("jobs", [2, 0, aam.training_passes.REGRESSION_POOL_JOBS])   # here, one per core, there
 def test_jobs_train_the_same_model(small, one_process, tmp_path, jobs):
     images, shapes = small
     model = aam.AAM.train(images, shapes, start_regression={"n_samples": 4}, jobs=jobs)
