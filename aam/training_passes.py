@@ -100,8 +100,8 @@ REGRESSION_POOL_JOBS = 3
 
 def default_jobs() -> int:
     """``AAM.train``'s `jobs` when none is given: one per core, up to ``REGRESSION_POOL_JOBS - 1`` (threads
-    of this process; a pool only when asked for). On 2 cores, LFPW's trainset trained 1.6x faster on
-    two than on one.
+    of this process; a pool only when asked for). On 2 cores, LFPW's trainset trained 1.70-1.87x
+    faster on two than on one (``benchmarks/train_speed.py --jobs 2``).
 
     >>> default_jobs() == min(os.cpu_count() or 1, REGRESSION_POOL_JOBS - 1)
     True
