@@ -56,8 +56,8 @@ from .threads import one_blas_thread, one_opencv_thread
 from .tracking import Tracker, track_video
 from .validation import as_bool, as_count, read_image
 
-__all__ = ["Outcome", "map_model", "fit_images", "track_videos", "fit_boxes", "connect", "n_jobs",
-           "remove_partial_files"]
+__all__ = ["Outcome", "map_model", "fit_images", "track_videos", "fit_boxes", "connect", "n_jobs", "hold_model",
+           "held_model", "remove_partial_files"]
 
 
 class Outcome(NamedTuple):
@@ -124,12 +124,51 @@ _WORKER_MODEL = None
 
 
 def _init_worker(how: str, payload, prepare) -> None:
-    """A pool worker's start: its one copy of the model, prepared; Ctrl-C is the parent's to handle."""
+    """A pool worker's start: its one copy of the model, prepared; Ctrl-C is the parent's to handle. A
+    model the parent loaded from the file this process's server holds (:func:`hold_model`) is the
+    server's, not the parent's copy unpickled."""
     global _WORKER_MODEL
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     cv2.setNumThreads(1)                       # the pool's parallelism is its processes (same results)
     one_blas_thread()                          # (from here on: never restored, as the server's environment)
-    _WORKER_MODEL = _prepared(load_model(payload) if how == "file" else pickle.loads(payload), prepare)
+    if how == "file":
+        model = load_model(payload)
+    else:
+        loaded_from, pickled = payload
+        model = _HELD[1] if _HELD is not None and loaded_from is not None and _HELD[0] == loaded_from else None
+        model = pickle.loads(pickled) if model is None else model
+    _WORKER_MODEL = _prepared(model, prepare)
+
+
+#: ``(file identity, model)``: the model :func:`hold_model` loaded in this process (a pool's server).
+_HELD = None
+
+
+def hold_model(spec: str) -> bool:
+    """Load the model that ``spec`` (``"COMMAND:MODEL"``, ``aam fit`` / ``eval`` / ``track`` and a model
+    file or bundled name) names, with the fitters of that command's default options, to be the one
+    of every pool worker forked from this process whose parent loaded the same file: a pool's server
+    does (:mod:`aam.pool_model`), so that its workers start with the model and its fitters in memory,
+    shared, instead of unpickling the parent's copy and building them (0.35-0.4 s each). Whether it
+    did: a model that does not load is the command's to report, not this process's.
+    """
+    global _HELD
+    command, _, name = str(spec).partition(":")
+    if command not in ("fit", "eval", "track") or not name:
+        return False
+    try:
+        model = load_model(name)
+        with one_blas_thread():
+            _with_fitters(model, tracker_options={}) if command == "track" else _with_fitters(model, {})
+    except Exception:                # (any: this is a guess from the command line, never an error of its own)
+        return False
+    _HELD = (model.loaded_from, model)
+    return True
+
+
+def held_model():
+    """The model :func:`hold_model` holds in this process, or None."""
+    return None if _HELD is None else _HELD[1]
 
 
 def _prepared(model, prepare):
@@ -198,8 +237,8 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
     pending = {}                               # the items in flight, by index
     numbered = _numbered(items, pending)
     if client is None and jobs > 1 and (total is None or total > 1):
-        runs = _on_pool(task, numbered, how, payload if how == "file" else pickle.dumps(payload), prepare,
-                        jobs if total is None else min(jobs, total))
+        shipped = payload if how == "file" else (getattr(payload, "loaded_from", None), pickle.dumps(payload))
+        runs = _on_pool(task, numbered, how, shipped, prepare, jobs if total is None else min(jobs, total))
     else:
         model = _prepared(load_model(payload) if how == "file" else payload, prepare)
         runs = _here(task, numbered, model) if client is None else _on_dask(client, task, numbered, model)

@@ -195,6 +195,22 @@ def read_text_file(path: str | os.PathLike, *, kind: str, error: ErrorFactory, m
     return text
 
 
+def file_identity(path: str | os.PathLike) -> tuple:
+    """What tells a file from any other and from its earlier contents: ``(real path, size, modification
+    time in ns, inode)``; two equal identities are, but for a rewrite of the same size within the
+    clock's tick, the same bytes.
+
+    >>> import tempfile
+    >>> with tempfile.NamedTemporaryFile() as f:
+    ...     before = file_identity(f.name)
+    ...     _ = f.write(b"x"); f.flush()
+    ...     before == file_identity(f.name), before[0] == os.path.realpath(f.name)
+    (False, True)
+    """
+    info = os.stat(path)
+    return os.path.realpath(path), info.st_size, info.st_mtime_ns, info.st_ino
+
+
 def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], object]) -> None:
     """Write a file at `path` with ``write(f)``, atomically.
 

@@ -25,6 +25,7 @@ import os
 from pathlib import Path
 
 from .errors import ModelFileError
+from .files import file_identity
 from .model_file import read_model_file
 
 __all__ = ["load_model", "bundled_models", "bundled_model_path", "model_class", "MODEL_KINDS", "MODELS_DIR"]
@@ -62,6 +63,11 @@ def load_model(path: str | os.PathLike):
         A bundled model's name, such as ``"face68"``, or the path of a model
         file (``.npz``): an :class:`~aam.AAM` or an :class:`~aam.ASM`.
 
+    Returns
+    -------
+    AAM or ASM
+        Its ``loaded_from`` the file's :func:`aam.files.file_identity` (as it was before the read).
+
     Raises
     ------
     ModelFileError
@@ -74,8 +80,14 @@ def load_model(path: str | os.PathLike):
     elif isinstance(path, str) and not os.path.exists(path) and os.sep not in path and "." not in path:
         names = ", ".join(bundled_models()) or "none"
         raise ModelFileError(f"{path}: no such model file, and not the name of a bundled model ({names})")
+    try:
+        identity = file_identity(path)                 # (before the read; read_model_file names a bad path)
+    except (OSError, TypeError, ValueError):
+        identity = None
     meta, arrays = read_model_file(path)
     kind = meta.get("kind")
     if not isinstance(kind, str) or kind not in MODEL_KINDS:
         raise ModelFileError(f"{path}: unknown model kind {kind!r}")
-    return model_class(kind).from_model_file(os.fspath(path), meta, arrays)
+    model = model_class(kind).from_model_file(os.fspath(path), meta, arrays)
+    model.loaded_from = identity
+    return model

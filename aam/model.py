@@ -129,6 +129,9 @@ class AAM:
     start_regressor : StartRegressor or None
         The learnt start (:mod:`aam.start_regression`); None for a model
         trained without it or written before it existed.
+    loaded_from : tuple or None
+        The :func:`aam.files.file_identity` of the file :func:`aam.load_model` read it from; None
+        for a model made here.
     """
 
     kind = "AAM"
@@ -146,6 +149,7 @@ class AAM:
         if start_regressor is not None and not isinstance(start_regressor, StartRegressor):
             raise ParameterTypeError(f"start_regressor: expected a StartRegressor, got {type(start_regressor).__name__}")
         self.start_regressor = start_regressor
+        self.loaded_from = None
         self._check_levels()
         self._fitters = {}        # the fitters built by fitter(), by their checked settings
         self._asked = {}          # and by the arguments that asked for them

@@ -6,7 +6,9 @@ started, never from the parent, which may hold threads; elsewhere they are
 spawned. Importing that is most of a worker's start (about half a second
 here), so the ``aam`` command starts the server as soon as it sees that its
 arguments ask for more than one job (:func:`start_for_arguments`), and the
-server imports while the command itself imports and loads its model.
+server imports, and loads the model the command names with its fitters
+(:mod:`aam.pool_model`), while the command itself imports and loads it: the
+workers forked from the server then start with it.
 
 This module imports nothing of `aam`, so that the command can call it first.
 
@@ -26,10 +28,15 @@ import multiprocessing
 import os
 from collections.abc import Sequence
 
-__all__ = ["pool_context", "asks_for_pool", "start_for_arguments"]
+__all__ = ["pool_context", "asks_for_pool", "named_model", "start_for_arguments"]
 
-#: What the server imports when it starts (what every worker's task needs).
-PRELOAD = ["aam.batch"]
+#: What the server imports when it starts: what every worker's task needs, and the model the command
+#: names (:mod:`aam.pool_model`, through :data:`MODEL_ENVIRONMENT`).
+PRELOAD = ["aam.batch", "aam.pool_model"]
+
+#: The server's environment variable naming the model it loads for its workers (``COMMAND:MODEL``;
+#: :data:`aam.pool_model.ENVIRONMENT`).
+MODEL_ENVIRONMENT = "AAM_POOL_MODEL"
 
 #: Set in the server's environment where this process's has none of them: BLAS then starts on one thread
 #: in the server and every worker forked from it (the pool's parallelism is its processes). With BLAS
@@ -37,26 +44,30 @@ PRELOAD = ["aam.batch"]
 ONE_THREAD_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
-def pool_context(start: bool = False):
+def pool_context(start: bool = False, model: str | None = None):
     """The multiprocessing context of every pool: ``forkserver`` with :data:`PRELOAD`, else ``spawn``.
 
     `start`: start the server now (it imports while this process goes on); a server already
-    running is kept. A server started here has :data:`ONE_THREAD_ENVIRONMENT`.
+    running is kept. A server started here has :data:`ONE_THREAD_ENVIRONMENT`, and loads `model`
+    (``COMMAND:MODEL``) for its workers when given.
     """
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(PRELOAD)
         if start:
-            _start_server()
+            _start_server(model)
         return ctx
     return multiprocessing.get_context("spawn")
 
 
-def _start_server() -> None:
+def _start_server(model: str | None = None) -> None:
     """Start the forkserver (when it is not running) with :data:`ONE_THREAD_ENVIRONMENT` where this
-    process's environment has none of its variables; this process's environment as it was after."""
+    process's environment has none of its variables, and `model` in :data:`MODEL_ENVIRONMENT`; this
+    process's environment as it was after."""
     from multiprocessing import forkserver
-    added = {} if any(k in os.environ for k in ONE_THREAD_ENVIRONMENT) else ONE_THREAD_ENVIRONMENT
+    added = {} if any(k in os.environ for k in ONE_THREAD_ENVIRONMENT) else dict(ONE_THREAD_ENVIRONMENT)
+    if model is not None and MODEL_ENVIRONMENT not in os.environ:
+        added[MODEL_ENVIRONMENT] = model
     os.environ.update(added)
     try:
         forkserver.ensure_running()
@@ -83,9 +94,23 @@ def asks_for_pool(argv: Sequence[str]) -> bool:
     return int(jobs) > 1 or (int(jobs) == 0 and (os.cpu_count() or 1) > 1)
 
 
+def named_model(argv: Sequence[str]) -> str | None:
+    """``COMMAND:MODEL`` of an ``aam fit`` / ``eval`` / ``track`` command line (its first argument after
+    the command), else None: a guess before the arguments are parsed, as :func:`asks_for_pool`'s.
+
+    >>> named_model(["fit", "face68", "photos/", "--jobs", "2"]), named_model(["train", "data/", "--jobs", "2"])
+    ('fit:face68', None)
+    """
+    argv = [str(a) for a in argv]
+    if len(argv) < 2 or argv[0] not in ("fit", "eval", "track") or argv[1].startswith("-"):
+        return None
+    return f"{argv[0]}:{argv[1]}"
+
+
 def start_for_arguments(argv: Sequence[str]) -> bool:
-    """Start the pool's server now when `argv` :func:`asks_for_pool`; whether it did."""
+    """Start the pool's server now when `argv` :func:`asks_for_pool`, loading the model it names
+    (:func:`named_model`) for the workers; whether it did."""
     if not asks_for_pool(argv):
         return False
-    pool_context(start=True)
+    pool_context(start=True, model=named_model(argv))
     return True

@@ -29,3 +29,9 @@ def blas_threads(model, item):
 def environment(model, item):
     """A task: the value of the environment variable `item` where it runs (None when unset)."""
     return os.environ.get(item)
+
+
+def uses_held(model, item):
+    """A task: whether the worker's model is the one its server holds (aam.batch.hold_model)."""
+    from aam import batch
+    return model is batch.held_model() is not None

@@ -128,6 +128,35 @@ def test_blas_on_one_thread_here_and_in_the_workers_and_this_environment_kept(jo
         assert seen == (ONE_THREAD_ENVIRONMENT if set(before.values()) == {None} else before)
 
 
+_HELD_SCRIPT = """
+import shutil, sys, tempfile
+from aam.process_pool import start_for_arguments
+start_for_arguments(["fit", "face68", "photos/", "--jobs", "2"])     # the server loads face68 for its workers
+import aam
+from aam import batch
+from pool_tasks import uses_held
+with tempfile.TemporaryDirectory() as folder:
+    copy = shutil.copy(aam.loading.bundled_model_path("face68"), folder)
+    for model in (aam.load_model("face68"), aam.load_model(copy), aam.load_model("face68")):
+        print([o.value for o in batch.map_model(uses_held, range(4), model, jobs=2)])
+"""
+
+
+def test_workers_start_with_the_model_their_server_holds_only_for_the_same_file():
+    """`aam fit MODEL ... --jobs N` starts the pool's server loading MODEL: workers forked from it use
+    that copy (and its fitters) for a model the parent loaded from the same file, and unpickle the
+    parent's for any other (here a copy of the file)."""
+    proc = subprocess.run([sys.executable, "-c", _HELD_SCRIPT], cwd=os.path.dirname(__file__), capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split("\n")[:3] == [str([True] * 4), str([False] * 4), str([True] * 4)]
+
+
+def test_a_server_asked_for_a_model_that_does_not_load_holds_none():
+    from aam.batch import hold_model
+    assert not hold_model("fit:/no/such/model.npz") and not hold_model("train:face68") and not hold_model("fit")
+
+
 def test_resume_after_sigkill_completes_the_rest_without_partial_files(setup, serial, tmp_path):
     _, reference = serial
     out = tmp_path / "out"

@@ -82,6 +82,9 @@ class ASM:
         Fitted shapes are kept within ``sum c**2 <= shape_bound**2``.
     noise : float
         The landmark noise variance (pixels^2 of each level) of the search's shape prior.
+    loaded_from : tuple or None
+        The :func:`aam.files.file_identity` of the file :func:`aam.load_model` read it from; None
+        for a model made here.
 
     Examples
     --------
@@ -106,6 +109,7 @@ class ASM:
         self.reference_scale = as_positive(reference_scale, "reference_scale")
         self.meta = check_model_meta(meta)
         self.profile_means, self.profile_icovs = self._check_profiles(profile_means, profile_icovs)
+        self.loaded_from = None
         sm = shape_model
         # the box hypotheses' shapes, centred with a landmark box of unit width + height
         self._mode_starts = []
