@@ -50,7 +50,7 @@ from .files import write_atomic
 from .landmarks import write_pts
 from .loading import load_model
 from .outputs import output_file, output_folder
-from .process_pool import pool_context
+from .process_pool import MODEL_COMMANDS, pool_context
 from .progress import progress as progress_bar
 from .threads import one_blas_thread, one_opencv_thread
 from .tracking import Tracker, track_video
@@ -135,8 +135,8 @@ def _init_worker(how: str, payload, prepare) -> None:
         model = load_model(payload)
     else:
         loaded_from, pickled = payload
-        model = _HELD[1] if _HELD is not None and loaded_from is not None and _HELD[0] == loaded_from else None
-        model = pickle.loads(pickled) if model is None else model
+        held = _HELD is not None and loaded_from is not None and _HELD[0] == loaded_from
+        model = _HELD[1] if held else pickle.loads(pickled)
     _WORKER_MODEL = _prepared(model, prepare)
 
 
@@ -154,12 +154,11 @@ def hold_model(spec: str) -> bool:
     """
     global _HELD
     command, _, name = str(spec).partition(":")
-    if command not in ("fit", "eval", "track") or not name:
+    if command not in MODEL_COMMANDS or not name:
         return False
+    options = {"tracker_options": {}} if command == "track" else {"fit_options": {}}
     try:
-        model = load_model(name)
-        with one_blas_thread():
-            _with_fitters(model, tracker_options={}) if command == "track" else _with_fitters(model, {})
+        model = _prepared(load_model(name), functools.partial(_with_fitters, **options))
     except Exception:                # (any: this is a guess from the command line, never an error of its own)
         return False
     _HELD = (model.loaded_from, model)

@@ -50,7 +50,7 @@ from .texture_model import TextureModel
 from .threads import on_one_blas_thread, one_opencv_thread
 from .training_passes import (START_REGRESSION, BackgroundDetections, DisplacedStarts, LevelTextures, default_jobs,
                               detector_picks, first_pass, holds_textures, learn_texture_models, regression_on_pool,
-                              sampled_texture, start_options, threads_here, train_start_regressor)
+                              sampled_texture, start_options, train_start_regressor)
 from .training_set import as_training_set
 from .validation import (as_bool, as_choice, as_count, as_fraction, as_gray, as_image_size, as_index, as_list,
                          as_points, as_positive, check_image)
@@ -312,7 +312,7 @@ class AAM:
                 # would only fight them for the cores, or take a core one job was not given
                 cleanup.enter_context(one_opencv_thread())
             # the detector on a thread of its own is a second core's work: with one job it is the images' own
-            spare = here and threads_here(jobs, client) > 1
+            spare = here and jobs > 1
             background = BackgroundDetections(data, picks) if detector and spare else None
             if background is not None:
                 cleanup.callback(background.stop)      # (a training that failed: the detector's pass ends too)

@@ -34,9 +34,11 @@ __all__ = ["pool_context", "asks_for_pool", "named_model", "start_for_arguments"
 #: names (:mod:`aam.pool_model`, through :data:`MODEL_ENVIRONMENT`).
 PRELOAD = ["aam.batch", "aam.pool_model"]
 
-#: The server's environment variable naming the model it loads for its workers (``COMMAND:MODEL``;
-#: :data:`aam.pool_model.ENVIRONMENT`).
+#: The server's environment variable naming the model it loads for its workers (``COMMAND:MODEL``).
 MODEL_ENVIRONMENT = "AAM_POOL_MODEL"
+
+#: The commands whose model the server loads (:func:`named_model`, :func:`aam.batch.hold_model`).
+MODEL_COMMANDS = ("fit", "eval", "track")
 
 #: Set in the server's environment where this process's has none of them: BLAS then starts on one thread
 #: in the server and every worker forked from it (the pool's parallelism is its processes). With BLAS
@@ -102,7 +104,7 @@ def named_model(argv: Sequence[str]) -> str | None:
     ('fit:face68', None)
     """
     argv = [str(a) for a in argv]
-    if len(argv) < 2 or argv[0] not in ("fit", "eval", "track") or argv[1].startswith("-"):
+    if len(argv) < 2 or argv[0] not in MODEL_COMMANDS or argv[1].startswith("-"):
         return None
     return f"{argv[0]}:{argv[1]}"
 
