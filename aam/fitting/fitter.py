@@ -448,7 +448,7 @@ def run_level(algo, feat: np.ndarray, shapes: np.ndarray, c: np.ndarray, max_ite
     hyp = Hypotheses(algo, feat, shapes, c, max_iter)
     if groups is not None:
         hyp.labels = np.asarray(groups, np.int64)
-    n_groups = len(np.unique(hyp.labels))
+    n_groups = len(_distinct(hyp.labels))
     it = 0
     round_len = max(2, max_iter // 6)
     while it < max_iter and hyp.active.any():
@@ -466,9 +466,15 @@ def run_level(algo, feat: np.ndarray, shapes: np.ndarray, c: np.ndarray, max_ite
     return hyp
 
 
+def _distinct(labels: np.ndarray) -> list:
+    """The distinct labels, ascending (a few; ``np.unique`` imports ``numpy.ma`` at its first call: 60 ms
+    of the first fit of a process)."""
+    return sorted(set(labels.tolist()))
+
+
 def _best_of_groups(res: np.ndarray, labels: np.ndarray, count) -> np.ndarray:
     """Indices of the `count(n)` least residuals of each group of n (by `labels`), best first."""
-    groups = np.unique(labels)
+    groups = _distinct(labels)
     if len(groups) == 1:
         return np.argsort(res, kind="stable")[:count(len(res))]
     kept = np.concatenate([idx[np.argsort(res[idx], kind="stable")[:count(len(idx))]]
