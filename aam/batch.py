@@ -50,7 +50,7 @@ from .files import write_atomic
 from .landmarks import write_pts
 from .loading import load_model
 from .outputs import output_file, output_folder
-from .process_pool import MODEL_COMMANDS, pool_context
+from .process_pool import MODEL_COMMANDS, SharedBytes, pool_context, sends_files
 from .progress import progress as progress_bar
 from .threads import one_blas_thread, one_opencv_thread
 from .tracking import Tracker, track_video
@@ -136,7 +136,10 @@ def _init_worker(how: str, payload, prepare) -> None:
     else:
         loaded_from, pickled = payload
         held = _HELD is not None and loaded_from is not None and _HELD[0] == loaded_from
-        model = _HELD[1] if held else pickle.loads(pickled)
+        shared = isinstance(pickled, SharedBytes)
+        model = _HELD[1] if held else pickle.loads(pickled.read() if shared else pickled)
+        if shared:
+            pickled.close()
     _WORKER_MODEL = _prepared(model, prepare)
 
 
@@ -277,8 +280,12 @@ def _here(task, numbered, model):
 
 
 def _on_pool(task, numbered, how, payload, prepare, jobs):
-    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=pool_context(start=True),
-                                  initializer=_init_worker, initargs=(how, payload, prepare))
+    context, shared = pool_context(start=True), None
+    if how == "object" and sends_files(context):   # the pickle as a file the workers read only if they need it
+        shared = SharedBytes(payload[1])
+        payload = payload[0], shared
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_init_worker,
+                                  initargs=(how, payload, prepare))
     futures = {}
     try:
         for index, item in numbered:
@@ -293,6 +300,8 @@ def _on_pool(task, numbered, how, payload, prepare, jobs):
             yield from _finished(futures, cf.ALL_COMPLETED)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        if shared is not None:
+            shared.close()
 
 
 def _finished(futures, when):

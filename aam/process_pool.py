@@ -24,11 +24,14 @@ False
 
 from __future__ import annotations
 
+import mmap
 import multiprocessing
 import os
+import tempfile
 from collections.abc import Sequence
+from multiprocessing import reduction
 
-__all__ = ["pool_context", "asks_for_pool", "named_model", "start_for_arguments"]
+__all__ = ["pool_context", "asks_for_pool", "named_model", "start_for_arguments", "SharedBytes"]
 
 #: What the server imports when it starts: what every worker's task needs, and the model the command
 #: names (:mod:`aam.pool_model`, through :data:`MODEL_ENVIRONMENT`).
@@ -116,3 +119,50 @@ def start_for_arguments(argv: Sequence[str]) -> bool:
         return False
     pool_context(start=True, model=named_model(argv))
     return True
+
+
+class SharedBytes:
+    """Bytes for a pool's workers, in an anonymous file that each worker of a ``forkserver`` pool gets as
+    a descriptor when it starts (as multiprocessing sends a pipe's end), instead of through the pipe
+    that starts it, and reads only if it needs them (:meth:`read`).
+
+    That pipe holds 64 KB: each worker's start read a model's 6.8 MB through it before the next
+    worker could start (0.12 s each), and a worker forked from a server that holds the model
+    already never needed them. Only for a context that can send descriptors (:func:`sends_files`).
+    """
+
+    def __init__(self, data: bytes):
+        if hasattr(os, "memfd_create"):
+            self._fd = os.memfd_create("aam-shared-bytes")
+        else:
+            self._fd = os.dup(tempfile.TemporaryFile().fileno())   # (unlinked: gone with its last descriptor)
+        with open(self._fd, "wb", closefd=False) as f:
+            f.write(data)
+
+    def __reduce__(self):
+        return _inherited, (reduction.DupFd(self._fd),)
+
+    def read(self) -> bytes:
+        """The bytes (any number of workers at once: no shared file offset)."""
+        size = os.fstat(self._fd).st_size
+        if size == 0:
+            return b""
+        with mmap.mmap(self._fd, size, access=mmap.ACCESS_READ) as view:
+            return view[:]
+
+    def close(self) -> None:
+        """Close this process's descriptor (the file is gone with the last one)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def _inherited(dup) -> SharedBytes:
+    shared = SharedBytes.__new__(SharedBytes)
+    shared._fd = dup.detach()
+    return shared
+
+
+def sends_files(context) -> bool:
+    """Whether a pool of this multiprocessing `context` can give its workers :class:`SharedBytes`."""
+    return context.get_start_method() == "forkserver"

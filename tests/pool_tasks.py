@@ -35,3 +35,19 @@ def uses_held(model, item):
     """A task: whether the worker's model is the one its server holds (aam.batch.hold_model)."""
     from aam import batch
     return model is batch.held_model() is not None
+
+
+_KEPT = None
+
+
+def keep_shared(shared):
+    """An initializer: read and keep the `aam.process_pool.SharedBytes` the pool was given."""
+    global _KEPT
+    _KEPT = shared.read()
+    shared.close()
+
+
+def kept_digest(item):
+    """A task: the SHA-256 of the bytes :func:`keep_shared` kept in this worker."""
+    import hashlib
+    return hashlib.sha256(_KEPT).hexdigest()

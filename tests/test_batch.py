@@ -1,5 +1,7 @@
 """aam.batch: the same outputs in this process, on a pool and on a Dask cluster; bad items, resume, dead workers."""
 
+import concurrent.futures as cf
+import hashlib
 import json
 import os
 import shutil
@@ -17,7 +19,7 @@ from aam.cli import main
 from aam.evaluation import bounding_box, normalised_error
 
 from conftest import SYNTHETIC
-from pool_tasks import blas_threads, environment, opencv_threads, stamped, where_run
+from pool_tasks import blas_threads, environment, keep_shared, kept_digest, opencv_threads, stamped, where_run
 
 
 @pytest.fixture(scope="module")
@@ -150,6 +152,27 @@ def test_workers_start_with_the_model_their_server_holds_only_for_the_same_file(
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split("\n")[:3] == [str([True] * 4), str([False] * 4), str([True] * 4)]
+
+
+def test_shared_bytes_reach_every_worker_of_a_pool():
+    """The bytes a pool's workers get as an inherited file (a model's pickle): the same in every worker,
+    read by several at once, and in this process; none when empty."""
+    from aam.process_pool import SharedBytes, pool_context, sends_files
+    context = pool_context()
+    if not sends_files(context):
+        pytest.skip("this platform's pools cannot send file descriptors")
+    data = os.urandom(3_000_000)
+    shared = SharedBytes(data)
+    try:
+        with cf.ProcessPoolExecutor(2, mp_context=context, initializer=keep_shared, initargs=(shared,)) as pool:
+            digests = set(pool.map(kept_digest, range(6)))
+        assert shared.read() == data
+    finally:
+        shared.close()
+    assert digests == {hashlib.sha256(data).hexdigest()}
+    empty = SharedBytes(b"")
+    assert empty.read() == b""
+    empty.close()
 
 
 def test_a_server_asked_for_a_model_that_does_not_load_holds_none():
