@@ -8,7 +8,11 @@ new process, timed from outside (start, import, model load, the batch, exit);
 the trials alternate ``--jobs 1`` / ``--jobs 2`` in each round, so both see
 the same machine load, which the table reports (``os.getloadavg`` before and
 after each trial). The ``.pts`` files of every trial are compared byte for
-byte with the first ``--jobs 1`` trial's.
+byte with the first ``--jobs 1`` trial's. Two throughputs: the whole
+command's (images over its wall time), and the batch's (images per second
+between the first and the last overlay written, each image's last output):
+what an archive of many thousand images gets, where the command's start
+(about a second) no longer counts.
 
 On a machine shared with other work the cores are not ours to have: before
 each round a calibration runs a pure-Python busy loop in 1 and then in 2
@@ -64,6 +68,13 @@ def parallelism(seconds=2.0):
     return done[1] / done[0]
 
 
+def batch_rate(out):
+    """Images per second between the first and the last overlay written (each image's last output):
+    the batch's own throughput, without the command's start (imports, the model, the workers)."""
+    times = sorted(p.stat().st_mtime_ns for p in out.glob("*_fit.png"))
+    return (len(times) - 1) / ((times[-1] - times[0]) * 1e-9) if len(times) > 1 and times[-1] > times[0] else float("nan")
+
+
 def same_pts(a, b):
     names = sorted(p.name for p in a.glob("*.pts"))
     if names != sorted(p.name for p in b.glob("*.pts")):
@@ -96,22 +107,28 @@ def main():
                 out = tmp / f"out{r}_{jobs}"
                 seconds, status, last, load = trial(args.model, folder, out, jobs)
                 reference = reference or out
-                rows[jobs].append((seconds, status, same_pts(out, reference), load, last))
+                rows[jobs].append((seconds, status, same_pts(out, reference), load, last, batch_rate(out)))
                 print(f"round {r} --jobs {jobs}: {seconds:.1f} s, exit {status}, load {load[0]:.2f} -> "
-                      f"{load[1]:.2f}; {last[0] if last else ''}", file=sys.stderr)
+                      f"{load[1]:.2f}, {rows[jobs][-1][5]:.1f} images/s in the batch; {last[0] if last else ''}",
+                      file=sys.stderr)
         n = len(images)
         print(f"\naam fit over {n} images of {args.folder} (model {args.model}), {os.cpu_count()} cores, "
               f"{args.rounds} round(s); load averages (1 min) around the trials\n")
-        print("| --jobs | median wall | images/s | exit | .pts identical to --jobs 1 | load before -> after |")
-        print("| --- | --- | --- | --- | --- | --- |")
-        medians = {}
+        print("| --jobs | median wall | images/s (command) | images/s (batch) | exit | .pts identical to --jobs 1 "
+              "| load before -> after |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
+        medians, rates = {}, {}
         for jobs, trials in rows.items():
             medians[jobs] = statistics.median(t[0] for t in trials)
+            rates[jobs] = statistics.median(t[5] for t in trials)
             loads = ", ".join(f"{t[3][0]:.2f} -> {t[3][1]:.2f}" for t in trials)
-            print(f"| {jobs} | {medians[jobs]:.1f} s | {n / medians[jobs]:.2f} | {sorted({t[1] for t in trials})} | "
-                  f"{all(t[2] for t in trials)} | {loads} |")
-        print(f"\nthroughput --jobs 2 / --jobs 1: {medians[1] / medians[2]:.2f}x; the machine's spare parallelism "
-              f"(2 busy processes / 1, before each round): {', '.join(f'{v:.2f}x' for v in spare)}")
+            print(f"| {jobs} | {medians[jobs]:.1f} s | {n / medians[jobs]:.2f} | {rates[jobs]:.2f} | "
+                  f"{sorted({t[1] for t in trials})} | {all(t[2] for t in trials)} | {loads} |")
+        print(f"\nthroughput --jobs 2 / --jobs 1: {medians[1] / medians[2]:.2f}x the whole command's (by round: "
+              f"{', '.join(f'{a[0] / b[0]:.2f}' for a, b in zip(rows[1], rows[2]))}), {rates[2] / rates[1]:.2f}x "
+              f"the batch's (first to last overlay written; by round: "
+              f"{', '.join(f'{b[5] / a[5]:.2f}' for a, b in zip(rows[1], rows[2]))}); the machine's spare "
+              f"parallelism (2 busy processes / 1, before each round): {', '.join(f'{v:.2f}x' for v in spare)}")
 
 
 if __name__ == "__main__":
