@@ -10,7 +10,7 @@ the same machine load, which the table reports (``os.getloadavg`` before and
 after each trial). The ``.pts`` files of every trial are compared byte for
 byte with the first ``--jobs 1`` trial's. Two throughputs: the whole
 command's (images over its wall time), and the batch's (images per second
-between the first and the last overlay written, each image's last output):
+over the middle 90 % of the overlays written, each image's last output):
 what an archive of many thousand images gets, where the command's start
 (about a second) no longer counts.
 
@@ -69,10 +69,14 @@ def parallelism(seconds=2.0):
 
 
 def batch_rate(out):
-    """Images per second between the first and the last overlay written (each image's last output):
-    the batch's own throughput, without the command's start (imports, the model, the workers)."""
+    """Images per second over the middle 90 % of the overlays written (each image's last output, by
+    modification time): the batch's own throughput, without the command's start (imports, the model,
+    the workers) and its last image."""
     times = sorted(p.stat().st_mtime_ns for p in out.glob("*_fit.png"))
-    return (len(times) - 1) / ((times[-1] - times[0]) * 1e-9) if len(times) > 1 and times[-1] > times[0] else float("nan")
+    first, last = len(times) // 20, len(times) - 1 - len(times) // 20
+    if last <= first or times[last] <= times[first]:
+        return float("nan")
+    return (last - first) / ((times[last] - times[first]) * 1e-9)
 
 
 def same_pts(a, b):
@@ -126,7 +130,7 @@ def main():
                   f"{sorted({t[1] for t in trials})} | {all(t[2] for t in trials)} | {loads} |")
         print(f"\nthroughput --jobs 2 / --jobs 1: {medians[1] / medians[2]:.2f}x the whole command's (by round: "
               f"{', '.join(f'{a[0] / b[0]:.2f}' for a, b in zip(rows[1], rows[2]))}), {rates[2] / rates[1]:.2f}x "
-              f"the batch's (first to last overlay written; by round: "
+              f"the batch's (middle 90 % of the overlays written; by round: "
               f"{', '.join(f'{b[5] / a[5]:.2f}' for a, b in zip(rows[1], rows[2]))}); the machine's spare "
               f"parallelism (2 busy processes / 1, before each round): {', '.join(f'{v:.2f}x' for v in spare)}")
 
