@@ -129,15 +129,25 @@ class SharedBytes:
     That pipe holds 64 KB: each worker's start read a model's 6.8 MB through it before the next
     worker could start (0.12 s each), and a worker forked from a server that holds the model
     already never needed them. Only for a context that can send descriptors (:func:`sends_files`).
+
+    >>> shared = SharedBytes(b"a model's pickle")
+    >>> shared.read()
+    b"a model's pickle"
+    >>> shared.close()
     """
 
     def __init__(self, data: bytes):
         if hasattr(os, "memfd_create"):
             self._fd = os.memfd_create("aam-shared-bytes")
         else:
-            self._fd = os.dup(tempfile.TemporaryFile().fileno())   # (unlinked: gone with its last descriptor)
-        with open(self._fd, "wb", closefd=False) as f:
-            f.write(data)
+            with tempfile.TemporaryFile() as unlinked:       # (gone with its last descriptor)
+                self._fd = os.dup(unlinked.fileno())
+        try:
+            with open(self._fd, "wb", closefd=False) as f:
+                f.write(data)
+        except BaseException:
+            self.close()
+            raise
 
     def __reduce__(self):
         return _inherited, (reduction.DupFd(self._fd),)
