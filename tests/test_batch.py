@@ -175,6 +175,18 @@ def test_shared_bytes_reach_every_worker_of_a_pool():
     empty.close()
 
 
+def test_shared_bytes_without_memfd_use_an_unlinked_temporary_file(monkeypatch, tmp_path):
+    from aam.process_pool import SharedBytes
+    monkeypatch.delattr(os, "memfd_create", raising=False)
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr("tempfile.tempdir", None)
+    shared = SharedBytes(b"a model's pickle")
+    try:
+        assert shared.read() == b"a model's pickle" and os.listdir(tmp_path) == []   # nothing left on disk
+    finally:
+        shared.close()
+
+
 def test_a_server_asked_for_a_model_that_does_not_load_holds_none():
     from aam.batch import hold_model
     assert not hold_model("fit:/no/such/model.npz") and not hold_model("train:face68") and not hold_model("fit")
