@@ -37,6 +37,7 @@ import os
 import pickle
 import re
 import signal
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, NamedTuple
 
@@ -279,40 +280,71 @@ def _here(task, numbered, model):
             yield _call(task, model, index, item)
 
 
+#: Fresh pools in a row that may break before any outcome (a worker that cannot start) before every item
+#: left is given up as died.
+BARREN_POOLS = 5
+
+
 def _on_pool(task, numbered, how, payload, prepare, jobs):
+    """The outcomes of the items on a pool of `jobs` workers. A worker that dies (killed, out of memory,
+    a crash in native code) breaks the pool: its items in flight then run again on a new pool, one at a
+    time, and the item that breaks a pool alone is the one with the error :data:`_DIED`; the others,
+    and the rest of the batch, go on."""
     context, shared = pool_context(start=True), None
     if how == "object" and sends_files(context):   # the pickle as a file the workers read only if they need it
         shared = SharedBytes(payload[1])
         payload = payload[0], shared
-    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_init_worker,
-                                  initargs=(how, payload, prepare))
-    futures = {}
+
+    def new_pool():
+        return cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_init_worker,
+                                      initargs=(how, payload, prepare))
+
+    pool, futures, suspects, items = new_pool(), {}, deque(), iter(numbered)
+    gave, barren = False, 0                    # whether this pool gave an outcome; pools in a row that gave none
     try:
-        for index, item in numbered:
-            try:
-                futures[pool.submit(_call_in_worker, task, index, item)] = index
-            except cf.process.BrokenProcessPool:
-                yield index, None, _DIED
+        while True:
+            lost = []
+            while len(futures) < (1 if suspects else IN_FLIGHT * jobs):
+                entry = suspects.popleft() if suspects else next(items, None)
+                if entry is None:
+                    break
+                try:
+                    futures[pool.submit(_call_in_worker, task, *entry)] = entry
+                except cf.process.BrokenProcessPool:
+                    lost.append(entry)
+                    break
+            if not futures and not lost:
+                return
+            done, _ = cf.wait(futures, return_when=cf.ALL_COMPLETED if lost else cf.FIRST_COMPLETED)
+            for future in done:
+                entry = futures.pop(future)
+                try:
+                    outcome = future.result()
+                except cf.process.BrokenProcessPool:
+                    lost.append(entry)
+                    continue
+                gave = True
+                yield outcome
+            if not lost:
                 continue
-            while len(futures) >= IN_FLIGHT * jobs:
-                yield from _finished(futures, cf.FIRST_COMPLETED)
-        while futures:
-            yield from _finished(futures, cf.ALL_COMPLETED)
+            for entry in futures.values():     # the broken pool's other items fail with it too
+                lost.append(entry)
+            futures.clear()
+            pool.shutdown(wait=True, cancel_futures=True)
+            barren = 0 if gave else barren + 1
+            if barren >= BARREN_POOLS:         # no worker lives to give an outcome: every item left is lost
+                for index, _ in sorted(lost) + list(suspects) + list(items):
+                    yield index, None, _DIED
+                return
+            if len(lost) == 1:                 # it was alone in flight: it broke the pool
+                yield lost[0][0], None, _DIED
+            else:                              # each runs again alone
+                suspects.extend(sorted(lost))
+            pool, gave = new_pool(), False
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         if shared is not None:
             shared.close()
-
-
-def _finished(futures, when):
-    """The outcomes of the futures done (once some are, or all when `when` says so), taken from `futures`."""
-    done, _ = cf.wait(futures, return_when=when)
-    for future in done:
-        index = futures.pop(future)
-        try:
-            yield future.result()
-        except cf.process.BrokenProcessPool:
-            yield index, None, _DIED
 
 
 def _on_dask(client, task, numbered, model):

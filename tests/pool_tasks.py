@@ -51,3 +51,12 @@ def kept_digest(item):
     """A task: the SHA-256 of the bytes :func:`keep_shared` kept in this worker."""
     import hashlib
     return hashlib.sha256(_KEPT).hexdigest()
+
+
+def dies_on(model, item):
+    """A task: the item, unless it is in ``model["deadly"]``: then its worker is killed (as by the kernel
+    for memory, or a crash in native code)."""
+    import signal
+    if item in model["deadly"]:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return item

@@ -19,7 +19,8 @@ from aam.cli import main
 from aam.evaluation import bounding_box, normalised_error
 
 from conftest import SYNTHETIC
-from pool_tasks import blas_threads, environment, keep_shared, kept_digest, opencv_threads, stamped, where_run
+from pool_tasks import (blas_threads, dies_on, environment, keep_shared, kept_digest, opencv_threads, stamped,
+                        where_run)
 
 
 @pytest.fixture(scope="module")
@@ -154,6 +155,22 @@ def test_workers_start_with_the_model_their_server_holds_only_for_the_same_file(
     assert proc.stdout.split("\n")[:3] == [str([True] * 4), str([False] * 4), str([True] * 4)]
 
 
+@pytest.mark.parametrize("deadly", [{5}, {0, 1, 17}])
+def test_a_worker_killed_on_the_pool_costs_only_its_item(deadly):
+    """A worker that dies (killed, out of memory, a crash in native code) breaks the pool: the items it
+    broke it with fail, each once, and every other item of the batch runs, once."""
+    outcomes = list(batch.map_model(dies_on, range(24), {"deadly": deadly}, jobs=2))
+    assert sorted(o.index for o in outcomes) == list(range(24))
+    assert {o.index for o in outcomes if not o.ok} == deadly
+    assert all("worker process died" in o.error for o in outcomes if not o.ok)
+    assert all(o.value == o.index for o in outcomes if o.ok)
+
+
+def test_a_pool_whose_workers_all_die_gives_every_item_up():
+    outcomes = list(batch.map_model(dies_on, range(30), {"deadly": set(range(30))}, jobs=2))
+    assert sorted(o.index for o in outcomes) == list(range(30)) and not any(o.ok for o in outcomes)
+
+
 def test_shared_bytes_reach_every_worker_of_a_pool():
     """The bytes a pool's workers get as an inherited file (a model's pickle): the same in every worker,
     read by several at once, and in this process; none when empty."""
@@ -211,6 +228,44 @@ def test_resume_after_sigkill_completes_the_rest_without_partial_files(setup, se
     statuses = [r["status"] for r in _report(out)]
     assert statuses.count("skipped") >= done_before and statuses.count("failed") == 1
     assert len(statuses) == 41
+
+
+def _children(pid):
+    """The processes whose parent is `pid` (Linux's /proc)."""
+    kids = []
+    for name in os.listdir("/proc"):
+        try:
+            stat = open(f"/proc/{name}/stat").read() if name.isdigit() else ""
+        except OSError:
+            continue
+        if stat and int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+            kids.append(int(name))
+    return kids
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="finds the pool's workers in /proc")
+def test_aam_fit_on_a_pool_completes_when_a_worker_is_killed(setup, serial, tmp_path):
+    """`aam fit --jobs 2` with one of its workers killed mid-batch: every output present, as in one
+    process, no item reported twice, only the bad image failed."""
+    _, reference = serial
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "aam", "fit", str(setup["root"] / "model.npz"), str(setup["images"]),
+            "--boxes", str(setup["root"] / "boxes.json"), "--out", str(out), "--jobs", "2", "--quiet"]
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline, killed = time.monotonic() + 60, None
+    while time.monotonic() < deadline and proc.poll() is None and killed is None:
+        workers = [w for server in _children(proc.pid) for w in _children(server)]
+        if workers and len(list(out.glob("*_fit.png"))) >= 4:
+            os.kill(workers[0], signal.SIGKILL)                  # the worker process of the command's pool
+            killed = workers[0]
+        time.sleep(0.005)
+    _, stderr = proc.communicate(timeout=120)
+    assert killed is not None and len(list(out.glob("*_fit.png"))) > 4, "no worker was killed mid-batch"
+    assert proc.returncode == 1, stderr                          # zz_bad, and nothing else
+    assert _files(out) == _files(reference)
+    report = _report(out)
+    assert sorted(r["item"] for r in report) == sorted(os.path.basename(p) for p in setup["paths"])
+    assert [r["item"] for r in report if r["status"] == "failed"] == ["zz_bad.jpg"]
 
 
 def test_track_videos_on_a_pool_as_in_one_process(setup, tmp_path):
