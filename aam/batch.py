@@ -137,9 +137,9 @@ def _init_worker(how: str, payload, prepare) -> None:
     else:
         loaded_from, pickled = payload
         held = _HELD is not None and loaded_from is not None and _HELD[0] == loaded_from
-        shared = isinstance(pickled, SharedBytes)
-        model = _HELD[1] if held else pickle.loads(pickled.read() if shared else pickled)
-        if shared:
+        in_file = isinstance(pickled, SharedBytes)
+        model = _HELD[1] if held else pickle.loads(pickled.read() if in_file else pickled)
+        if in_file:
             pickled.close()
     _WORKER_MODEL = _prepared(model, prepare)
 
@@ -327,8 +327,7 @@ def _on_pool(task, numbered, how, payload, prepare, jobs):
                 yield outcome
             if not lost:
                 continue
-            for entry in futures.values():     # the broken pool's other items fail with it too
-                lost.append(entry)
+            lost.extend(futures.values())      # the broken pool's other items fail with it too
             futures.clear()
             pool.shutdown(wait=True, cancel_futures=True)
             barren = 0 if gave else barren + 1
