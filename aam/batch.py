@@ -152,7 +152,7 @@ def hold_model(spec: str) -> bool:
     """Load the model that ``spec`` (``"COMMAND:MODEL"``, ``aam fit`` / ``eval`` / ``track`` and a model
     file or bundled name) names, with the fitters of that command's default options, to be the one
     of every pool worker forked from this process whose parent loaded the same file: a pool's server
-    does (:mod:`aam.pool_model`), so that its workers start with the model and its fitters in memory,
+    does (:mod:`aam.pool_server`), so that its workers start with the model and its fitters in memory,
     shared, instead of unpickling the parent's copy and building them (0.35-0.4 s each). Whether it
     did: a model that does not load is the command's to report, not this process's.
     """

@@ -7,8 +7,9 @@ spawned. Importing that is most of a worker's start (about half a second
 here), so the ``aam`` command starts the server as soon as it sees that its
 arguments ask for more than one job (:func:`start_for_arguments`), and the
 server imports, and loads the model the command names with its fitters
-(:mod:`aam.pool_model`), while the command itself imports and loads it: the
-workers forked from the server then start with it.
+(:mod:`aam.pool_server`), while the command itself imports and loads it: the
+workers forked from the server then start with it. The server ends at once with
+the command (:func:`aam.pool_server.end_at_once`).
 
 This module imports nothing of `aam`, so that the command can call it first.
 
@@ -34,11 +35,15 @@ from multiprocessing import reduction
 __all__ = ["pool_context", "asks_for_pool", "named_model", "start_for_arguments", "SharedBytes"]
 
 #: What the server imports when it starts: what every worker's task needs, and the model the command
-#: names (:mod:`aam.pool_model`, through :data:`MODEL_ENVIRONMENT`).
-PRELOAD = ["aam.batch", "aam.pool_model"]
+#: names (:mod:`aam.pool_server`, through :data:`MODEL_ENVIRONMENT`).
+PRELOAD = ["aam.batch", "aam.pool_server"]
 
 #: The server's environment variable naming the model it loads for its workers (``COMMAND:MODEL``).
 MODEL_ENVIRONMENT = "AAM_POOL_MODEL"
+
+#: Set in the environment of a server this module starts: the server then ends at once with this
+#: process (:func:`aam.pool_server.end_at_once`); taken out of it there, so that its workers lack it.
+SERVER_ENVIRONMENT = "AAM_POOL_SERVER"
 
 #: The commands whose model the server loads (:func:`named_model`, :func:`aam.batch.hold_model`).
 MODEL_COMMANDS = ("fit", "eval", "track")
@@ -67,12 +72,14 @@ def pool_context(start: bool = False, model: str | None = None):
 
 def _start_server(model: str | None = None) -> None:
     """Start the forkserver (when it is not running) with :data:`ONE_THREAD_ENVIRONMENT` where this
-    process's environment has none of its variables, and `model` in :data:`MODEL_ENVIRONMENT`; this
-    process's environment as it was after."""
+    process's environment has none of its variables, `model` in :data:`MODEL_ENVIRONMENT`, and
+    :data:`SERVER_ENVIRONMENT`; this process's environment as it was after."""
     from multiprocessing import forkserver
     added = {} if any(k in os.environ for k in ONE_THREAD_ENVIRONMENT) else dict(ONE_THREAD_ENVIRONMENT)
     if model is not None and MODEL_ENVIRONMENT not in os.environ:
         added[MODEL_ENVIRONMENT] = model
+    if SERVER_ENVIRONMENT not in os.environ:
+        added[SERVER_ENVIRONMENT] = "1"
     os.environ.update(added)
     try:
         forkserver.ensure_running()

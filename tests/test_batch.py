@@ -131,6 +131,28 @@ def test_blas_on_one_thread_here_and_in_the_workers_and_this_environment_kept(jo
         assert seen == (ONE_THREAD_ENVIRONMENT if set(before.values()) == {None} else before)
 
 
+def test_the_servers_mark_is_neither_here_nor_in_the_workers():
+    """The variable that tells a server it was started here (to end at once) is the server's alone:
+    this process's environment is without it after the start, and the server takes it out of its own
+    before it forks the workers."""
+    from aam.process_pool import SERVER_ENVIRONMENT
+    assert [o.value for o in batch.map_model(environment, [SERVER_ENVIRONMENT] * 2, None, jobs=2)] == [None] * 2
+    assert SERVER_ENVIRONMENT not in os.environ
+
+
+def test_end_at_once_flushes_the_output_and_skips_the_teardown():
+    """`aam.pool_server.end_at_once` as an exit handler: what was printed is written, the handlers
+    registered before it (the interpreter's teardown) never run."""
+    script = ("import atexit, sys\n"
+              "from aam.pool_server import end_at_once\n"
+              "atexit.register(print, 'the teardown ran')\n"
+              "atexit.register(end_at_once)\n"
+              "print('printed', end='')\n"
+              "sys.exit(3)\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert (proc.stdout, proc.returncode) == ("printed", 0), proc.stderr
+
+
 _HELD_SCRIPT = """
 import shutil, sys, tempfile
 from aam.process_pool import start_for_arguments
