@@ -2,13 +2,13 @@
 
 import sys
 
-from .process_pool import start_for_arguments
+from .process_pool import prepare_for_arguments
 
 
 def run() -> int:
-    """The ``aam`` command: a process pool's server, when the arguments ask for one, starts importing
-    first (:func:`aam.process_pool.start_for_arguments`), while the command itself does."""
-    start_for_arguments(sys.argv[1:])
+    """The ``aam`` command: readied first for the process pool its arguments ask for
+    (:func:`aam.process_pool.prepare_for_arguments`), before it imports numpy."""
+    prepare_for_arguments(sys.argv[1:])
     from .cli import main
     return main()
 

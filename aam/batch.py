@@ -2,10 +2,12 @@
 
 :func:`map_model` runs ``task(model, item)`` for every item and yields an
 :class:`Outcome` for each as it finishes. The model goes to each worker
-once, never with each item: a pool's workers load it in their initializer
-(from its file, or from one pickle of it) and prepare it there (the batch
-commands build its fitters, all the workers at once, rather than this
-process before them); a Dask client scatters it to its workers. An item
+once, never with each item: a pool's workers forked from this process
+(:func:`aam.process_pool.forks_here`) start with it as it is here, prepared
+here first (the batch commands build its fitters); those forked from the
+pool's server load it in their initializer (from its file, or from one
+pickle of it) and prepare it there, all at once; a Dask client scatters it to
+its workers. An item
 that raises is an outcome with its error, and the batch goes on. Each
 item's work depends on the item alone, and runs with BLAS on one thread
 (:func:`aam.threads.one_blas_thread`), so the results are the same, bit for
@@ -51,14 +53,14 @@ from .files import write_atomic
 from .landmarks import write_pts
 from .loading import load_model
 from .outputs import output_file, output_folder
-from .process_pool import MODEL_COMMANDS, SharedBytes, pool_context, sends_files
+from .process_pool import SharedBytes, pool_context, sends_files
 from .progress import progress as progress_bar
 from .threads import one_blas_thread, one_opencv_thread
 from .tracking import Tracker, track_video
 from .validation import as_bool, as_count, read_image
 
-__all__ = ["Outcome", "map_model", "fit_images", "track_videos", "fit_boxes", "connect", "n_jobs", "hold_model",
-           "held_model", "remove_partial_files"]
+__all__ = ["Outcome", "map_model", "fit_images", "track_videos", "fit_boxes", "connect", "n_jobs",
+           "remove_partial_files"]
 
 
 class Outcome(NamedTuple):
@@ -125,53 +127,24 @@ _WORKER_MODEL = None
 
 
 def _init_worker(how: str, payload, prepare) -> None:
-    """A pool worker's start: its one copy of the model, prepared; Ctrl-C is the parent's to handle. A
-    model the parent loaded from the file this process's server holds (:func:`hold_model`) is the
-    server's, not the parent's copy unpickled."""
+    """A pool worker's start: its one copy of the model, prepared; Ctrl-C is the parent's to handle.
+    `how`: ``"inherited"`` (forked from the parent, `payload` the parent's prepared model), ``"file"``
+    (`payload` its path) or ``"object"`` (`payload` its pickle, in a :class:`SharedBytes` or bytes)."""
     global _WORKER_MODEL
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     cv2.setNumThreads(1)                       # the pool's parallelism is its processes (same results)
     one_blas_thread()                          # (from here on: never restored, as the server's environment)
+    if how == "inherited":
+        _WORKER_MODEL = payload
+        return
     if how == "file":
         model = load_model(payload)
     else:
-        loaded_from, pickled = payload
-        held = _HELD is not None and loaded_from is not None and _HELD[0] == loaded_from
-        in_file = isinstance(pickled, SharedBytes)
-        model = _HELD[1] if held else pickle.loads(pickled.read() if in_file else pickled)
+        in_file = isinstance(payload, SharedBytes)
+        model = pickle.loads(payload.read() if in_file else payload)
         if in_file:
-            pickled.close()
+            payload.close()
     _WORKER_MODEL = _prepared(model, prepare)
-
-
-#: ``(file identity, model)``: the model :func:`hold_model` loaded in this process (a pool's server).
-_HELD = None
-
-
-def hold_model(spec: str) -> bool:
-    """Load the model that ``spec`` (``"COMMAND:MODEL"``, ``aam fit`` / ``eval`` / ``track`` and a model
-    file or bundled name) names, with the fitters of that command's default options, to be the one
-    of every pool worker forked from this process whose parent loaded the same file: a pool's server
-    does (:mod:`aam.pool_server`), so that its workers start with the model and its fitters in memory,
-    shared, instead of unpickling the parent's copy and building them (0.35-0.4 s each). Whether it
-    did: a model that does not load is the command's to report, not this process's.
-    """
-    global _HELD
-    command, _, name = str(spec).partition(":")
-    if command not in MODEL_COMMANDS or not name:
-        return False
-    options = {"tracker_options": {}} if command == "track" else {"fit_options": {}}
-    try:
-        model = _prepared(load_model(name), functools.partial(_with_fitters, **options))
-    except Exception:                # (any: this is a guess from the command line, never an error of its own)
-        return False
-    _HELD = (model.loaded_from, model)
-    return True
-
-
-def held_model():
-    """The model :func:`hold_model` holds in this process, or None."""
-    return None if _HELD is None else _HELD[1]
 
 
 def _prepared(model, prepare):
@@ -199,8 +172,10 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
     items : iterable
         Read as the work goes: a pool or a cluster holds :data:`IN_FLIGHT` per worker at once.
     model : aam.AAM, aam.ASM, str or path-like
-        The model, or its file (or bundled name), which a pool's workers then load themselves
-        (or any picklable object the task takes). Sent to each worker once.
+        The model, or its file (or bundled name), or any object the task takes. A pool's workers
+        forked from this process (:func:`aam.process_pool.forks_here`) start with it as it is here
+        (loaded here from its file); those forked from the pool's server load the file themselves,
+        or get one pickle of the object (which must then be picklable).
     jobs : int
         Worker processes: 1 runs the items here, in order; 0 is one per core. Here as in each worker,
         OpenCV and BLAS run on one thread: one job is one core.
@@ -208,10 +183,11 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
         Run on this Dask cluster instead (`jobs` is then ignored); the model is scattered to
         every worker once, and an item whose worker dies is run again on another.
     prepare : callable, optional
-        ``prepare(model) -> model``, run once with BLAS on one thread before the first item: in
-        each pool worker, after it has its copy (so the workers do it at once, not this process
-        before them), else here. For a pool a module-level function (or a ``functools.partial``
-        of one). What it builds (a fitter's matrices) is then the same in every worker.
+        ``prepare(model) -> model``, run once with BLAS on one thread before the first item: here,
+        when the items run here or the pool's workers fork from here; else in each worker of the
+        pool's server, after it has its copy (the workers at once). For a pool a module-level
+        function (or a ``functools.partial`` of one). What it builds (a fitter's matrices) is then
+        the same in every worker.
     progress : bool
         One tqdm bar over the batch.
     desc, unit : str
@@ -240,8 +216,7 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
     pending = {}                               # the items in flight, by index
     numbered = _numbered(items, pending)
     if client is None and jobs > 1 and (total is None or total > 1):
-        shipped = payload if how == "file" else (getattr(payload, "loaded_from", None), pickle.dumps(payload))
-        runs = _on_pool(task, numbered, how, shipped, prepare, jobs if total is None else min(jobs, total))
+        runs = _on_pool(task, numbered, how, payload, prepare, jobs if total is None else min(jobs, total))
     else:
         model = _prepared(load_model(payload) if how == "file" else payload, prepare)
         runs = _here(task, numbered, model) if client is None else _on_dask(client, task, numbered, model)
@@ -289,15 +264,26 @@ def _on_pool(task, numbered, how, payload, prepare, jobs):
     """The outcomes of the items on a pool of `jobs` workers. A worker that dies (killed, out of memory,
     a crash in native code) breaks the pool: its items in flight then run again on a new pool, one at a
     time, and the item that breaks a pool alone is the one with the error :data:`_DIED`; the others,
-    and the rest of the batch, go on."""
-    context, shared = pool_context(start=True), None
-    if how == "object" and sends_files(context):   # the pickle as a file the workers read only if they need it
-        shared = SharedBytes(payload[1])
-        payload = payload[0], shared
+    and the rest of the batch, go on. Each pool forks from this process when it can
+    (:func:`aam.process_pool.forks_here`, decided as it starts), else from the pool's server."""
+    here, shipped = None, None                 # the model prepared here; its pickle for a server's workers
 
     def new_pool():
+        nonlocal here, shipped
+        context = pool_context(start=True)
+        if context.get_start_method() == "fork":
+            if here is None:
+                here = _prepared(load_model(payload) if how == "file" else payload, prepare)
+            initargs = ("inherited", here, None)
+        elif how == "file":
+            initargs = (how, payload, prepare)
+        else:                                  # the pickle, once, as a file the workers read (where they can)
+            if shipped is None:
+                pickled = _pickled(payload)
+                shipped = SharedBytes(pickled) if sends_files(context) else pickled
+            initargs = (how, shipped, prepare)
         return cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_init_worker,
-                                      initargs=(how, payload, prepare))
+                                      initargs=initargs)
 
     pool, futures, suspects, items = new_pool(), {}, deque(), iter(numbered)
     gave, barren = False, 0                    # whether this pool gave an outcome; pools in a row that gave none
@@ -342,8 +328,19 @@ def _on_pool(task, numbered, how, payload, prepare, jobs):
             pool, gave = new_pool(), False
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
-        if shared is not None:
-            shared.close()
+        if isinstance(shipped, SharedBytes):
+            shipped.close()
+
+
+def _pickled(model) -> bytes:
+    """`model`'s pickle, for the workers of a pool's server."""
+    try:
+        return pickle.dumps(model)
+    except Exception as exc:                   # (pickling raises what the object's own methods raise)
+        raise ParameterTypeError(f"model: a {type(model).__name__} cannot be sent to the workers of the pool's "
+                                 f"server ({_describe(exc)}); give its file instead, or start the pool from a "
+                                 f"process that runs one thread, whose workers fork from it "
+                                 f"(aam.process_pool.forks_here)") from None
 
 
 def _on_dask(client, task, numbered, model):
@@ -449,7 +446,8 @@ def _run_batch(task, items, names, model, prepare, done, report, *, out, jobs, c
 
 def _loaded(model, *, jobs, client):
     """`model` loaded here, once, if it is a file (a bad one is then one clear error, not a broken pool);
-    a pool's server started first, so that it imports while this process loads."""
+    first, the pool's server started if the pool cannot fork from here, so that it imports while this
+    process loads."""
     if n_jobs(jobs) > 1 and client is None:
         pool_context(start=True)
     return load_model(model) if isinstance(model, (str, os.PathLike)) else model

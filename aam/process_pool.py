@@ -1,15 +1,19 @@
-"""How a process pool's workers start: from a clean server that has imported `aam` once.
+"""How a process pool's workers start: forked from this process when that is safe, else from a server.
 
-Where the platform has one, workers are forked from a ``forkserver`` that
-imported :mod:`aam.batch` (OpenCV, numpy and the fitting code) when it
-started, never from the parent, which may hold threads; elsewhere they are
-spawned. Importing that is most of a worker's start (about half a second
-here), so the ``aam`` command starts the server as soon as it sees that its
-arguments ask for more than one job (:func:`start_for_arguments`), and the
-server imports, and loads the model the command names with its fitters
-(:mod:`aam.pool_server`), while the command itself imports and loads it: the
-workers forked from the server then start with it. The server ends at once with
-the command (:func:`aam.pool_server.end_at_once`).
+On Linux, a pool started while this process runs one thread (nothing another
+thread holds can be left locked in a child) forks its workers from this
+process (:func:`forks_here`): they start at once with the model as it is here,
+its fitters built, neither pickled nor imported again. Otherwise the workers are
+forked from a ``forkserver`` that imported :mod:`aam.batch` (OpenCV, numpy and
+the fitting code) when it started, never from this process, which may hold
+threads; where there is none, they are spawned.
+
+The ``aam`` command sees first thing whether its arguments ask for more than
+one job (:func:`prepare_for_arguments`). Then, for ``fit``, ``eval`` and
+``track`` on Linux, it starts BLAS on one thread, so that it stays on one thread
+and its workers fork from it; for the others, or elsewhere, it starts the server,
+which imports while the command does, and which ends at once with it
+(:func:`aam.pool_server.end_at_once`).
 
 This module imports nothing of `aam`, so that the command can call it first.
 
@@ -28,56 +32,67 @@ from __future__ import annotations
 import mmap
 import multiprocessing
 import os
+import sys
 import tempfile
 from collections.abc import Sequence
 from multiprocessing import reduction
 
-__all__ = ["pool_context", "asks_for_pool", "named_model", "start_for_arguments", "SharedBytes"]
+__all__ = ["pool_context", "forks_here", "asks_for_pool", "prepare_for_arguments", "SharedBytes", "sends_files"]
 
-#: What the server imports when it starts: what every worker's task needs, and the model the command
-#: names (:mod:`aam.pool_server`, through :data:`MODEL_ENVIRONMENT`).
+#: What the server imports when it starts: what every worker's task needs, and its own end.
 PRELOAD = ["aam.batch", "aam.pool_server"]
 
-#: The server's environment variable naming the model it loads for its workers (``COMMAND:MODEL``).
-MODEL_ENVIRONMENT = "AAM_POOL_MODEL"
+#: The commands whose pool forks from the command on Linux (:func:`prepare_for_arguments`): a model's
+#: fits, on one BLAS thread each.
+FORKING_COMMANDS = ("fit", "eval", "track")
 
 #: Set in the environment of a server this module starts: the server then ends at once with this
 #: process (:func:`aam.pool_server.end_at_once`); taken out of it there, so that its workers lack it.
 SERVER_ENVIRONMENT = "AAM_POOL_SERVER"
 
-#: The commands whose model the server loads (:func:`named_model`, :func:`aam.batch.hold_model`).
-MODEL_COMMANDS = ("fit", "eval", "track")
-
-#: Set in the server's environment where this process's has none of them: BLAS then starts on one thread
-#: in the server and every worker forked from it (the pool's parallelism is its processes). With BLAS
-#: on its default threads, the workers' first fits began 0.25-0.35 s later (LFPW's test set, 2 cores).
+#: Where the environment has none of them: set in the server's, so that BLAS starts on one thread in the
+#: server and every worker forked from it (the pool's parallelism is its processes; with BLAS on its
+#: default threads, the workers' first fits began 0.25-0.35 s later, LFPW's test set, 2 cores); and in the
+#: ``aam`` command's own for a pool that forks from it (:func:`prepare_for_arguments`).
 ONE_THREAD_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
-def pool_context(start: bool = False, model: str | None = None):
-    """The multiprocessing context of every pool: ``forkserver`` with :data:`PRELOAD`, else ``spawn``.
+def forks_here() -> bool:
+    """Whether a pool started now forks its workers from this process: on Linux, when this process runs
+    one thread (counted by the kernel, native threads too: BLAS's, OpenCV's, a progress bar's)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        with open("/proc/self/status", "rb") as status:
+            return any(line.split() == [b"Threads:", b"1"] for line in status)
+    except OSError:                            # no /proc: never
+        return False
 
-    `start`: start the server now (it imports while this process goes on); a server already
-    running is kept. A server started here has :data:`ONE_THREAD_ENVIRONMENT`, and loads `model`
-    (``COMMAND:MODEL``) for its workers when given.
+
+def pool_context(start: bool = False, fork: bool = True):
+    """The multiprocessing context of a pool started now: ``fork`` when :func:`forks_here` (and `fork`),
+    else ``forkserver`` with :data:`PRELOAD`, else ``spawn``.
+
+    `start`: start the server now when the pool is to use it (it imports while this process goes
+    on); a server already running is kept. A server started here has :data:`ONE_THREAD_ENVIRONMENT`.
     """
+    if fork and forks_here():
+        return multiprocessing.get_context("fork")
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(PRELOAD)
         if start:
-            _start_server(model)
+            _start_server()
         return ctx
     return multiprocessing.get_context("spawn")
 
 
-def _start_server(model: str | None = None) -> None:
+def _start_server() -> None:
     """Start the forkserver (when it is not running) with :data:`ONE_THREAD_ENVIRONMENT` where this
-    process's environment has none of its variables, `model` in :data:`MODEL_ENVIRONMENT`, and
-    :data:`SERVER_ENVIRONMENT`; this process's environment as it was after."""
+    process's environment has none of its variables, and :data:`SERVER_ENVIRONMENT`; this process's
+    environment as it was after."""
     from multiprocessing import forkserver
-    added = {} if any(k in os.environ for k in ONE_THREAD_ENVIRONMENT) else dict(ONE_THREAD_ENVIRONMENT)
-    if model is not None and MODEL_ENVIRONMENT not in os.environ:
-        added[MODEL_ENVIRONMENT] = model
+    added = _one_thread_environment()
     if SERVER_ENVIRONMENT not in os.environ:
         added[SERVER_ENVIRONMENT] = "1"
     os.environ.update(added)
@@ -86,6 +101,11 @@ def _start_server(model: str | None = None) -> None:
     finally:
         for key in added:
             del os.environ[key]
+
+
+def _one_thread_environment() -> dict:
+    """:data:`ONE_THREAD_ENVIRONMENT`, or nothing where this process's environment sets any of it."""
+    return {} if any(k in os.environ for k in ONE_THREAD_ENVIRONMENT) else dict(ONE_THREAD_ENVIRONMENT)
 
 
 def asks_for_pool(argv: Sequence[str]) -> bool:
@@ -106,26 +126,22 @@ def asks_for_pool(argv: Sequence[str]) -> bool:
     return int(jobs) > 1 or (int(jobs) == 0 and (os.cpu_count() or 1) > 1)
 
 
-def named_model(argv: Sequence[str]) -> str | None:
-    """``COMMAND:MODEL`` of an ``aam fit`` / ``eval`` / ``track`` command line (its first argument after
-    the command), else None: a guess before the arguments are parsed, as :func:`asks_for_pool`'s.
+def prepare_for_arguments(argv: Sequence[str]) -> str | None:
+    """Ready this process, before it imports numpy, for the pool `argv` asks for (:func:`asks_for_pool`):
+    ``"fork"`` for a command of :data:`FORKING_COMMANDS` on Linux (BLAS to start on one thread here,
+    :data:`ONE_THREAD_ENVIRONMENT`, so that the workers fork from this process), ``"server"`` for any
+    other (the server started now), None when `argv` asks for no pool.
 
-    >>> named_model(["fit", "face68", "photos/", "--jobs", "2"]), named_model(["train", "data/", "--jobs", "2"])
-    ('fit:face68', None)
+    >>> prepare_for_arguments(["fit", "face68", "photos/"]) is None
+    True
     """
-    argv = [str(a) for a in argv]
-    if len(argv) < 2 or argv[0] not in MODEL_COMMANDS or argv[1].startswith("-"):
-        return None
-    return f"{argv[0]}:{argv[1]}"
-
-
-def start_for_arguments(argv: Sequence[str]) -> bool:
-    """Start the pool's server now when `argv` :func:`asks_for_pool`, loading the model it names
-    (:func:`named_model`) for the workers; whether it did."""
     if not asks_for_pool(argv):
-        return False
-    pool_context(start=True, model=named_model(argv))
-    return True
+        return None
+    if str(argv[0]) in FORKING_COMMANDS and sys.platform.startswith("linux"):
+        os.environ.update(_one_thread_environment())
+        return "fork"
+    pool_context(start=True, fork=False)
+    return "server"
 
 
 class SharedBytes:

@@ -55,5 +55,23 @@ def progress(iterable: Iterable | None = None, *, total: int | None = None, desc
     """
     if not enabled:
         return _Silent(iterable if iterable is not None else ())
-    from tqdm import tqdm               # on first use: its import (0.1 s) is a tenth of a first fit's time
-    return tqdm(iterable, total=total, desc=desc, unit=unit)
+    return _bar_class()(iterable, total=total, desc=desc, unit=unit, miniters=1)
+
+
+_BAR = None
+
+
+def _bar_class():
+    """tqdm's bar without its monitor thread, so that a process that shows a bar stays on one thread and
+    a pool can fork its workers from it (:func:`aam.process_pool.forks_here`). The thread redraws bars
+    that have learnt to skip redraws; ours are made with ``miniters=1``, and check the time at every
+    step instead. Imported on first use: tqdm's import (0.1 s) is a tenth of a first fit's time."""
+    global _BAR
+    if _BAR is None:
+        from tqdm import tqdm
+
+        class Bar(tqdm):
+            monitor_interval = 0
+
+        _BAR = Bar
+    return _BAR

@@ -31,10 +31,9 @@ def environment(model, item):
     return os.environ.get(item)
 
 
-def uses_held(model, item):
-    """A task: whether the worker's model is the one its server holds (aam.batch.hold_model)."""
-    from aam import batch
-    return model is batch.held_model() is not None
+def lineage(model, item):
+    """A task: where the model was prepared, where the item runs, and that process's parent."""
+    return model["prepared_in"], os.getpid(), os.getppid()
 
 
 _KEPT = None

@@ -1,6 +1,7 @@
 """aam.batch: the same outputs in this process, on a pool and on a Dask cluster; bad items, resume, dead workers."""
 
 import concurrent.futures as cf
+import contextlib
 import hashlib
 import json
 import os
@@ -8,6 +9,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -94,10 +96,25 @@ def test_pool_gives_the_same_bytes_as_one_process(setup, serial, tmp_path):
     assert all(np.array_equal(a.value["points"], b.value["points"]) for a, b in zip(here, there))
 
 
-def test_prepare_runs_once_in_each_worker_before_its_items():
+@contextlib.contextmanager
+def another_thread():
+    """A second thread alive for the block: a pool started in it cannot fork from this process, and its
+    workers fork from the pool's server (aam.process_pool.forks_here)."""
+    done = threading.Event()
+    thread = threading.Thread(target=done.wait)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
+
+
+def test_prepare_runs_once_in_each_worker_of_the_server_before_its_items():
     here = list(batch.map_model(where_run, range(3), {"k": 2}, prepare=stamped))
     assert [o.value for o in here] == [(os.getpid(), os.getpid(), 2 * i) for i in range(3)]
-    pooled = sorted(batch.map_model(where_run, range(12), {"k": 2}, jobs=2, prepare=stamped))
+    with another_thread():
+        pooled = sorted(batch.map_model(where_run, range(12), {"k": 2}, jobs=2, prepare=stamped))
     assert [o.value[2] for o in pooled] == [2 * i for i in range(12)]
     assert all(o.value[0] == o.value[1] != os.getpid() for o in pooled)      # in the worker, not here
     with pytest.raises(aam.ParameterTypeError, match="prepare"):
@@ -126,8 +143,10 @@ def test_blas_on_one_thread_here_and_in_the_workers_and_this_environment_kept(jo
     before = {k: os.environ.get(k) for k in ONE_THREAD_ENVIRONMENT}
     assert [o.value for o in batch.map_model(blas_threads, range(4), None, jobs=jobs)] == [[1]] * 4
     assert {k: os.environ.get(k) for k in ONE_THREAD_ENVIRONMENT} == before
-    if jobs > 1:                               # the workers' environment: the server's (the user's if set)
-        seen = {o.item: o.value for o in batch.map_model(environment, list(ONE_THREAD_ENVIRONMENT), None, jobs=jobs)}
+    if jobs > 1:                               # the environment of the server's workers: its own (the user's if set)
+        with another_thread():
+            seen = {o.item: o.value for o in batch.map_model(environment, list(ONE_THREAD_ENVIRONMENT), None,
+                                                             jobs=jobs)}
         assert seen == (ONE_THREAD_ENVIRONMENT if set(before.values()) == {None} else before)
 
 
@@ -136,7 +155,8 @@ def test_the_servers_mark_is_neither_here_nor_in_the_workers():
     this process's environment is without it after the start, and the server takes it out of its own
     before it forks the workers."""
     from aam.process_pool import SERVER_ENVIRONMENT
-    assert [o.value for o in batch.map_model(environment, [SERVER_ENVIRONMENT] * 2, None, jobs=2)] == [None] * 2
+    with another_thread():
+        assert [o.value for o in batch.map_model(environment, [SERVER_ENVIRONMENT] * 2, None, jobs=2)] == [None] * 2
     assert SERVER_ENVIRONMENT not in os.environ
 
 
@@ -153,28 +173,46 @@ def test_end_at_once_flushes_the_output_and_skips_the_teardown():
     assert (proc.stdout, proc.returncode) == ("printed", 0), proc.stderr
 
 
-_HELD_SCRIPT = """
-import shutil, sys, tempfile
-from aam.process_pool import start_for_arguments
-start_for_arguments(["fit", "face68", "photos/", "--jobs", "2"])     # the server loads face68 for its workers
-import aam
+_FORK_SCRIPT = """
+import json, os, threading
 from aam import batch
-from pool_tasks import uses_held
-with tempfile.TemporaryDirectory() as folder:
-    copy = shutil.copy(aam.loading.bundled_model_path("face68"), folder)
-    for model in (aam.load_model("face68"), aam.load_model(copy), aam.load_model("face68")):
-        print([o.value for o in batch.map_model(uses_held, range(4), model, jobs=2)])
+from aam.process_pool import forks_here
+from pool_tasks import lineage, stamped
+seen = {"forks_here": forks_here()}
+unpicklable = {"k": 2, "lock": threading.Lock()}           # reaches a pool's workers only by fork
+seen["forked"] = [o.value for o in batch.map_model(lineage, range(6), unpicklable, jobs=2, prepare=stamped,
+                                                     progress=True)]
+done = threading.Event()
+threading.Thread(target=done.wait).start()                 # a second thread: the server's workers
+seen["forks_with_a_thread"] = forks_here()
+seen["served"] = [o.value for o in batch.map_model(lineage, range(6), {"k": 2}, jobs=2, prepare=stamped)]
+try:
+    list(batch.map_model(lineage, range(6), unpicklable, jobs=2, prepare=stamped))
+except Exception as exc:
+    seen["unpicklable"] = [type(exc).__name__, str(exc)]
+done.set()
+seen["pid"] = os.getpid()
+print(json.dumps(seen))
 """
 
 
-def test_workers_start_with_the_model_their_server_holds_only_for_the_same_file():
-    """`aam fit MODEL ... --jobs N` starts the pool's server loading MODEL: workers forked from it use
-    that copy (and its fitters) for a model the parent loaded from the same file, and unpickle the
-    parent's for any other (here a copy of the file)."""
-    proc = subprocess.run([sys.executable, "-c", _HELD_SCRIPT], cwd=os.path.dirname(__file__), capture_output=True,
-                          text=True, timeout=120)
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pools fork from their process on Linux")
+def test_a_pool_forks_from_a_one_thread_process_with_its_model_as_prepared_there():
+    """With BLAS on one thread and no other thread (a progress bar starts none), a pool's workers fork from
+    this process: its model prepared here once, never pickled (an unpicklable one works). With a second
+    thread alive they fork from the pool's server, each preparing its unpickled copy; an unpicklable
+    model is then a clear error."""
+    from aam.process_pool import ONE_THREAD_ENVIRONMENT
+    proc = subprocess.run([sys.executable, "-c", _FORK_SCRIPT], cwd=os.path.dirname(__file__), capture_output=True,
+                          text=True, timeout=120, env={**os.environ, **ONE_THREAD_ENVIRONMENT})
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split("\n")[:3] == [str([True] * 4), str([False] * 4), str([True] * 4)]
+    seen = json.loads(proc.stdout.strip().splitlines()[-1])
+    pid = seen["pid"]
+    assert seen["forks_here"] and not seen["forks_with_a_thread"]
+    assert all(prepared == parent == pid != worker for prepared, worker, parent in seen["forked"])
+    assert all(prepared == worker != pid and parent != pid for prepared, worker, parent in seen["served"])
+    kind, message = seen["unpicklable"]
+    assert kind == "ParameterTypeError" and "cannot be sent to the workers" in message and "lock" in message
 
 
 @pytest.mark.parametrize("deadly", [{5}, {0, 1, 17}])
@@ -197,7 +235,7 @@ def test_shared_bytes_reach_every_worker_of_a_pool():
     """The bytes a pool's workers get as an inherited file (a model's pickle): the same in every worker,
     read by several at once, and in this process; none when empty."""
     from aam.process_pool import SharedBytes, pool_context, sends_files
-    context = pool_context()
+    context = pool_context(fork=False)
     if not sends_files(context):
         pytest.skip("this platform's pools cannot send file descriptors")
     data = os.urandom(3_000_000)
@@ -226,11 +264,6 @@ def test_shared_bytes_without_memfd_use_an_unlinked_temporary_file(monkeypatch, 
         shared.close()
 
 
-def test_a_server_asked_for_a_model_that_does_not_load_holds_none():
-    from aam.batch import hold_model
-    assert not hold_model("fit:/no/such/model.npz") and not hold_model("train:face68") and not hold_model("fit")
-
-
 def test_resume_after_sigkill_completes_the_rest_without_partial_files(setup, serial, tmp_path):
     _, reference = serial
     out = tmp_path / "out"
@@ -252,6 +285,14 @@ def test_resume_after_sigkill_completes_the_rest_without_partial_files(setup, se
     assert len(statuses) == 41
 
 
+def _cmdline(pid):
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read()
+    except OSError:
+        return None
+
+
 def _children(pid):
     """The processes whose parent is `pid` (Linux's /proc)."""
     kids = []
@@ -267,8 +308,8 @@ def _children(pid):
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="finds the pool's workers in /proc")
 def test_aam_fit_on_a_pool_completes_when_a_worker_is_killed(setup, serial, tmp_path):
-    """`aam fit --jobs 2` with one of its workers killed mid-batch: every output present, as in one
-    process, no item reported twice, only the bad image failed."""
+    """`aam fit --jobs 2` with one of its workers (forked from the command) killed mid-batch: every output
+    present, as in one process, no item reported twice, only the bad image failed."""
     _, reference = serial
     out = tmp_path / "out"
     argv = [sys.executable, "-m", "aam", "fit", str(setup["root"] / "model.npz"), str(setup["images"]),
@@ -276,7 +317,7 @@ def test_aam_fit_on_a_pool_completes_when_a_worker_is_killed(setup, serial, tmp_
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline, killed = time.monotonic() + 60, None
     while time.monotonic() < deadline and proc.poll() is None and killed is None:
-        workers = [w for server in _children(proc.pid) for w in _children(server)]
+        workers = [w for w in _children(proc.pid) if _cmdline(w) == _cmdline(proc.pid)]
         if workers and len(list(out.glob("*_fit.png"))) >= 4:
             os.kill(workers[0], signal.SIGKILL)                  # the worker process of the command's pool
             killed = workers[0]
