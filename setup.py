@@ -18,6 +18,7 @@ Compiler flags (GCC and Clang):
   to be copied elsewhere).
 """
 
+import compileall
 import os
 import subprocess
 import sys
@@ -28,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from Cython.Build import cythonize
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
 
 #: GCC: no vector gathers (on several x86 CPUs, and under the GDS microcode
 #: fix, a gather is slower than its scalar loads: warp_maps ran 4x slower).
@@ -75,5 +77,19 @@ def extensions():
                                           "embedsignature": True})
 
 
+class BuildInPlace(build_ext):
+    """build_ext, and for a build in place (``pip install -e .``) the package's bytecode too, as pip
+    compiles a regular install's: Python then never compiles a module at import, even where
+    ``PYTHONDONTWRITEBYTECODE`` keeps it from writing what it compiled (many containers set it; every
+    ``aam`` command then spent 0.15-0.3 s compiling the package before its work)."""
+
+    def run(self):
+        super().run()
+        if self.inplace:
+            for folder in ("aam", os.path.join("tools", "annotate")):
+                compileall.compile_dir(folder, quiet=1)
+
+
 # the extensions compile in parallel, one per core
-setup(ext_modules=extensions(), options={"build_ext": {"parallel": os.cpu_count() or 1}})
+setup(ext_modules=extensions(), cmdclass={"build_ext": BuildInPlace},
+      options={"build_ext": {"parallel": os.cpu_count() or 1}})
