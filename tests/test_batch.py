@@ -215,6 +215,39 @@ def test_a_pool_forks_from_a_one_thread_process_with_its_model_as_prepared_there
     assert kind == "ParameterTypeError" and "cannot be sent to the workers" in message and "lock" in message
 
 
+_READY_SCRIPT = """
+import json, os, sys
+from aam.process_pool import prepare_for_arguments
+how = prepare_for_arguments(sys.argv[1:])
+print(json.dumps([how, os.environ.get("OPENBLAS_NUM_THREADS"), "numpy" in sys.modules]))
+"""
+
+
+@pytest.mark.parametrize("argv, user, expected", [
+    (["fit", "face68", "photos/", "--out", "fits/", "--jobs", "2"], None, ["fork", "1"]),
+    (["fit", "face68", "photos/", "--out", "fits/", "--jobs", "2"], "3", ["fork", "3"]),          # the user's kept
+    (["track", "face68", "a.mp4", "--out", "t/", "--jobs=0"], None, ["fork", "1"]),
+    (["train", "data/", "--out", "m.npz", "--jobs", "2"], None, ["server", None]),
+    (["fit", "face68", "photos/", "--out", "fits/"], None, [None, None]),
+    (["fit", "face68", "photos/", "--jobs", "2", "--scheduler", "tcp://127.0.0.1:1"], None, [None, None]),
+])
+@pytest.mark.skipif(not sys.platform.startswith("linux") or (os.cpu_count() or 1) < 2,
+                    reason="the command forks its pool on Linux, with several cores")
+def test_the_command_readies_itself_for_its_pool_before_numpy(argv, user, expected):
+    """`aam fit`/`track` asking for jobs: BLAS to start on one thread in the command (the user's setting
+    kept), so that its pool forks from it; `aam train`: the pool's server started; no pool: nothing.
+    All before numpy is imported."""
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                                            "MKL_NUM_THREADS")}
+    if user is not None:
+        env["OPENBLAS_NUM_THREADS"] = user
+    proc = subprocess.run([sys.executable, "-c", _READY_SCRIPT, *argv], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    how, blas, numpy_imported = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert [how, blas] == expected and not numpy_imported
+
+
 @pytest.mark.parametrize("deadly", [{5}, {0, 1, 17}])
 def test_a_worker_killed_on_the_pool_costs_only_its_item(deadly):
     """A worker that dies (killed, out of memory, a crash in native code) breaks the pool: the items it
