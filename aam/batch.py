@@ -7,9 +7,8 @@ once, never with each item: a pool's workers forked from this process
 here first (the batch commands build its fitters); those forked from the
 pool's server load it in their initializer (from its file, or from one
 pickle of it) and prepare it there, all at once; a Dask client scatters it to
-its workers. An item
-that raises is an outcome with its error, and the batch goes on. Each
-item's work depends on the item alone, and runs with BLAS on one thread
+its workers. An item that raises is an outcome with its error, and the batch
+goes on. Each item's work depends on the item alone, and runs with BLAS on one thread
 (:func:`aam.threads.one_blas_thread`), so the results are the same, bit for
 bit, whatever the number of workers, here or on a cluster.
 
