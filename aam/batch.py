@@ -146,6 +146,11 @@ def _init_worker(how: str, payload, prepare) -> None:
     _WORKER_MODEL = _prepared(model, prepare)
 
 
+def _model_here(how, payload, prepare):
+    """The model in this process, prepared: loaded from its file (`how` ``"file"``), or the object."""
+    return _prepared(load_model(payload) if how == "file" else payload, prepare)
+
+
 def _prepared(model, prepare):
     """`model` after ``prepare(model)`` (when given), which runs with BLAS on one thread."""
     if prepare is None:
@@ -217,7 +222,7 @@ def map_model(task: Callable[[Any, Any], Any], items: Iterable, model, *, jobs=1
     if client is None and jobs > 1 and (total is None or total > 1):
         runs = _on_pool(task, numbered, how, payload, prepare, jobs if total is None else min(jobs, total))
     else:
-        model = _prepared(load_model(payload) if how == "file" else payload, prepare)
+        model = _model_here(how, payload, prepare)
         runs = _here(task, numbered, model) if client is None else _on_dask(client, task, numbered, model)
     bar = progress_bar(total=total, desc=desc, enabled=progress, unit=unit)
     failed = 0
@@ -272,7 +277,7 @@ def _on_pool(task, numbered, how, payload, prepare, jobs):
         context = pool_context(start=True)
         if context.get_start_method() == "fork":
             if here is None:
-                here = _prepared(load_model(payload) if how == "file" else payload, prepare)
+                here = _model_here(how, payload, prepare)
             initargs = ("inherited", here, None)
         elif how == "file":
             initargs = (how, payload, prepare)

@@ -56,11 +56,15 @@ SERVER_ENVIRONMENT = "AAM_POOL_SERVER"
 #: ``aam`` command's own for a pool that forks from it (:func:`prepare_for_arguments`).
 ONE_THREAD_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
+#: Whether pools may fork from the process that starts them here (:func:`forks_here`): Linux only
+#: (macOS's system libraries are not safe in a forked child that does not exec).
+FORKING_PLATFORM = sys.platform.startswith("linux")
+
 
 def forks_here() -> bool:
     """Whether a pool started now forks its workers from this process: on Linux, when this process runs
     one thread (counted by the kernel, native threads too: BLAS's, OpenCV's, a progress bar's)."""
-    if not sys.platform.startswith("linux"):
+    if not FORKING_PLATFORM:
         return False
     try:
         with open("/proc/self/status", "rb") as status:
@@ -137,7 +141,7 @@ def prepare_for_arguments(argv: Sequence[str]) -> str | None:
     """
     if not asks_for_pool(argv):
         return None
-    if str(argv[0]) in FORKING_COMMANDS and sys.platform.startswith("linux"):
+    if str(argv[0]) in FORKING_COMMANDS and FORKING_PLATFORM:
         os.environ.update(_one_thread_environment())
         return "fork"
     pool_context(start=True, fork=False)
@@ -147,11 +151,11 @@ def prepare_for_arguments(argv: Sequence[str]) -> str | None:
 class SharedBytes:
     """Bytes for a pool's workers, in an anonymous file that each worker of a ``forkserver`` pool gets as
     a descriptor when it starts (as multiprocessing sends a pipe's end), instead of through the pipe
-    that starts it, and reads only if it needs them (:meth:`read`).
+    that starts it, and reads (:meth:`read`).
 
     That pipe holds 64 KB: each worker's start read a model's 6.8 MB through it before the next
-    worker could start (0.12 s each), and a worker forked from a server that holds the model
-    already never needed them. Only for a context that can send descriptors (:func:`sends_files`).
+    worker could start (0.12 s each). Only for a context that can send descriptors
+    (:func:`sends_files`).
 
     >>> shared = SharedBytes(b"a model's pickle")
     >>> shared.read()
